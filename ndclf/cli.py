@@ -1,0 +1,62 @@
+"""The ``ndclf`` command line: ``ndclf solve | fit | check | train | run | identify | bench``.
+
+Each sub-command lives in ``ndclf/commands/<name>.py`` (``ndclf bench <what>`` in
+``ndclf/bench/<what>.py``) and exposes ``add_arguments(parser)`` and ``main(args) -> int``; this
+module only wires them up, so that ``ndclf --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "solve": "Solve the grid CLVF of every subsystem a config names; write grids and a report.",
+    "fit": "Fit the neural CLVFs of every subsystem (after solve); write checkpoints and a report.",
+    "check": "Measure the fraction of full states where the DCLF W can decrease (Assumption 1).",
+    "train": "Train one RL run (SAC or PPO, shaped or not) from a config.",
+    "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, evaluate.",
+    "identify": "Identify a model's parameters from rollouts of the real environment.",
+}
+BENCHES = {
+    "grid": "Grid solver against hj_reachability: point-updates/s, ratio, max difference.",
+    "env": "Batched environment throughput against a Gymnasium env stepped in Python.",
+    "dclf": "W and grad W evaluation time: neural DCLF against grid interpolation.",
+    "rl": "SAC update throughput against Stable-Baselines3; shaping overhead.",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command (each module adds its own arguments)."""
+    parser = argparse.ArgumentParser(prog="ndclf", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, help_text in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module = importlib.import_module(f"ndclf.commands.{name}")
+        module.add_arguments(p)
+        p.set_defaults(_module=module)
+    bench = sub.add_parser("bench", help="Benchmarks against the named anchors.")
+    bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
+    for name, help_text in BENCHES.items():
+        p = bsub.add_parser(name, help=help_text, description=help_text)
+        module = importlib.import_module(f"ndclf.bench.{name}")
+        module.add_arguments(p)
+        p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``ndclf`` script; returns the process exit code."""
+    from ndclf.config import ConfigError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._module.main(args) or 0)
+    except ConfigError as exc:
+        print(f"ndclf {args.command}: config error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

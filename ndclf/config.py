@@ -1,0 +1,311 @@
+"""Experiment configs: YAML in, validated dataclasses out.
+
+One YAML file per experiment (``configs/dubins.yaml`` …) holds every setting of the pipeline:
+
+.. code-block:: yaml
+
+    experiment: dubins          # name used for output folders
+    system: dubins              # a name known to ndclf.systems.get_system
+    output_dir: outputs/dubins  # grids, reports, runs go below this folder
+    checkpoint_dir: checkpoints/dubins  # fitted networks (small, shipped)
+    subsystems:                 # one grid per subsystem of the system's decomposition
+      - {name: x1_theta, shape: [101, 72]}   # bounds default to the system's state box
+    solver: {...}               # ndclf.grid_solver.SolverSettings
+    fit: {...}                  # ndclf.neural.FitSettings
+    rl: {...}                   # ndclf.rl.RLSettings
+
+Validation is strict: unknown keys, wrong types and bad values raise :class:`ConfigError` naming the
+offending field (``rl.sac.batch_size``) and what is allowed, before any work starts. Overrides use
+dotted paths: ``--set rl.gamma=0.9``; the value is parsed as YAML (``0.9``, ``[1, 2]``, ``true``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Sequence, Union
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown, of the wrong type or out of range."""
+
+
+# ---------------------------------------------------------------------------- generic validation
+def _type_name(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Union or origin is types.UnionType:
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if origin is typing.Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if origin in (list, tuple, Sequence):
+        args = typing.get_args(tp)
+        return f"list of {_type_name(args[0])}" if args else "list"
+    if origin is dict:
+        return "mapping"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert it (dicts -> dataclasses)."""
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin is Union or origin is types.UnionType:
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+    if origin is typing.Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{where}: got {value!r}; allowed values: "
+                              + ", ".join(repr(a) for a in allowed))
+        return value
+    if origin in (list, Sequence) or tp is list:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+        (arg,) = typing.get_args(tp) or (Any,)
+        return [_coerce(v, arg, f"{where}[{i}]") for i, v in enumerate(value)]
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{where}: expected {len(args)} entries, got {len(value)}")
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if origin is dict or tp is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return dict(value)
+    if dataclasses.is_dataclass(tp):
+        if dataclasses.is_dataclass(value) and isinstance(value, tp):
+            return value
+        return from_dict(tp, value, where)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(tp, type) and not isinstance(value, tp):
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+    return value
+
+
+def from_dict(cls, data: Optional[dict], where: str = "config"):
+    """Build the dataclass ``cls`` from a mapping, strictly.
+
+    Unknown keys and wrong types raise :class:`ConfigError` naming ``where.key``. Missing keys take
+    the dataclass defaults. After construction, a ``validate()`` method on ``cls`` (if any) is
+    called; a ``ValueError`` it raises is re-raised as a ConfigError prefixed with ``where``.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                          f"allowed keys: {', '.join(fields)}")
+    kwargs = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{where}.{name}: required key is missing")
+    try:
+        obj = cls(**kwargs)
+        if hasattr(obj, "validate"):
+            obj.validate()
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+    return obj
+
+
+def to_dict(obj) -> Any:
+    """Dataclasses (nested) -> plain dicts/lists, for YAML/JSON records of resolved configs."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
+    """Apply ``key.sub=value`` overrides (values parsed as YAML) to a nested dict, in place."""
+    for item in overrides or ():
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} must look like section.key=value")
+        path, raw = item.split("=", 1)
+        keys = [k for k in path.strip().split(".") if k]
+        if not keys:
+            raise ConfigError(f"override {item!r} has an empty key")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"override {item!r}: value is not valid YAML ({exc})") from exc
+        node = data
+        for k in keys[:-1]:
+            nxt = node.get(k)
+            if nxt is None:
+                nxt = node[k] = {}
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"override {item!r}: {k!r} is not a section")
+            node = nxt
+        node[keys[-1]] = value
+    return data
+
+
+# ---------------------------------------------------------------------------- the experiment config
+@dataclass
+class SubsystemGridConfig:
+    """The grid for one subsystem of the system's declared decomposition.
+
+    ``name`` is a declared subsystem name; ``lo``/``hi`` default to the system's state box on
+    those states (periodic axes from the system); ``shape`` is nodes per axis.
+    """
+
+    name: str
+    shape: list[int]
+    lo: Optional[list[float]] = None
+    hi: Optional[list[float]] = None
+
+
+def _section_types():
+    # Imported here so that `ndclf.config` stays importable (for its helpers) while a layer's
+    # settings module is being edited; the classes are the layers' own dataclasses.
+    from ndclf.grid_solver.settings import SolverSettings
+    from ndclf.neural.settings import FitSettings
+    from ndclf.rl.settings import RLSettings
+    return SolverSettings, FitSettings, RLSettings
+
+
+@dataclass
+class ExperimentConfig:
+    """A whole experiment: system, subsystem grids, solver, fit and RL settings."""
+
+    experiment: str
+    system: str
+    subsystems: list[SubsystemGridConfig] = field(default_factory=list)
+    output_dir: Optional[str] = None
+    checkpoint_dir: Optional[str] = None
+    solver: Any = None
+    fit: Any = None
+    rl: Any = None
+    full_grid: Optional[SubsystemGridConfig] = None
+
+    @property
+    def output_path(self) -> Path:
+        """Folder for grids, reports and runs (default ``outputs/<experiment>``)."""
+        return Path(self.output_dir or os.path.join("outputs", self.experiment))
+
+    @property
+    def checkpoint_path(self) -> Path:
+        """Folder of the fitted networks (default ``checkpoints/<system>``)."""
+        return Path(self.checkpoint_dir or os.path.join("checkpoints", self.system))
+
+    @property
+    def grid_dir(self) -> Path:
+        """Folder of the solved subsystem grids (``<output_dir>/grids``)."""
+        return self.output_path / "grids"
+
+
+def _build_experiment(data: dict, where: str) -> ExperimentConfig:
+    SolverSettings, FitSettings, RLSettings = _section_types()
+    data = dict(data)
+    sections = {}
+    for key, cls in (("solver", SolverSettings), ("fit", FitSettings), ("rl", RLSettings)):
+        sections[key] = from_dict(cls, data.pop(key, None), f"{where}.{key}")
+    cfg = from_dict(ExperimentConfig, data, where)
+    for key, value in sections.items():
+        setattr(cfg, key, value)
+    from ndclf.systems import get_system  # validates the system name against the registry
+    try:
+        system = get_system(cfg.system)
+    except KeyError as exc:
+        raise ConfigError(f"{where}.system: {exc.args[0]}") from exc
+    known = {s.name for s in system.decomposition}
+    for i, sub in enumerate(cfg.subsystems):
+        if sub.name not in known:
+            raise ConfigError(f"{where}.subsystems[{i}].name: {sub.name!r} is not a subsystem of "
+                              f"{cfg.system}; allowed: {', '.join(sorted(known))}")
+        k = len(system.subsystem_spec(sub.name).states)
+        for key in ("shape", "lo", "hi"):
+            val = getattr(sub, key)
+            if val is not None and len(val) != k:
+                raise ConfigError(f"{where}.subsystems[{i}].{key}: needs {k} entries (one per "
+                                  f"state of {sub.name}), got {len(val)}")
+        if any(n < 3 for n in sub.shape):
+            raise ConfigError(f"{where}.subsystems[{i}].shape: every entry must be >= 3, "
+                              f"got {sub.shape}")
+    return cfg
+
+
+def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
+    """Read, override and validate an experiment YAML file.
+
+    Raises:
+        ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping")
+    apply_overrides(data, overrides)
+    return _build_experiment(data, path.stem)
+
+
+def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config") -> ExperimentConfig:
+    """Validate an experiment config given as a dict (tests, embedded defaults)."""
+    data = json.loads(json.dumps(data))  # deep copy of plain data
+    apply_overrides(data, overrides)
+    return _build_experiment(data, where)
+
+
+def save_resolved(cfg: ExperimentConfig, path: str | os.PathLike) -> None:
+    """Write the fully resolved config as YAML, atomically (beside a run's outputs)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    os.replace(tmp, path)
