@@ -273,6 +273,13 @@ def _build_experiment(data: dict, where: str) -> ExperimentConfig:
         if any(n < 3 for n in sub.shape):
             raise ConfigError(f"{where}.subsystems[{i}].shape: every entry must be >= 3, "
                               f"got {sub.shape}")
+    if cfg.full_grid is not None:
+        n = system.state_dim
+        for key in ("shape", "lo", "hi"):
+            val = getattr(cfg.full_grid, key)
+            if val is not None and len(val) != n:
+                raise ConfigError(f"{where}.full_grid.{key}: needs {n} entries (one per state of "
+                                  f"{cfg.system}), got {len(val)}")
     return cfg
 
 

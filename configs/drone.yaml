@@ -1,0 +1,29 @@
+# 10D drone (paper §V.C): subsystems (x, vx, θx, ωx), (y, vy, θy, ωy), (z, vz); no shared controls.
+experiment: drone
+system: drone
+subsystems:
+  - {name: x_vx_thx_wx, shape: [31, 31, 31, 31]}
+  - {name: y_vy_thy_wy, shape: [31, 31, 31, 31]}
+  - {name: z_vz, shape: [101, 101]}
+solver:
+  gamma: 0.2
+  scheme: weno5
+  rk_order: 3
+  tol: 1.0e-3
+fit:
+  hidden: [64, 64]
+rl:
+  algo: sac
+  shaping: dclf
+  gamma: 0.85                     # paper: 0.85 shaped, 0.97 SAC baseline, 0.95 PPO baseline
+  frames: 150000
+  sac:                            # paper Table 1: replay 1e5, batch 256, Adam 3e-4, 2 x 64
+    hidden: [64, 64]
+    buffer_size: 100000
+    batch_size: 256
+  ppo:                            # paper Table 2: batch 128, lr 3e-4 / 3e-4, 2 x 64
+    policy_hidden: [64, 64]
+    value_hidden: [64, 64]
+    policy_lr: 3.0e-4
+    value_lr: 3.0e-4
+    minibatch_size: 128

@@ -1,0 +1,26 @@
+# Dubins car (paper §V.A): v = 1 m/s, |u| <= π/4 rad/s, positions in [-5, 5] m, θ periodic.
+# Pipeline: ndclf solve configs/dubins.yaml && ndclf fit configs/dubins.yaml && ndclf train configs/dubins.yaml
+experiment: dubins
+system: dubins
+subsystems:                       # the paper's decomposition (x1, θ), (x2, θ); bounds = state box
+  - {name: x1_theta, shape: [101, 72]}
+  - {name: x2_theta, shape: [101, 72]}
+full_grid: {name: full, shape: [61, 61, 48]}   # the 3D CLVF that `rl.shaping: clvf` compares against
+solver:
+  gamma: 0.2                      # CLVF decay rate, 1/s
+  scheme: weno5
+  rk_order: 3
+  tol: 1.0e-3
+fit:
+  hidden: [64, 64]
+rl:
+  algo: sac
+  shaping: dclf                   # none | dclf | dclf_grid | clvf
+  gamma: 0.9                      # paper: 0.99 baseline, 0.9 shaped (override with --set rl.gamma=0.99)
+  frames: 30000
+  sac:                            # paper Table 1: replay 1e4, batch 256, Adam 3e-4, 2 x 256
+    hidden: [256, 256]
+    buffer_size: 10000
+    batch_size: 256
+    actor_lr: 3.0e-4
+    critic_lr: 3.0e-4
