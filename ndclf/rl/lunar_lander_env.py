@@ -1,0 +1,143 @@
+"""Gymnasium's ``LunarLanderContinuous-v3`` (Box2D) as a TorchRL env that also writes the state.
+
+:func:`make_lunar_lander_env` returns ``TransformedEnv(GymEnv("LunarLanderContinuous-v3"),
+LunarLanderState(settings))``. The env keeps its own dynamics, reward, termination (crash or
+leaving the screen: −100; coming to rest, Box2D's "asleep": +100) and its 1000-step time limit
+(``truncated``). The transform adds, beside ``"observation"`` (float32 ``(*batch, 8)``):
+
+* ``"state"``: float32 ``(*batch, 6)``, (x, y, vx, vy, θ, ω) in the Box2D world's physical units
+  (:func:`ndclf.systems.lunar_lander.observation_to_state`), the goal at the origin;
+* ``"success"``: bool ``(*batch, 1)``, *landed*: both legs in contact with the ground, speed
+  ‖(vx, vy)‖ ≤ ``success_speed`` m/s, |ω| ≤ ``success_angular_speed`` rad/s and the lander on the
+  pad, |x| ≤ ``pad_half_width`` m. When the env ends an episode with its +100 landing reward the
+  lander has been at rest for 0.5 s, so ``success`` holds on that step (checked with Gymnasium's
+  heuristic pilot in tests/rl/test_envs.py); it may already hold a few steps earlier, while the
+  lander settles. It does not end the episode;
+* ``"distance"``: float32 ``(*batch, 1)``, ‖(x, y)‖ in m.
+
+Actions are the env's own, in ``[-1, 1]²`` (a ``Bounded`` spec): unlike the Dubins car and drone
+envs the map onto the controls is not affine (the engines have dead zones; see
+:func:`ndclf.systems.lunar_lander.action_to_control` for the exact control each action applies).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.envs import GymEnv, Transform, TransformedEnv
+
+from ndclf.rl.envs import settings_from, _check_number
+from ndclf.systems.lunar_lander import ENV_ID, observation_to_state
+
+PAD_HALF_WIDTH = 2.0  # m: Gymnasium's pad spans chunk_x[4] .. chunk_x[6] = 8 .. 12 m, centre 10 m
+
+
+@dataclass
+class LunarLanderEnvSettings:
+    """Settings of the Lunar Lander env (the success criterion; the env's own task otherwise).
+
+    Attributes:
+        max_steps: Gymnasium time limit in steps (its default is 1000; 50 steps = 1 s).
+        success_speed: largest speed ‖(vx, vy)‖ of a landed lander, m/s.
+        success_angular_speed: largest |ω| of a landed lander, rad/s.
+        pad_half_width: largest |x| of a landed lander, m (the pad is 2 m either side).
+        enable_wind: Gymnasium's wind and turbulence (off in the paper's setting).
+    """
+
+    max_steps: int = 1000
+    success_speed: float = 0.1
+    success_angular_speed: float = 0.1
+    pad_half_width: float = PAD_HALF_WIDTH
+    enable_wind: bool = False
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field and its allowed values."""
+        _check_number("max_steps", self.max_steps, low=1, integer=True)
+        _check_number("success_speed", self.success_speed, low=0.0, low_open=True)
+        _check_number("success_angular_speed", self.success_angular_speed, low=0.0, low_open=True)
+        _check_number("pad_half_width", self.pad_half_width, low=0.0, low_open=True)
+        if not isinstance(self.enable_wind, bool):
+            raise ValueError(f"enable_wind must be true or false, got {self.enable_wind!r}")
+
+
+def landed(observation: torch.Tensor, state: torch.Tensor,
+           settings: LunarLanderEnvSettings) -> torch.Tensor:
+    """The success criterion (module docstring): observations ``(..., 8)``, states ``(..., 6)``
+    -> bool ``(..., 1)``."""
+    legs = (observation[..., 6] > 0.5) & (observation[..., 7] > 0.5)
+    slow = torch.linalg.vector_norm(state[..., 2:4], dim=-1) <= settings.success_speed
+    still = state[..., 5].abs() <= settings.success_angular_speed
+    on_pad = state[..., 0].abs() <= settings.pad_half_width
+    return (legs & slow & still & on_pad).unsqueeze(-1)
+
+
+def distance_to_goal(state: torch.Tensor) -> torch.Tensor:
+    """‖(x, y)‖ in m from model states ``(..., 6)``: ``(...,)``."""
+    return torch.linalg.vector_norm(state[..., 0:2], dim=-1)
+
+
+class LunarLanderState(Transform):
+    """Writes ``"state"``, ``"success"`` and ``"distance"`` from ``"observation"`` (module doc)."""
+
+    def __init__(self, settings: Optional[LunarLanderEnvSettings] = None):
+        super().__init__(in_keys=["observation"], out_keys=["state", "success", "distance"])
+        self.settings = settings_from(LunarLanderEnvSettings, settings)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        obs = next_tensordict.get("observation")
+        state = observation_to_state(obs).to(torch.float32)
+        next_tensordict.set("state", state)
+        next_tensordict.set("success", landed(obs, state, self.settings))
+        next_tensordict.set("distance", distance_to_goal(state).unsqueeze(-1))
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Apply to stored data (e.g. a replay batch) holding ``"observation"``."""
+        return self._call(tensordict)
+
+    def _reset(self, tensordict: TensorDictBase,
+               tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape, device = observation_spec.shape, observation_spec.device
+        observation_spec["state"] = Unbounded(shape=(*shape, 6), dtype=torch.float32,
+                                              device=device)
+        observation_spec["success"] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
+                                                  device=device)
+        observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
+                                                 device=device)
+        return observation_spec
+
+
+def make_lunar_lander_env(num_envs: int = 1, settings=None, device="cpu",
+                          seed: Optional[int] = None) -> TransformedEnv:
+    """``LunarLanderContinuous-v3`` with the :class:`LunarLanderState` transform.
+
+    Args:
+        num_envs: 1 for one env (batch ``()``) or N > 1 for Gymnasium's vector env (batch ``(N,)``,
+            stepped in the same process).
+        settings: :class:`LunarLanderEnvSettings`, a mapping of its fields, or None.
+        device: device of the returned tensors (the simulation runs in Box2D on the CPU).
+        seed: passed to ``env.set_seed`` (None: Gymnasium's own seeding).
+    """
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    s = settings_from(LunarLanderEnvSettings, settings)
+    kwargs = dict(continuous=True, enable_wind=s.enable_wind, max_episode_steps=s.max_steps)
+    if num_envs > 1:
+        kwargs["num_envs"] = num_envs
+    base = GymEnv(ENV_ID, device=device, **kwargs)
+    if isinstance(base, TransformedEnv):  # the vector env comes wrapped in VecGymEnvTransform
+        base.append_transform(LunarLanderState(s))
+        env = base
+    else:
+        env = TransformedEnv(base, LunarLanderState(s))
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
