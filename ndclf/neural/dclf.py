@@ -1,0 +1,350 @@
+"""The decomposed CLF W on full states: stacked subsystem networks (DCLF) or interpolated grids.
+
+Both classes take full states ``x`` of shape ``(batch, n)`` in the paper's state order, project
+them onto each subsystem's states and combine the subsystem values:
+
+* ``combine="sum"``: W(x) = Σᵢ Vᵢ(zᵢ) (the paper's DCLF);
+* ``combine="max"``: W(x) = maxᵢ Vᵢ(zᵢ) (the exact CLVF for decoupled subsystems with g = maxᵢ gᵢ;
+  its gradient is that of the maximizing subsystem).
+
+:class:`DCLF` copies the subsystem networks' weights into stacked tensors (one slice per
+subsystem, inputs zero-padded to a common width) so that every layer is one ``torch.bmm`` for all
+subsystems, and ``value_and_grad`` back-propagates by hand through that stack.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Optional, Sequence
+
+import torch
+from torch import nn
+
+from ndclf.grid_solver.value_grid import ValueGrid
+from ndclf.neural.model import SubsystemCLVF, apply_features
+
+Tensor = torch.Tensor
+METADATA_FILE = "dclf.json"
+COMBINATIONS = ("sum", "max")
+
+
+def _check_combine(combine: str) -> str:
+    if combine not in COMBINATIONS:
+        raise ValueError(f"combine must be one of {', '.join(map(repr, COMBINATIONS))}; got {combine!r}")
+    return combine
+
+
+def _check_states(x: Tensor, n: int) -> None:
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"states must be a torch.Tensor, got {type(x).__name__}")
+    if x.ndim != 2 or x.shape[1] != n:
+        raise ValueError(f"full states must have shape (batch, {n}), got {tuple(x.shape)}")
+
+
+def combine_values(values: Tensor, combine: str) -> tuple[Tensor, Tensor]:
+    """Combine subsystem values ``(S, batch)`` into W ``(batch,)`` and the weights ``(S, batch)``
+    of each subsystem's gradient in ∇W (all ones for the sum, the one-hot argmax for the max)."""
+    if combine == "sum":
+        return values.sum(0), torch.ones_like(values)
+    top = values.argmax(0)
+    weight = nn.functional.one_hot(top, values.shape[0]).T.to(values.dtype)
+    return values.gather(0, top.unsqueeze(0))[0], weight
+
+
+class DCLF(nn.Module):
+    """W on full states from stacked subsystem networks.
+
+    Args:
+        networks: the subsystem :class:`SubsystemCLVF` modules; they must share ``hidden``,
+            ``activation`` and ``output_features`` (the input widths may differ).
+        states: for each network, the full-state indices it reads (its ``z`` in order).
+        state_dim: n, the full state dimension.
+        combine: ``"sum"`` or ``"max"``.
+        names: subsystem names (for reports).
+        metadata: free JSON-serializable facts kept with the module (``load_dclf`` fills it).
+
+    The weights are copied at construction: rebuild the DCLF after changing a network.
+    ``W(x)`` returns ``(batch,)`` in the module dtype (float32 unless ``.double()`` is called) and is
+    differentiable by autograd; ``value_and_grad(x)`` uses the hand-written backward pass.
+    """
+
+    def __init__(self, networks: Sequence[SubsystemCLVF], states: Sequence[Sequence[int]],
+                 state_dim: int, combine: str = "sum", names: Sequence[str] | None = None,
+                 metadata: dict | None = None):
+        super().__init__()
+        if not networks or len(networks) != len(states):
+            raise ValueError(f"need one state-index group per network, got {len(networks)} "
+                             f"networks and {len(states)} groups")
+        first = networks[0]
+        for i, net in enumerate(networks):
+            if (net.hidden, net.activation, net.output_features) != (
+                    first.hidden, first.activation, first.output_features):
+                raise ValueError(f"network {i} has hidden={net.hidden}, activation="
+                                 f"{net.activation!r}, output_features={net.output_features}; "
+                                 f"all must match network 0 to be stacked")
+            if len(states[i]) != net.state_dim:
+                raise ValueError(f"network {i} reads {net.state_dim} states but its group "
+                                 f"{list(states[i])} has {len(states[i])}")
+            if any(not 0 <= int(j) < state_dim for j in states[i]):
+                raise ValueError(f"group {list(states[i])} has indices outside 0..{state_dim - 1}")
+        self.state_dim = int(state_dim)
+        self.combine = _check_combine(combine)
+        self.activation = first.activation
+        self.names = list(names) if names is not None else [f"sub{i}" for i in range(len(networks))]
+        self.groups = [tuple(int(j) for j in g) for g in states]
+        self.metadata = dict(metadata or {})
+        S, F = len(networks), max(net.feature_dim for net in networks)
+        index = torch.zeros(S, F, dtype=torch.long)
+        kind = torch.zeros(S, F, dtype=torch.long)
+        a, b, floor = torch.zeros(S, F), torch.zeros(S, F), torch.zeros(S, F)
+        for s, net in enumerate(networks):
+            m = net.feature_dim
+            group = torch.tensor(self.groups[s], dtype=torch.long)
+            index[s, :m] = group[net.slot_state]
+            kind[s, :m], a[s, :m], b[s, :m] = net.slot_kind, net.slot_a, net.slot_b
+            floor[s, :m] = net.slot_floor * net.epsilon
+        self.has_angles = bool((kind != 0).any())
+        self.register_buffer("slot_index", index.reshape(-1))
+        self.register_buffer("slot_kind", kind.unsqueeze(1))  # (S, 1, F)
+        self.register_buffer("slot_a", a.unsqueeze(1))
+        self.register_buffer("slot_b", b.unsqueeze(1))
+        # √ε on non-angle slots, 0 elsewhere
+        self.register_buffer("sqrt_floor", floor.sqrt().unsqueeze(1))
+        self.has_floor = bool((floor > 0).any())
+        self.register_buffer("scale", torch.stack([net.scale.detach() for net in networks]).reshape(S, 1))
+        self.register_buffer("delta", torch.stack([net.delta.detach() for net in networks]).reshape(S, 1))
+        self.num_layers = len(first.layers)
+        out_scale = first.output_features ** -0.5
+        with torch.no_grad():
+            for li in range(self.num_layers):
+                out_w = first.layers[li].out_features
+                in_w = F if li == 0 else first.layers[li].in_features
+                weight = torch.zeros(S, in_w, out_w)
+                for s, net in enumerate(networks):
+                    wt = net.layers[li].weight.detach().T.float()
+                    weight[s, :wt.shape[0]] = wt  # zero rows for padded input slots
+                bias = torch.stack([net.layers[li].bias.detach().float() for net in networks])
+                if li == self.num_layers - 1:  # fold the mean over the q outputs into the layer
+                    weight, bias = weight * out_scale, bias * out_scale
+                self.register_buffer(f"weight{li}", weight.contiguous())
+                self.register_buffer(f"bias{li}", bias.unsqueeze(1).contiguous())
+            f_star = torch.zeros(S, 1, F)
+            phi_star = torch.zeros(S, 1, first.output_features)
+            for s, net in enumerate(networks):
+                anchor = net.anchor.unsqueeze(0)
+                fs = net.features(anchor)
+                f_star[s, 0, :fs.shape[1]] = fs[0]
+                phi_star[s, 0] = net.phi(fs)[0]
+            self.register_buffer("f_star", f_star)
+            # the last layer outputs d = (φ − φ*)/√q directly: φ* folded into its bias
+            last = self.num_layers - 1
+            setattr(self, f"bias{last}", getattr(self, f"bias{last}") - phi_star * out_scale)
+
+    @property
+    def num_subsystems(self) -> int:
+        """S, the number of stacked subsystem networks."""
+        return len(self.groups)
+
+    def _features(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """Features ``(S, B, F)`` and their derivatives (broadcastable to it) w.r.t. the states read."""
+        S, F = self.slot_a.shape[0], self.slot_a.shape[2]
+        z = x.to(self.slot_a.dtype).index_select(1, self.slot_index).view(-1, S, F).transpose(0, 1)
+        if not self.has_angles:  # fast path: every slot is affine, df/dz = a
+            return torch.addcmul(self.slot_b, z, self.slot_a), self.slot_a
+        return apply_features(z, self.slot_kind, self.slot_a, self.slot_b)
+
+    def _forward_layers(self, f: Tensor, keep: bool) -> tuple[Tensor, list[Tensor]]:
+        """φ for all subsystems at once; with ``keep`` also the hidden tensors the backward needs
+        (post-activations for tanh, pre-activations for softplus)."""
+        saved = []
+        h = f
+        last = self.num_layers - 1
+        for li in range(self.num_layers):
+            pre = torch.baddbmm(getattr(self, f"bias{li}"), h, getattr(self, f"weight{li}"))
+            if li == last:
+                h = pre
+            elif self.activation == "tanh":
+                h = pre.tanh_()
+                if keep:
+                    saved.append(h)
+            else:
+                if keep:
+                    saved.append(pre)
+                h = nn.functional.softplus(pre)
+        return h, saved
+
+    def _values(self, f: Tensor, phi: Tensor) -> tuple[Tensor, Tensor, Optional[Tensor], Tensor]:
+        """Subsystem values ``(S, B)`` and the pieces their gradient needs: d = (φ − φ*)/√q
+        (the last layer's output: it holds the 1/√q and the −φ*), e = √ε (f − f*) on the floor
+        slots (None without a floor), and √(‖d‖² + ‖e‖² + δ²) (see :mod:`ndclf.neural.model`)."""
+        d = phi
+        q = torch.linalg.vecdot(d, d)
+        e = None
+        if self.has_floor:
+            e = (f - self.f_star) * self.sqrt_floor
+            q = q + torch.linalg.vecdot(e, e)
+        root = torch.sqrt(q + self.delta * self.delta)
+        return self.scale * q / (root + self.delta), d, e, root
+
+    def subsystem_values(self, x: Tensor) -> Tensor:
+        """Vᵢ(zᵢ) for every subsystem, ``(S, batch)``, differentiable by autograd."""
+        _check_states(x, self.state_dim)
+        f, _ = self._features(x)
+        return self._values(f, self._forward_layers(f, keep=False)[0])[0]
+
+    def forward(self, x: Tensor) -> Tensor:
+        """W(x) ``(batch,)`` for full states ``(batch, n)`` (autograd-differentiable)."""
+        return combine_values(self.subsystem_values(x), self.combine)[0]
+
+    def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """``(W(x), ∇W(x))``, shapes ``(batch,)`` and ``(batch, n)``, by a hand-written backward.
+
+        Not tracked by autograd (use ``forward`` with autograd for higher derivatives).
+        """
+        _check_states(x, self.state_dim)
+        with torch.no_grad():
+            f, dfdz = self._features(x)
+            phi, saved = self._forward_layers(f, keep=True)
+            values, d, e, root = self._values(f, phi)
+            coef = self.scale / root  # (S, B): 2·dV/dq, q the squared distance
+            if self.combine == "sum":
+                w = values.sum(0)
+            else:
+                w, weight = combine_values(values, self.combine)
+                coef = coef * weight  # only the maximizing subsystem counts
+            coef = coef.unsqueeze(-1)
+            g = d * coef
+            for li in range(self.num_layers - 1, -1, -1):
+                g = torch.bmm(g, getattr(self, f"weight{li}").transpose(1, 2))
+                if li > 0:
+                    s = saved[li - 1]
+                    if self.activation == "tanh":
+                        g = torch.addcmul(g, g * s, s, value=-1.0)  # g·(1 − h²)
+                    else:
+                        g = g * torch.sigmoid(s)
+            if e is not None:
+                g = torch.addcmul(g, e, coef * self.sqrt_floor)
+            g = g * dfdz  # (S, B, F): derivative w.r.t. each gathered state
+            B = x.shape[0]
+            grad = torch.zeros(B, self.state_dim, dtype=g.dtype, device=g.device)
+            grad.index_add_(1, self.slot_index, g.transpose(0, 1).reshape(B, -1))
+        return w, grad
+
+    def with_combine(self, combine: str) -> "DCLF":
+        """A shallow copy sharing the stacked weights but combining with ``combine``."""
+        other = copy.copy(self)
+        other.combine = _check_combine(combine)
+        return other
+
+
+class GridDCLF:
+    """W on full states from interpolated subsystem :class:`ValueGrid`s (the reference).
+
+    Args:
+        grids: one ValueGrid per subsystem. states: full-state indices of each grid's axes.
+        state_dim: n. combine: ``"sum"`` or ``"max"``. names: subsystem names.
+        dtype: dtype of the returned values (default float32, like :class:`DCLF`).
+
+    Interpolation follows :class:`ValueGrid` (off-box states are clamped to the box).
+    """
+
+    def __init__(self, grids: Sequence[ValueGrid], states: Sequence[Sequence[int]], state_dim: int,
+                 combine: str = "sum", names: Sequence[str] | None = None,
+                 dtype: torch.dtype = torch.float32):
+        if not grids or len(grids) != len(states):
+            raise ValueError(f"need one state-index group per grid, got {len(grids)} grids and "
+                             f"{len(states)} groups")
+        for i, (vg, g) in enumerate(zip(grids, states)):
+            if len(g) != vg.ndim:
+                raise ValueError(f"grid {i} has {vg.ndim} axes but its group {list(g)} has {len(g)}")
+        self.grids = list(grids)
+        self.groups = [tuple(int(j) for j in g) for g in states]
+        self.state_dim = int(state_dim)
+        self.combine = _check_combine(combine)
+        self.names = list(names) if names is not None else [f"sub{i}" for i in range(len(grids))]
+        self.dtype = dtype
+
+    @property
+    def num_subsystems(self) -> int:
+        """S, the number of subsystem grids."""
+        return len(self.grids)
+
+    def subsystem_values(self, x: Tensor) -> Tensor:
+        """Vᵢ(zᵢ) for every subsystem, ``(S, batch)``."""
+        _check_states(x, self.state_dim)
+        return torch.stack([vg(x[:, list(g)]) for vg, g in zip(self.grids, self.groups)]).to(self.dtype)
+
+    def __call__(self, x: Tensor) -> Tensor:
+        """W(x) ``(batch,)``."""
+        return combine_values(self.subsystem_values(x), self.combine)[0]
+
+    def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """``(W(x), ∇W(x))`` with shapes ``(batch,)`` and ``(batch, n)``."""
+        _check_states(x, self.state_dim)
+        pairs = [vg.value_and_grad(x[:, list(g)]) for vg, g in zip(self.grids, self.groups)]
+        values = torch.stack([v for v, _ in pairs]).to(self.dtype)
+        w, weight = combine_values(values, self.combine)
+        grad = torch.zeros(x.shape[0], self.state_dim, dtype=self.dtype, device=x.device)
+        for s, ((_, gr), g) in enumerate(zip(pairs, self.groups)):
+            grad[:, list(g)] += weight[s].unsqueeze(-1) * gr.to(self.dtype)
+        return w, grad
+
+    def with_combine(self, combine: str) -> "GridDCLF":
+        """The same grids combined with ``combine``."""
+        return GridDCLF(self.grids, self.groups, self.state_dim, combine, self.names, self.dtype)
+
+
+# ---------------------------------------------------------------------------- loading
+def read_metadata(directory: str | Path) -> dict:
+    """The ``dclf.json`` of a checkpoint folder; raises FileNotFoundError naming the path."""
+    path = Path(directory) / METADATA_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist (run `ndclf fit CONFIG` first)")
+    return json.loads(path.read_text())
+
+
+def load_network(directory: str | Path, entry: dict) -> SubsystemCLVF:
+    """One subsystem network from its metadata entry and ``<name>.pt`` state dict."""
+    net = SubsystemCLVF.from_architecture(entry["architecture"])
+    state = torch.load(Path(directory) / entry["file"], map_location="cpu", weights_only=True)
+    net.load_state_dict(state)
+    return net.eval()
+
+
+def load_dclf(directory: str | Path, combine: str | None = None) -> DCLF:
+    """The stacked :class:`DCLF` saved by ``ndclf fit`` in ``directory`` (``checkpoints/<system>``).
+
+    Args:
+        directory: folder holding ``dclf.json`` and one ``<subsystem>.pt`` per subsystem.
+        combine: ``"sum"`` or ``"max"`` (default: the one recorded at fit time).
+    """
+    meta = read_metadata(directory)
+    entries = meta["subsystems"]
+    nets = [load_network(directory, e) for e in entries]
+    return DCLF(nets, [e["states"] for e in entries], meta["state_dim"],
+                combine=combine or meta.get("combine", "sum"),
+                names=[e["name"] for e in entries], metadata=meta)
+
+
+def load_grid_dclf(directory: str | Path, grid_dir: str | Path | None = None,
+                   combine: str | None = None) -> GridDCLF:
+    """The grid-backed W for a checkpoint folder: the ValueGrids its networks were fitted to.
+
+    Args:
+        directory: checkpoint folder (its ``dclf.json`` names the subsystems and their states).
+        grid_dir: folder of ``<subsystem>.pt`` grids (default: the one recorded at fit time).
+        combine: ``"sum"`` or ``"max"`` (default: the recorded one).
+    """
+    meta = read_metadata(directory)
+    gdir = Path(grid_dir) if grid_dir is not None else Path(meta["grid_dir"])
+    grids = []
+    for e in meta["subsystems"]:
+        path = gdir / f"{e['name']}.pt"
+        if not path.is_file():
+            raise FileNotFoundError(f"grid {path} does not exist (run `ndclf solve CONFIG`)")
+        grids.append(ValueGrid.load(path))
+    return GridDCLF(grids, [e["states"] for e in meta["subsystems"]], meta["state_dim"],
+                    combine=combine or meta.get("combine", "sum"),
+                    names=[e["name"] for e in meta["subsystems"]])
