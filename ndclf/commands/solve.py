@@ -1,0 +1,120 @@
+"""``ndclf solve CONFIG``: solve the grid CLVF of every subsystem a config names.
+
+Writes ``<output_dir>/grids/<subsystem>.pt`` (a :class:`~ndclf.grid_solver.ValueGrid`) per
+subsystem, ``<output_dir>/grids/full.pt`` when the config has a ``full_grid``, and
+``<output_dir>/solve_report.json`` (one row per grid: converged, residual, iterations, CLF-check
+fraction, wall time), and prints the rows as a table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+
+CHECK_TOL = 1e-2
+
+
+def add_arguments(parser) -> None:
+    """Arguments of ``ndclf solve``."""
+    parser.add_argument("config", help="experiment YAML file")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a config value (e.g. solver.gamma=0.5)")
+    parser.add_argument("--only", action="append", default=None, metavar="NAME",
+                        help="solve only this subsystem (repeatable; 'full' for the full grid)")
+    parser.add_argument("--check-tol", type=float, default=CHECK_TOL,
+                        help="tolerance of the CLF check min_u ∇V·f + γV <= tol (V/s, default "
+                             f"{CHECK_TOL})")
+
+
+def grid_for(system, spec, periodic=None):
+    """The :class:`Grid` of a ``SubsystemGridConfig``: its bounds or the system's state box."""
+    from ndclf.config import ConfigError
+    from ndclf.grid_solver import Grid
+
+    lo = spec.lo if spec.lo is not None else (
+        None if system.state_lo is None else system.state_lo.tolist())
+    hi = spec.hi if spec.hi is not None else (
+        None if system.state_hi is None else system.state_hi.tolist())
+    if lo is None or hi is None:
+        raise ConfigError(f"grid {spec.name!r}: lo/hi are not given and system {system.name!r} has "
+                          f"no state box")
+    try:
+        return Grid(lo=lo, hi=hi, shape=spec.shape,
+                    periodic=list(system.periodic) if periodic is None else periodic)
+    except ValueError as exc:
+        raise ConfigError(f"grid {spec.name!r}: {exc}") from exc
+
+
+def _write_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        json.dump(data, fh, indent=2)
+    os.replace(tmp, path)
+
+
+def solve_one(system, grid, settings, path: Path, check_tol: float) -> dict:
+    """Solve, save to ``path`` and check one grid; returns its report row."""
+    from ndclf.grid_solver import solve_clvf
+    from ndclf.grid_solver.check import clf_check_fraction
+
+    result = solve_clvf(system, grid, settings=settings)
+    result.save(path)
+    check = clf_check_fraction(result, system, tol=check_tol)
+    return {"name": path.stem, "system": system.name, "shape": list(grid.shape),
+            "converged": result.converged, "residual": result.residual,
+            "iterations": result.iterations, "marched_time": result.extras.get("marched_time"),
+            "clf_check_fraction": check["fraction"], "clf_check_worst": check["worst"],
+            "clf_check_tol": check_tol, "scis_level": result.scis_level,
+            "diverged_fraction": result.extras.get("diverged_fraction"),
+            "wall_time": result.wall_time, "path": str(path)}
+
+
+def format_table(rows: list[dict]) -> str:
+    """The report rows as a fixed-width text table."""
+    head = f"{'grid':<16} {'shape':<18} {'conv':<5} {'residual':>9} {'iters':>7} {'CLF ok':>7} {'time s':>8}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['name']:<16} {'x'.join(map(str, r['shape'])):<18} "
+                     f"{'yes' if r['converged'] else 'NO':<5} {r['residual']:>9.2e} "
+                     f"{r['iterations']:>7d} {r['clf_check_fraction']:>7.1%} {r['wall_time']:>8.1f}")
+    return "\n".join(lines)
+
+
+def main(args) -> int:
+    """Solve every subsystem grid of the config; 0 if all converged, 1 otherwise."""
+    from ndclf.config import ConfigError, load_config
+    from ndclf.systems import get_system
+
+    cfg = load_config(args.config, args.overrides)
+    system = get_system(cfg.system)
+    jobs = []
+    for spec in cfg.subsystems:
+        sub = system.subsystem(spec.name)
+        jobs.append((spec.name, sub, grid_for(sub, spec)))
+    if cfg.full_grid is not None:
+        if len(cfg.full_grid.shape) != system.state_dim:
+            raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
+                              f"{len(cfg.full_grid.shape)}")
+        jobs.append(("full", system, grid_for(system, cfg.full_grid)))
+    if args.only:
+        known = [name for name, _, _ in jobs]
+        unknown = sorted(set(args.only) - set(known))
+        if unknown:
+            raise ConfigError(f"--only: unknown grid(s) {', '.join(unknown)}; allowed: "
+                              f"{', '.join(known)}")
+        jobs = [job for job in jobs if job[0] in args.only]
+    if not jobs:
+        raise ConfigError("subsystems: the config names no grid to solve")
+    rows = []
+    for name, sub, grid in jobs:
+        rows.append(solve_one(sub, grid, cfg.solver, cfg.grid_dir / f"{name}.pt", args.check_tol))
+    report = {"experiment": cfg.experiment, "system": cfg.system,
+              "solver": cfg.solver.to_dict(), "grids": rows}
+    _write_json(cfg.output_path / "solve_report.json", report)
+    print(format_table(rows))
+    print(f"report: {cfg.output_path / 'solve_report.json'}")
+    return 0 if all(r["converged"] for r in rows) else 1

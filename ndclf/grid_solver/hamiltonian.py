@@ -1,0 +1,160 @@
+"""The Lax-Friedrichs numerical Hamiltonian of min_u ∇V·f(x, u), with the dynamics on the grid.
+
+For a control-affine system ẋ = f(x) + G(x)u with the box u ∈ [c - r, c + r] the minimum over u
+is analytic (bang-bang per control):
+
+    min_u p·(f + G u) = p·f̃ − Σ_j |Σ_i p_i G̃_ij|,   f̃ = f + G c,   G̃_ij = r_j G_ij.
+
+For a :class:`~ndclf.systems.FiniteControlSystem` it is the minimum over the K rows of its
+control set. The Lax-Friedrichs form used by the march is
+
+    Ĥ(p⁻, p⁺) = H(x, (p⁻ + p⁺)/2) + Σ_i α_i (p⁺_i − p⁻_i)/2,
+
+written with the sign of the backward march V_τ = Ĥ + γV (the dissipation term is α·h/2·V_xx).
+α_i bounds |∂H/∂p_i| = max_u |ẋ_i|: per node ("local") or its grid maximum ("global").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import torch
+
+from ndclf.grid_solver.fields import broadcast_field
+from ndclf.grid_solver.grid import Grid
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class GridDynamics:
+    """The dynamics of one system on one grid, as broadcastable tensors (see module docstring).
+
+    Attributes:
+        kind: ``"affine"`` or ``"finite"``.
+        drift: affine: f̃_i per axis (None where identically zero).
+        gain: affine: gain[j][i] = G̃_ij (None where zero); control columns that are zero are dropped.
+        velocities: finite: velocities[k][i] = f_i(x, u_k).
+        alpha: per axis, the bound max_u |ẋ_i| (tensor broadcastable to the grid, or 0-dim tensor).
+        info: dependency report of the broadcast evaluation.
+    """
+
+    kind: str
+    drift: list[Optional[Tensor]] = field(default_factory=list)
+    gain: list[list[Optional[Tensor]]] = field(default_factory=list)
+    velocities: list[list[Optional[Tensor]]] = field(default_factory=list)
+    alpha: list[Tensor] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+    def hamiltonian(self, p: list[Tensor]) -> Tensor:
+        """min_u p·f(x, u) at every node, for per-axis costates ``p[i]`` of the grid shape."""
+        if self.kind == "affine":
+            H = _dot(p, self.drift)
+            for col in self.gain:
+                s = _dot(p, col)
+                if s is not None:
+                    H = -s.abs() if H is None else H - s.abs()
+            return H if H is not None else torch.zeros_like(p[0])
+        best = None
+        for vel in self.velocities:
+            h = _dot(p, vel)
+            h = torch.zeros_like(p[0]) if h is None else h
+            best = h if best is None else torch.minimum(best, h)
+        return best
+
+    def max_rate(self, spacing: tuple[float, ...]) -> float:
+        """max over nodes of Σ_i α_i / h_i (1/s), which sets the CFL time step."""
+        total = None
+        for a, h in zip(self.alpha, spacing):
+            term = a / h
+            total = term if total is None else total + term
+        return float(total.max())
+
+
+def _dot(p: list[Tensor], coeffs: list[Optional[Tensor]]) -> Optional[Tensor]:
+    out = None
+    for pi, ci in zip(p, coeffs):
+        if ci is None:
+            continue
+        out = pi * ci if out is None else out + pi * ci
+    return out
+
+
+def grid_dynamics(system, grid: Grid, *, dissipation: str = "local", dtype=torch.float64,
+                  device=None) -> GridDynamics:
+    """Evaluate ``system``'s dynamics once on ``grid`` (time-invariant), states kept implicit.
+
+    Args:
+        system: a :class:`~ndclf.systems.ControlAffineSystem` or
+            :class:`~ndclf.systems.FiniteControlSystem` with ``state_dim == grid.ndim``.
+        dissipation: ``"local"`` (α per node) or ``"global"`` (α = its grid maximum per axis).
+    """
+    n = grid.ndim
+    if getattr(system, "state_dim", None) != n:
+        raise ValueError(f"system state_dim = {getattr(system, 'state_dim', None)} does not match "
+                         f"the grid's {n} dimensions")
+    if dissipation not in ("local", "global"):
+        raise ValueError(f"dissipation must be 'local' or 'global', got {dissipation!r}")
+    if hasattr(system, "control_matrix"):
+        lo = system.control_lo.to(torch.float64)
+        hi = system.control_hi.to(torch.float64)
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        m = system.control_dim
+
+        def fn(x: Tensor) -> Tensor:
+            f = system.drift(x)
+            G = system.control_matrix(x)
+            ft = f + (G * centre).sum(-1)
+            Gt = G * half
+            return torch.cat([ft, Gt.transpose(-1, -2).reshape(*x.shape[:-1], m * n)], dim=-1)
+
+        comps, info = broadcast_field(fn, grid, dtype=dtype, device=device)
+        drift = comps[:n]
+        gain = [comps[n + j * n: n + (j + 1) * n] for j in range(m)]
+        gain = [col for col in gain if any(c is not None for c in col)]
+        alpha = []
+        for i in range(n):
+            a = drift[i].abs() if drift[i] is not None else None
+            for col in gain:
+                if col[i] is not None:
+                    a = col[i].abs() if a is None else a + col[i].abs()
+            alpha.append(a if a is not None else torch.zeros((), dtype=dtype, device=device))
+        dyn = GridDynamics("affine", drift=drift, gain=gain, alpha=alpha, info=info)
+    elif hasattr(system, "controls"):
+        U = system.controls.to(torch.float64)
+        K = U.shape[0]
+
+        def fn(x: Tensor) -> Tensor:
+            outs = [system.dynamics(x, u.expand(*x.shape[:-1], U.shape[1])) for u in U]
+            for o in outs:
+                if o.shape != x.shape:
+                    raise ValueError(f"{system.name}: dynamics must return shape {tuple(x.shape)}, "
+                                     f"got {tuple(o.shape)}")
+            return torch.cat(outs, dim=-1)
+
+        comps, info = broadcast_field(fn, grid, dtype=dtype, device=device)
+        velocities = [comps[k * n:(k + 1) * n] for k in range(K)]
+        alpha = []
+        for i in range(n):
+            a = None
+            for vel in velocities:
+                if vel[i] is not None:
+                    a = vel[i].abs() if a is None else torch.maximum(a, vel[i].abs())
+            alpha.append(a if a is not None else torch.zeros((), dtype=dtype, device=device))
+        dyn = GridDynamics("finite", velocities=velocities, alpha=alpha, info=info)
+    else:
+        raise TypeError(f"system must be a ControlAffineSystem or FiniteControlSystem, got "
+                        f"{type(system).__name__}")
+    if dissipation == "global":
+        dyn.alpha = [a.max().reshape(()) for a in dyn.alpha]
+    return dyn
+
+
+def lax_friedrichs(dyn: GridDynamics, p_minus: list[Tensor], p_plus: list[Tensor]) -> Tensor:
+    """Ĥ = H(x, p̄) + Σ_i α_i (p⁺_i − p⁻_i)/2 at every node (see module docstring)."""
+    pbar = [0.5 * (a + b) for a, b in zip(p_minus, p_plus)]
+    H = dyn.hamiltonian(pbar)
+    for a, pm, pp in zip(dyn.alpha, p_minus, p_plus):
+        H = H + 0.5 * a * (pp - pm)
+    return H

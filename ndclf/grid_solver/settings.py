@@ -1,0 +1,140 @@
+"""Settings of the grid CLVF solver (the ``solver:`` section of an experiment config)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Optional
+
+SCHEMES = ("first", "eno2", "weno3", "weno5")
+DISSIPATIONS = ("global", "local")
+DTYPES = ("float32", "float64")
+
+
+@dataclass
+class SolverSettings:
+    """How :func:`ndclf.grid_solver.solve_clvf` marches the CLVF variational inequality.
+
+    Attributes:
+        gamma: decay rate γ of the CLVF in 1/s (>= 0); γ = 0 gives V₀ (SCIS level).
+        scheme: spatial derivative scheme: ``"first"`` (first-order upwind), ``"eno2"``,
+            ``"weno3"`` or ``"weno5"``.
+        rk_order: order of the TVD Runge-Kutta time stepping (1, 2 or 3).
+        cfl: Courant number in (0, 1]; dt = cfl / max_x Σ_i α_i / dx_i.
+        tol: convergence tolerance on max |ΔV|/dt over the cells that have not diverged (1/s·units of V).
+        max_iterations: most time steps (>= 1).
+        max_time: most backward time to march, in s (> 0).
+        max_wall_time: most wall-clock seconds to spend (None: no limit).
+        divergence_threshold: cells whose value exceeds it are frozen (treated as outside the
+            stabilizable region). None: ``divergence_factor`` times the largest target value on the
+            grid.
+        divergence_factor: see ``divergence_threshold`` (> 1).
+        pin_radius: V = g is pinned on cells within this many cell widths of the target's zero set,
+            but only where the grid's one-step check says the zero set can be held (0 disables).
+        dissipation: Lax-Friedrichs dissipation coefficients α_i ≥ max_u |ẋ_i|: ``"local"`` (the
+            bound at each node; what hj_reachability calls global LF, since our bound does not
+            depend on the costate) or ``"global"`` (its grid-wide maximum per axis; more diffusive).
+        dtype: ``"float32"`` or ``"float64"``.
+        device: a torch device string (``"cpu"``, ``"cuda"``, ``"cuda:1"``).
+        compile: fuse the first-order step with ``torch.compile`` when the grid has at least
+            ``compile_min_points`` points (falls back to eager with a warning if compiling fails).
+        compile_min_points: see ``compile``.
+        progress: show a tqdm progress bar.
+        target_weights: per-state weights w of the default target g(x) = ‖diag(w)(x − goal)‖₂
+            (None: all ones).
+        scis: also run the γ = 0 pass and record its minimum m (the SCIS level) in the result.
+        check_interval: test convergence every this many steps (>= 1).
+    """
+
+    gamma: float = 1.0
+    scheme: str = "weno5"
+    rk_order: int = 3
+    cfl: float = 0.75
+    tol: float = 1e-3
+    max_iterations: int = 100_000
+    max_time: float = 100.0
+    max_wall_time: Optional[float] = None
+    divergence_threshold: Optional[float] = None
+    divergence_factor: float = 50.0
+    pin_radius: float = 1.5
+    dissipation: str = "local"
+    dtype: str = "float64"
+    device: str = "cpu"
+    compile: bool = True
+    compile_min_points: int = 200_000
+    progress: bool = True
+    target_weights: Optional[list[float]] = None
+    scis: bool = False
+    check_interval: int = 10
+
+    def validate(self) -> "SolverSettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+
+        def number(name: str, lo: float, hi: float = math.inf, lo_open=False, hi_open=False,
+                   allow_none=False):
+            v = getattr(self, name)
+            if v is None and allow_none:
+                return
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+                raise ValueError(f"{name} must be a number, got {v!r}")
+            bad_lo = v <= lo if lo_open else v < lo
+            bad_hi = v >= hi if hi_open else v > hi
+            if bad_lo or bad_hi:
+                left = "(" if lo_open else "["
+                right = ")" if hi_open or hi == math.inf else "]"
+                raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {v!r}")
+
+        def choice(name: str, allowed):
+            v = getattr(self, name)
+            if v not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {v!r}")
+
+        number("gamma", 0.0)
+        if not math.isfinite(self.gamma):
+            raise ValueError(f"gamma must be finite, got {self.gamma!r}")
+        choice("scheme", SCHEMES)
+        choice("rk_order", (1, 2, 3))
+        number("cfl", 0.0, 1.0, lo_open=True)
+        number("tol", 0.0, lo_open=True)
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
+                or self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        number("max_time", 0.0, lo_open=True)
+        number("max_wall_time", 0.0, lo_open=True, allow_none=True)
+        number("divergence_threshold", 0.0, lo_open=True, allow_none=True)
+        number("divergence_factor", 1.0, lo_open=True)
+        number("pin_radius", 0.0)
+        choice("dissipation", DISSIPATIONS)
+        choice("dtype", DTYPES)
+        if not isinstance(self.device, str) or not self.device:
+            raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
+                             f"got {self.device!r}")
+        for name in ("compile", "progress", "scis"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("compile_min_points", "check_interval"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "compile_min_points" else 1):
+                raise ValueError(f"{name} must be an integer >= "
+                                 f"{0 if name == 'compile_min_points' else 1}, got {v!r}")
+        if self.target_weights is not None:
+            w = list(self.target_weights)
+            if not w or any(isinstance(x, bool) or not isinstance(x, (int, float))
+                            or not math.isfinite(x) or x < 0 for x in w) or not any(x > 0 for x in w):
+                raise ValueError(f"target_weights must be a list of finite numbers >= 0 (not all 0), "
+                                 f"got {self.target_weights!r}")
+        return self
+
+    def replace(self, **overrides) -> "SolverSettings":
+        """A validated copy with some fields changed; unknown names raise ValueError."""
+        fields = asdict(self)
+        unknown = sorted(set(overrides) - set(fields))
+        if unknown:
+            raise ValueError(f"unknown solver setting(s) {', '.join(unknown)}; allowed: "
+                             f"{', '.join(fields)}")
+        fields.update(overrides)
+        return SolverSettings(**fields).validate()
+
+    def to_dict(self) -> dict:
+        """JSON-serializable copy of the fields."""
+        return asdict(self)
