@@ -5,7 +5,13 @@ system: dubins
 subsystems:                       # the paper's decomposition (x1, θ), (x2, θ); bounds = state box
   - {name: x1_theta, shape: [101, 72]}
   - {name: x2_theta, shape: [101, 72]}
-full_grid: {name: full, shape: [61, 61, 48]}   # the 3D CLVF that `rl.shaping: clvf` compares against
+full_grid:                        # the 3D CLVF that `rl.shaping: clvf` compares against
+  name: full
+  shape: [61, 61, 48]
+  # The car cannot stop: the smallest control-invariant set around the goal is the circle of the
+  # minimum turning radius R = v / u_max = 4/π m (a curve of curvature <= 1/R cannot stay inside a
+  # smaller disk), so the full CLVF targets g = max(‖p‖ − R, 0).
+  solver: {target_offset: 1.2732395447351628}
 solver:
   gamma: 0.2                      # CLVF decay rate, 1/s
   scheme: weno5

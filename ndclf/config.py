@@ -197,13 +197,16 @@ class SubsystemGridConfig:
     """The grid for one subsystem of the system's declared decomposition.
 
     ``name`` is a declared subsystem name; ``lo``/``hi`` default to the system's state box on
-    those states (periodic axes from the system); ``shape`` is nodes per axis.
+    those states (periodic axes from the system); ``shape`` is nodes per axis; ``solver``
+    overrides fields of the experiment's ``solver:`` section for this grid only (for example
+    ``{target_weights: [...], target_offset: 1.27}``).
     """
 
     name: str
     shape: list[int]
     lo: Optional[list[float]] = None
     hi: Optional[list[float]] = None
+    solver: Optional[dict] = None
 
 
 def _section_types():
@@ -239,10 +242,21 @@ class ExperimentConfig:
         """Folder of the fitted networks (default ``checkpoints/<system>``)."""
         return Path(self.checkpoint_dir or os.path.join("checkpoints", self.system))
 
+    def solver_for(self, grid: SubsystemGridConfig):
+        """The solver settings of one grid: the ``solver:`` section with the grid's overrides."""
+        return self.solver.replace(**grid.solver) if grid.solver else self.solver
+
     @property
     def grid_dir(self) -> Path:
         """Folder of the solved subsystem grids (``<output_dir>/grids``)."""
         return self.output_path / "grids"
+
+
+def _check_solver_overrides(cfg: ExperimentConfig, grid: SubsystemGridConfig, where: str) -> None:
+    try:
+        cfg.solver_for(grid)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
 
 
 def _build_experiment(data: dict, where: str) -> ExperimentConfig:
@@ -270,10 +284,12 @@ def _build_experiment(data: dict, where: str) -> ExperimentConfig:
             if val is not None and len(val) != k:
                 raise ConfigError(f"{where}.subsystems[{i}].{key}: needs {k} entries (one per "
                                   f"state of {sub.name}), got {len(val)}")
+        _check_solver_overrides(cfg, sub, f"{where}.subsystems[{i}].solver")
         if any(n < 3 for n in sub.shape):
             raise ConfigError(f"{where}.subsystems[{i}].shape: every entry must be >= 3, "
                               f"got {sub.shape}")
     if cfg.full_grid is not None:
+        _check_solver_overrides(cfg, cfg.full_grid, f"{where}.full_grid.solver")
         n = system.state_dim
         for key in ("shape", "lo", "hi"):
             val = getattr(cfg.full_grid, key)

@@ -59,3 +59,17 @@ def test_overrides_parse_yaml_values():
     assert (cfg.inner.lr, cfg.steps, cfg.inner.layers, cfg.algo) == (0.5, 20, [8, 8], "ppo")
     with pytest.raises(ConfigError, match="must look like section.key=value"):
         apply_overrides({}, ["steps"])
+
+
+def test_experiment_config_per_grid_solver_overrides():
+    from ndclf.config import load_config
+
+    cfg = load_config("configs/dubins.yaml")
+    full = cfg.solver_for(cfg.full_grid)
+    assert full.target_offset == pytest.approx(4 / 3.141592653589793)
+    assert cfg.solver_for(cfg.subsystems[0]).target_offset == 0.0  # the subsystems hold |x1| = 0
+    assert full.gamma == cfg.solver.gamma
+    with pytest.raises(ConfigError, match=r"full_grid.solver: .*unknown solver setting"):
+        load_config("configs/dubins.yaml", ["full_grid.solver.bogus=1"])
+    with pytest.raises(ConfigError, match=r"subsystems\[0\].name: 'x3' is not a subsystem"):
+        load_config("configs/dubins.yaml", ["subsystems=[{name: x3, shape: [5, 5]}]"])

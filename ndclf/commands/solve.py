@@ -94,14 +94,14 @@ def main(args) -> int:
     jobs = []
     for spec in cfg.subsystems:
         sub = system.subsystem(spec.name)
-        jobs.append((spec.name, sub, grid_for(sub, spec)))
+        jobs.append((spec.name, sub, grid_for(sub, spec), cfg.solver_for(spec)))
     if cfg.full_grid is not None:
         if len(cfg.full_grid.shape) != system.state_dim:
             raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
                               f"{len(cfg.full_grid.shape)}")
-        jobs.append(("full", system, grid_for(system, cfg.full_grid)))
+        jobs.append(("full", system, grid_for(system, cfg.full_grid), cfg.solver_for(cfg.full_grid)))
     if args.only:
-        known = [name for name, _, _ in jobs]
+        known = [job[0] for job in jobs]
         unknown = sorted(set(args.only) - set(known))
         if unknown:
             raise ConfigError(f"--only: unknown grid(s) {', '.join(unknown)}; allowed: "
@@ -110,8 +110,13 @@ def main(args) -> int:
     if not jobs:
         raise ConfigError("subsystems: the config names no grid to solve")
     rows = []
-    for name, sub, grid in jobs:
-        rows.append(solve_one(sub, grid, cfg.solver, cfg.grid_dir / f"{name}.pt", args.check_tol))
+    for name, sub, grid, settings in jobs:
+        rows.append(solve_one(sub, grid, settings, cfg.grid_dir / f"{name}.pt", args.check_tol))
+    report_path = cfg.output_path / "solve_report.json"
+    solved = {r["name"] for r in rows}
+    if args.only and report_path.is_file():  # keep the rows of grids this call did not solve
+        previous = json.loads(report_path.read_text()).get("grids", [])
+        rows = [r for r in previous if r.get("name") not in solved] + rows
     report = {"experiment": cfg.experiment, "system": cfg.system,
               "solver": cfg.solver.to_dict(), "grids": rows}
     _write_json(cfg.output_path / "solve_report.json", report)

@@ -181,6 +181,11 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                      divergence_threshold=threshold, extras=extras)
 
 
+def _offset_target(target: Callable[[Tensor], Tensor], offset: float) -> Callable[[Tensor], Tensor]:
+    """g ← max(g − offset, 0) as a callable."""
+    return lambda x: (target(x) - offset).clamp_min(0)
+
+
 def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
                target: Optional[Callable[[Tensor], Tensor]] = None,
                settings: Optional[SolverSettings] = None, **overrides) -> ValueGrid:
@@ -215,6 +220,8 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
         if not callable(target):
             raise TypeError("target must be a callable (batch, n) -> (batch,)")
         g = target_on_grid(target, grid, dtype, device)
+    if settings.target_offset > 0:
+        target, g = _offset_target(target, settings.target_offset), (g - settings.target_offset).clamp_min(0)
     dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
     scis_level = None
     if settings.scis and settings.gamma > 0:

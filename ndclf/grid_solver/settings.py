@@ -42,6 +42,9 @@ class SolverSettings:
         progress: show a tqdm progress bar.
         target_weights: per-state weights w of the default target g(x) = ‖diag(w)(x − goal)‖₂
             (None: all ones).
+        target_offset: m >= 0 subtracted from the target, g ← max(g − m, 0): for a system that
+            cannot stop at the goal (the constant-speed Dubins car) the CLVF is finite only for a
+            target whose zero set is control-invariant, e.g. g − m with m the SCIS level.
         scis: also run the γ = 0 pass and record its minimum m (the SCIS level) in the result.
         check_interval: test convergence every this many steps (>= 1).
     """
@@ -64,6 +67,7 @@ class SolverSettings:
     compile_min_points: int = 200_000
     progress: bool = True
     target_weights: Optional[list[float]] = None
+    target_offset: float = 0.0
     scis: bool = False
     check_interval: int = 10
 
@@ -104,6 +108,9 @@ class SolverSettings:
         number("divergence_threshold", 0.0, lo_open=True, allow_none=True)
         number("divergence_factor", 1.0, lo_open=True)
         number("pin_radius", 0.0)
+        number("target_offset", 0.0)
+        if not math.isfinite(self.target_offset):
+            raise ValueError(f"target_offset must be finite, got {self.target_offset!r}")
         choice("dissipation", DISSIPATIONS)
         choice("dtype", DTYPES)
         if not isinstance(self.device, str) or not self.device:

@@ -242,3 +242,19 @@ def test_everything_diverging_is_not_converged(fast):
         c = solve_clvf(sys_, Grid([-math.pi], [math.pi], [32], [True]), gamma=1.0,
                        target_weights=[1.0], scheme="first", rk_order=1, **fast)
     assert not c.converged and c.extras["diverged_fraction"] == 1.0
+
+
+def test_target_offset_shifts_the_closed_form(fast):
+    """g = max(|x| − m, 0): V is 0 on |x| <= m and the closed form of |x| − m beyond."""
+    m, a, gamma = 0.5, 1.0, 1.0
+    grid = Grid([-3.0], [3.0], [241])
+    c = solve_clvf(integrator(a), grid, gamma=gamma, scheme="weno5", rk_order=3,
+                   target_offset=m, **fast)
+    assert c.converged
+    x = grid.axis(0)
+    expected = torch.where(x.abs() <= m, torch.zeros_like(x),
+                           closed_form(x.abs() - m, a, gamma))
+    keep = x.abs() <= 2.5
+    assert float((c.values - expected)[keep].abs().max()) < 5e-3
+    with pytest.raises(ValueError, match="target_offset"):
+        solve_clvf(integrator(a), grid, gamma=gamma, target_offset=-1.0, **fast)
