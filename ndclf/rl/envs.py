@@ -334,7 +334,13 @@ class ControlTask:
     def integrate(self, x: Tensor, u: Tensor) -> Tensor:
         """One RK4 step of ``dt`` with ``u`` held, periodic axes wrapped: ``(..., n)``."""
         t = self._tensors(x)
-        nxt = rk4_step(self.dynamics, x, u, float(self.settings.dt))
+        dynamics = self.dynamics
+        if self.system.constant_control_matrix:
+            # G u is the same at every RK stage: evaluate it once (G at one state suffices)
+            G = self.system.control_matrix(x.reshape(-1, x.shape[-1])[:1])[0]  # (n, m)
+            control_term = torch.einsum("nm,...m->...n", G, u)
+            dynamics = lambda state, _u: self.system.drift(state) + control_term  # noqa: E731
+        nxt = rk4_step(dynamics, x, u, float(self.settings.dt))
         if any(self.system.periodic):
             nxt = wrap_periodic(nxt, t["periodic"], t["state_lo"], t["state_hi"])
         return nxt

@@ -67,6 +67,8 @@ class ControlAffineSystem:
         periodic: which state axes are angles (length n, default none).
         goal: the goal state (length n, default the origin).
         decomposition: the declared subsystems (``SubsystemSpec`` list, optional).
+        constant_control_matrix: a promise that G does not depend on x (the drone, the Dubins
+            car), which lets integrators evaluate G u once per step instead of once per stage.
     """
 
     def __init__(
@@ -86,6 +88,7 @@ class ControlAffineSystem:
         periodic: Optional[Sequence[bool]] = None,
         goal: Optional[Sequence[float]] = None,
         decomposition: Optional[Sequence[SubsystemSpec]] = None,
+        constant_control_matrix: bool = False,
     ):
         if not isinstance(state_dim, int) or state_dim < 1:
             raise ValueError(f"state_dim must be a positive integer, got {state_dim!r}")
@@ -134,6 +137,7 @@ class ControlAffineSystem:
             _as_float_list("goal", goal, state_dim) if goal is not None else [0.0] * state_dim,
             dtype=torch.float64)
         self.decomposition = tuple(decomposition) if decomposition is not None else ()
+        self.constant_control_matrix = bool(constant_control_matrix)
         for spec in self.decomposition:
             for i in spec.states:
                 if not 0 <= i < state_dim:
@@ -292,7 +296,8 @@ class ControlAffineSystem:
             state_names=[self.state_names[i] for i in idx],
             control_names=[self.control_names[j] for j in cidx],
             state_lo=pick(self.state_lo), state_hi=pick(self.state_hi),
-            periodic=[self.periodic[i] for i in idx], goal=self.goal[list(idx)].tolist())
+            periodic=[self.periodic[i] for i in idx], goal=self.goal[list(idx)].tolist(),
+            constant_control_matrix=self.constant_control_matrix)
 
     def _used_controls(self, idx: tuple[int, ...], samples: int = 64) -> tuple[int, ...]:
         x = self.sample_states(samples, generator=torch.Generator().manual_seed(0))

@@ -83,6 +83,7 @@ def drone(gravity: float = GRAVITY, k_t: float = K_T, p0: float = P0, p1: float 
         name="drone", state_names=STATE_NAMES,
         control_names=["pitch_command", "roll_command", "thrust"],
         state_lo=STATE_LO, state_hi=STATE_HI,
+        constant_control_matrix=True,
         decomposition=[SubsystemSpec("x_vx_thx_wx", (0, 3, 6, 8), (0,)),
                        SubsystemSpec("y_vy_thy_wy", (1, 4, 7, 9), (1,)),
                        SubsystemSpec("z_vz", (2, 5), (2,))])

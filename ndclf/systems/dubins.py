@@ -51,5 +51,6 @@ def dubins_car(speed: float = SPEED, max_turn_rate: float = MAX_TURN_RATE) -> Co
         state_lo=[-POSITION_BOUND, -POSITION_BOUND, -math.pi],
         state_hi=[POSITION_BOUND, POSITION_BOUND, math.pi],
         periodic=[False, False, True],
+        constant_control_matrix=True,
         decomposition=[SubsystemSpec("x1_theta", (0, 2), (0,)),
                        SubsystemSpec("x2_theta", (1, 2), (0,))])

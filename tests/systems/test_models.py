@@ -114,3 +114,13 @@ def test_lunar_lander_rejects_bad_params():
                             side_ang_accel=-1.0, damping=0.0)
     with pytest.raises(ValueError, match="params.main_accel"):
         lunar_lander(bad)
+
+
+@pytest.mark.parametrize("name", ["dubins", "drone"])
+def test_constant_control_matrix_promise_holds(name):
+    system = get_system(name)
+    assert system.constant_control_matrix
+    x = system.sample_states(64, generator=torch.Generator().manual_seed(3))
+    G = system.control_matrix(x)
+    assert torch.equal(G, G[:1].expand_as(G))
+    assert not get_system("lunar_lander").constant_control_matrix  # G depends on θ there
