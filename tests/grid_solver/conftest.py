@@ -1,3 +1,5 @@
+"""Fixtures of the grid-solver tests (helpers live in solver_helpers.py)."""
+
 import sys
 from pathlib import Path
 
@@ -6,23 +8,6 @@ import torch
 
 torch.set_num_threads(1)
 sys.path.insert(0, str(Path(__file__).parent))
-
-
-def integrator(a: float = 1.0, dim: int = 1, periodic=None):
-    """ẋ_i = u_i, |u_i| <= a_i: the closed-form test system of facts.md §2."""
-    from ndclf.systems import ControlAffineSystem
-    a_list = [a] * dim if isinstance(a, (int, float)) else list(a)
-    return ControlAffineSystem(
-        state_dim=dim, control_dim=dim, drift=lambda x: torch.zeros_like(x),
-        control_matrix=lambda x: torch.diag_embed(torch.ones_like(x)),
-        control_lo=[-v for v in a_list], control_hi=a_list, name=f"integrator{dim}d",
-        periodic=periodic)
-
-
-def closed_form(x: torch.Tensor, a: float, gamma: float) -> torch.Tensor:
-    """V(x) = |x| for |x| <= a/γ, (a/γ) exp(γ|x|/a − 1) beyond (facts.md §2)."""
-    r = x.abs()
-    return torch.where(r <= a / gamma, r, (a / gamma) * torch.exp(gamma * r / a - 1.0))
 
 
 @pytest.fixture

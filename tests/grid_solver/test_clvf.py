@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import closed_form, integrator
+from solver_helpers import closed_form, integrator
 from ndclf.grid_solver import Grid, SolverSettings, solve_clvf
 from ndclf.grid_solver.check import clf_check_fraction
 from ndclf.grid_solver.clvf import make_step

@@ -6,7 +6,7 @@ from ndclf.grid_solver import Grid, ValueGrid
 from ndclf.neural.check import decrease_check, sample_full_states
 from ndclf.neural.dclf import GridDCLF
 
-from conftest import integrator
+from neural_helpers import integrator
 
 
 def _abs_grid(box=1.0, n=201, gamma=0.5):

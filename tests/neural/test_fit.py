@@ -10,7 +10,7 @@ from ndclf.neural.fit import (build_network, choose_anchor, fit_subsystem, kink_
                               make_targets, max_floor_weight, sample_box, value_cap)
 from ndclf.neural.settings import FitSettings
 
-from conftest import closed_form, closed_form_grid, integrator
+from neural_helpers import closed_form, closed_form_grid, integrator
 
 
 def test_kink_weights_zero_at_a_v_kink_one_on_smooth_parts():
