@@ -10,8 +10,9 @@ Rule: the *band* is every node within ``radius`` cells (Euclidean distance in in
 nodes where g attains its grid minimum (the *minimum set*).
   * A node of the minimum set is *holdable* if a one-step check says the system can stay on the
     set: some test control u (every control at its lower bound, centre or upper bound for a
-    control-affine system, every row of a finite control set) keeps g(x + τ ẋ(x, u)) at the minimum, with τ moving at most half a
-    cell. (A node merely *moving towards* the set does not count: the Dubins car crossing x₁ = 0 at
+    control-affine system, plus the clipped least-squares equilibrium control; every row of a
+    finite control set) keeps g(x + τ ẋ(x, u)) at the minimum, with τ moving at most half a cell.
+    (A node merely *moving towards* the set does not count: the Dubins car crossing x₁ = 0 at
     θ = 0 overshoots.)
   * If the minimum set is point-like (it fits in one grid cell) and holdable (an equilibrium), the
     whole band is pinned; if it is point-like and not holdable (a system that cannot stop there),
@@ -65,6 +66,20 @@ def _test_controls(system) -> Tensor:
     return torch.tensor(list(itertools.product(*levels)), dtype=torch.float64)
 
 
+def _equilibrium_controls(system, x: Tensor):
+    """Per node, the box control closest (least squares, then clipped) to holding ẋ = 0.
+
+    Catches equilibria whose control is neither a bound nor the centre of the box (the drone's
+    hover thrust g/k_T). ``None`` for a system without a control matrix (finite control sets).
+    """
+    if not hasattr(system, "control_matrix"):
+        return None
+    G = system.control_matrix(x).to(torch.float64)
+    f = system.drift(x).to(torch.float64)
+    u = torch.linalg.lstsq(G, -f.unsqueeze(-1)).solution.squeeze(-1)
+    return system.clip_control(u)
+
+
 def pin_mask(system, grid: Grid, g_values: Tensor, target: Target, radius: float) -> tuple[Tensor, dict]:
     """Boolean tensor of ``grid.shape`` (on the device of ``g_values``): the nodes to pin.
 
@@ -91,6 +106,9 @@ def pin_mask(system, grid: Grid, g_values: Tensor, target: Target, radius: float
     x = torch.stack([axes[k][idx[:, k]] for k in range(grid.ndim)], dim=1)
     U = _test_controls(system)
     vel = torch.stack([system.dynamics(x, u.expand(x.shape[0], U.shape[1])) for u in U])
+    u_eq = _equilibrium_controls(system, x)
+    if u_eq is not None:
+        vel = torch.cat([vel, system.dynamics(x, u_eq).unsqueeze(0)])
     speed = float(vel.abs().amax()) + 1e-300
     tau = 0.5 * min(grid.spacing) / speed
     g1 = torch.stack([target(x + tau * v).to(torch.float64) for v in vel]).amin(0)
