@@ -1,0 +1,259 @@
+"""``ndclf bench rl``: SAC update throughput against Stable-Baselines3, and the shaping overhead.
+
+Measured in one process, one thread, at the Dubins SAC config (obs 4, action 1, 2×256 MLPs,
+batch 256, replay 1e4, uniform sampling):
+
+* ``ndclf``: one update = sample a batch from TorchRL's ``ReplayBuffer`` + :class:`SACAgent`
+  update (critics, actor, α, soft targets);
+* ``torchrl``: the same sampling + ``torchrl.objectives.SACLoss`` + Adam + ``SoftUpdate``;
+* ``sb3`` (anchor; optional, ``pip install --no-deps stable-baselines3``):
+  ``SAC.train(gradient_steps=N)`` with the same sizes.
+
+Shaping overhead: per training frame (``num_envs`` env copies, one update per frame), the time
+the ``DCLFShaping`` transform adds to an env step against the time of the whole training step
+(env step + update). W is the fitted DCLF of ``--checkpoint`` when present, else a stand-in of the
+same shape (two 2→64→64→1 networks).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+
+def add_arguments(parser) -> None:
+    """Arguments of ``ndclf bench rl``."""
+    parser.add_argument("--updates", type=int, default=100,
+                        help="updates per timing (each variant timed --repeats times, in turn)")
+    parser.add_argument("--warmup", type=int, default=20, help="untimed updates first")
+    parser.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--num-envs", type=int, default=1,
+                        help="env copies per training frame batch for the shaping overhead")
+    parser.add_argument("--checkpoint", default="checkpoints/dubins",
+                        help="DCLF checkpoint folder for the shaping overhead")
+    parser.add_argument("--repeats", type=int, default=5, help="best of this many timings")
+
+
+def _best(fn, n: int, repeats: int) -> float:
+    """Best seconds per call of ``fn`` over ``repeats`` timings of ``n`` calls."""
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t) / n)
+    return best
+
+
+def _replay(obs_dim, act_dim, size=10_000):
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
+
+    def make(batch_size):
+        rb = ReplayBuffer(storage=LazyTensorStorage(size), sampler=RandomSampler(),
+                          batch_size=batch_size)
+        td = TensorDict(observation=torch.randn(size, obs_dim),
+                        action=torch.rand(size, act_dim) * 2 - 1, batch_size=[size])
+        td["next"] = TensorDict(observation=torch.randn(size, obs_dim),
+                                reward=torch.randn(size, 1),
+                                terminated=torch.rand(size, 1) < 0.01, batch_size=[size])
+        rb.extend(td)
+        return rb
+    return make
+
+
+def make_ndclf(args, obs_dim=4, act_dim=1):
+    """A function doing one ndclf SAC update (with replay sampling), warmed up."""
+    from ndclf.rl.sac import SACAgent
+    from ndclf.rl.settings import SACSettings
+
+    rb = _replay(obs_dim, act_dim)(args.batch_size)
+    agent = SACAgent(obs_dim, act_dim, SACSettings(hidden=list(args.hidden),
+                                                   batch_size=args.batch_size), 0.99)
+
+    def step():
+        s = rb.sample()
+        agent.update({"observation": s["observation"], "action": s["action"],
+                      "reward": s["next", "reward"], "next_observation": s["next", "observation"],
+                      "terminated": s["next", "terminated"]})
+    for _ in range(args.warmup):
+        step()
+    return step
+
+
+def make_torchrl(args, obs_dim=4, act_dim=1):
+    """A function doing one update of TorchRL's SACLoss + Adam + SoftUpdate, warmed up."""
+    import torch
+    from tensordict.nn import TensorDictModule
+    from torch import nn
+    from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+    from torchrl.objectives import SACLoss, SoftUpdate
+
+    from ndclf.rl.networks import TanhGaussianActor, mlp
+
+    class Q(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = mlp(obs_dim + act_dim, args.hidden, 1)
+
+        def forward(self, o, a):
+            return self.net(torch.cat([o, a], -1))
+
+    actor = ProbabilisticActor(
+        TensorDictModule(TanhGaussianActor(obs_dim, act_dim, args.hidden),
+                         in_keys=["observation"], out_keys=["loc", "scale"]),
+        in_keys=["loc", "scale"], distribution_class=TanhNormal)
+    loss = SACLoss(actor, ValueOperator(Q(), in_keys=["observation", "action"]),
+                   num_qvalue_nets=2, loss_function="l2", target_entropy=-float(act_dim))
+    loss.make_value_estimator(gamma=0.99)
+    updater = SoftUpdate(loss, tau=0.005)
+    opt = torch.optim.Adam(loss.parameters(), lr=3e-4)
+    rb = _replay(obs_dim, act_dim)(args.batch_size)
+
+    def step():
+        out = loss(rb.sample())
+        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        opt.zero_grad()
+        total.backward()
+        opt.step()
+        updater.step()
+    for _ in range(args.warmup):
+        step()
+    return step
+
+
+def make_sb3(args, obs_dim=4, act_dim=1):
+    """A function doing one SB3 SAC gradient step, warmed up; None when SB3 is not installed."""
+    try:
+        import gymnasium as gym
+        import numpy as np
+        from stable_baselines3 import SAC
+        from stable_baselines3.common.logger import configure
+    except ImportError:
+        return None
+
+    class Dummy(gym.Env):
+        observation_space = gym.spaces.Box(-10, 10, (obs_dim,), dtype=np.float32)
+        action_space = gym.spaces.Box(-1, 1, (act_dim,), dtype=np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros(obs_dim, np.float32), {}
+
+        def step(self, a):
+            return np.zeros(obs_dim, np.float32), 0.0, False, False, {}
+
+    model = SAC("MlpPolicy", Dummy(), buffer_size=10_000, batch_size=args.batch_size,
+                learning_starts=0, policy_kwargs={"net_arch": list(args.hidden)}, device="cpu",
+                seed=0)
+    model.set_logger(configure(None, []))
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        o = rng.standard_normal((1, obs_dim)).astype(np.float32)
+        model.replay_buffer.add(o, o + 0.01, rng.uniform(-1, 1, (1, act_dim)).astype(np.float32),
+                                np.array([rng.standard_normal()]), np.array([False]), [{}])
+    model.train(gradient_steps=args.warmup, batch_size=args.batch_size)
+    return lambda: model.train(gradient_steps=1, batch_size=args.batch_size)
+
+
+def interleaved_best(fns: dict, n: int, repeats: int) -> dict:
+    """Best seconds per call of each function, timing them in turn ``repeats`` times (A B C A B
+    C …) so that a load change on a shared machine hits every variant alike."""
+    best = {k: float("inf") for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            best[k] = min(best[k], _best(fn, n, 1))
+    return best
+
+
+def bench_shaping(args, update_seconds: float) -> dict:
+    """Per-frame cost of the shaping transform against the whole training step."""
+    import torch
+    from torchrl.envs import TransformedEnv
+    from torchrl.envs.utils import step_mdp
+
+    from ndclf.rl.envs import make_env
+    from ndclf.rl.shaping import DCLFShaping
+
+    source = "stand-in (2 × 2→64→64→1)"
+    W = None
+    if (Path(args.checkpoint) / "dclf.json").is_file():
+        try:
+            from ndclf.neural import load_dclf
+            W = load_dclf(args.checkpoint)
+            source = f"fitted DCLF {args.checkpoint}"
+        except Exception as exc:  # noqa: BLE001 - a broken checkpoint falls back to the stand-in
+            source += f" (could not load {args.checkpoint}: {exc})"
+    if W is None:
+        from ndclf.rl.networks import mlp
+        nets = [mlp(2, [64, 64], 1) for _ in range(2)]
+
+        def W(x):
+            return nets[0](x[:, [0, 2]]).squeeze(-1) + nets[1](x[:, [1, 2]]).squeeze(-1)
+
+    n = args.num_envs
+    plain = make_env("dubins", n, seed=0)
+    shaped = TransformedEnv(make_env("dubins", n, seed=0), DCLFShaping(W, beta=1.0))
+
+    def stepper(env):
+        state = {"td": env.reset()}
+        action = torch.zeros(n, 1)
+
+        def step():
+            td = state["td"]
+            td.set("action", action)
+            state["td"] = step_mdp(env.step(td))
+        return step
+    reps = max(args.updates, 300)
+    from tensordict import TensorDict
+    x = torch.randn(n, 3)
+    root = TensorDict(state=x, W=torch.zeros(n, 1), batch_size=[n])
+    nxt = TensorDict(state=x, reward=torch.zeros(n, 1),
+                     terminated=torch.zeros(n, 1, dtype=torch.bool), batch_size=[n])
+    transform = DCLFShaping(W)
+    best = interleaved_best({"plain": stepper(plain), "shaped": stepper(shaped),
+                             "transform": lambda: transform._step(root, nxt)}, reps, args.repeats)
+    t_plain, t_shaped, t_w = best["plain"], best["shaped"], best["transform"]
+    # one update per frame: a batched step of n frames is followed by n updates
+    step_total = t_shaped + n * update_seconds
+    return {"source": source, "env_step_plain": t_plain, "env_step_shaped": t_shaped,
+            "transform_step": t_w, "train_step": step_total,
+            "overhead_fraction": max(t_shaped - t_plain, 0.0) / step_total,
+            "transform_fraction": t_w / step_total}
+
+
+def main(args) -> int:
+    """Entry point of ``ndclf bench rl``: prints the figures and ratios."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    print(f"SAC update throughput, Dubins config: obs 4, action 1, hidden {args.hidden}, "
+          f"batch {args.batch_size}, 1 thread")
+    fns = {"ndclf": make_ndclf(args), "torchrl": make_torchrl(args)}
+    sb3 = make_sb3(args)
+    torch.set_num_threads(1)  # SB3 may change it
+    if sb3 is not None:
+        fns["sb3"] = sb3
+    best = interleaved_best(fns, args.updates, args.repeats)
+    t_ours, t_trl, t_sb3 = best["ndclf"], best["torchrl"], best.get("sb3")
+    print(f"  ndclf fused SAC     : {1 / t_ours:8.1f} updates/s  ({t_ours * 1e3:.2f} ms)")
+    print(f"  torchrl SACLoss     : {1 / t_trl:8.1f} updates/s  ({t_trl * 1e3:.2f} ms)  "
+          f"ndclf/torchrl = {t_trl / t_ours:.2f}x")
+    if t_sb3 is None:
+        print("  stable-baselines3   : not installed (pip install --no-deps stable-baselines3)")
+    else:
+        ratio = t_sb3 / t_ours
+        print(f"  stable-baselines3   : {1 / t_sb3:8.1f} updates/s  ({t_sb3 * 1e3:.2f} ms)  "
+              f"ndclf/SB3 = {ratio:.2f}x  (target >= 1.5x: {'met' if ratio >= 1.5 else 'NOT met'})")
+    sh = bench_shaping(args, t_ours)
+    print(f"Shaping overhead, W = {sh['source']}, {args.num_envs} env(s), 1 update per frame:")
+    print(f"  env step plain {sh['env_step_plain'] * 1e6:.0f} us, shaped "
+          f"{sh['env_step_shaped'] * 1e6:.0f} us, transform alone {sh['transform_step'] * 1e6:.0f}"
+          f" us; training step {sh['train_step'] * 1e3:.2f} ms")
+    print(f"  overhead = {100 * sh['overhead_fraction']:.2f}% of the training step (transform "
+          f"alone {100 * sh['transform_fraction']:.2f}%; target <= 2%: "
+          f"{'met' if sh['overhead_fraction'] <= 0.02 else 'NOT met'})")
+    return 0

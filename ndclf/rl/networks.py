@@ -1,0 +1,126 @@
+"""Policy and value networks shared by SAC and PPO.
+
+* :func:`mlp` — a ReLU multilayer perceptron.
+* :class:`TanhGaussianActor` — obs ``(B, d)`` → tanh-squashed Gaussian over actions in
+  ``[-1, 1]^m`` (the envs' action box); reparameterized sampling with the exact log-density.
+* :class:`CriticEnsemble` — K Q-networks evaluated in one batched matmul per layer,
+  ``(obs (B, d), action (B, m))`` → ``(K, B)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import torch
+from torch import nn
+
+Tensor = torch.Tensor
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+_HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+_LOG2 = math.log(2.0)
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
+    """Linear/ReLU stack ``in_dim → hidden[0] → … → out_dim`` (no output activation)."""
+    layers, d = [], in_dim
+    for h in hidden:
+        layers += [nn.Linear(d, h), nn.ReLU()]
+        d = h
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+def tanh_log_abs_det(u: Tensor) -> Tensor:
+    """log |d tanh(u)/du| = 2·(log 2 − u − softplus(−2u)), elementwise, stable for large |u|."""
+    return 2.0 * (_LOG2 - u - nn.functional.softplus(-2.0 * u))
+
+
+class TanhGaussianActor(nn.Module):
+    """π(a|s): a = tanh(μ(s) + σ(s)·ε), ε ~ N(0, I); actions in [-1, 1]^m.
+
+    ``forward(obs)`` returns ``(loc, scale)`` of the pre-tanh Gaussian, each ``(B, m)``;
+    log σ is clamped to [−20, 2].
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: Sequence[int]):
+        super().__init__()
+        self.obs_dim, self.action_dim = int(obs_dim), int(action_dim)
+        self.net = mlp(obs_dim, hidden, 2 * action_dim)
+
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        out = self.net(obs)
+        loc, log_std = out.chunk(2, dim=-1)
+        return loc, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+
+    @staticmethod
+    def sample_from(loc: Tensor, scale: Tensor, noise: Optional[Tensor] = None
+                    ) -> tuple[Tensor, Tensor]:
+        """Reparameterized draw ``(action (B, m), log π(action) (B,))`` from given parameters."""
+        eps = torch.randn_like(loc) if noise is None else noise
+        u = loc + scale * eps
+        log_prob = (-0.5 * eps.square() - scale.log() - _HALF_LOG_2PI - tanh_log_abs_det(u)).sum(-1)
+        return torch.tanh(u), log_prob
+
+    def sample(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Reparameterized draw ``(action, log_prob)`` for observations ``(B, d)``."""
+        loc, scale = self(obs)
+        return self.sample_from(loc, scale)
+
+    def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
+        """An action ``(*B, m)``: tanh(μ) if deterministic, else a sample."""
+        loc, scale = self(obs)
+        if deterministic:
+            return torch.tanh(loc)
+        return torch.tanh(loc + scale * torch.randn_like(loc))
+
+
+class CriticEnsemble(nn.Module):
+    """K independent Q-networks Q_k(s, a), stored as stacked weights ``(K, in, out)``.
+
+    Each member is initialized like ``nn.Linear`` layers of :func:`mlp`. ``forward(obs, action,
+    params=None)`` → ``(K, B)``; ``params`` (a list like :meth:`layer_params`) evaluates other
+    weights (target copies, detached weights) with the same code.
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: Sequence[int], num: int = 2):
+        super().__init__()
+        self.num = int(num)
+        members = [mlp(obs_dim + action_dim, hidden, 1) for _ in range(self.num)]
+        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in members]
+        self.weights = nn.ParameterList(
+            nn.Parameter(torch.stack([ls[i].weight.detach().t() for ls in linears]))
+            for i in range(len(linears[0])))
+        self.biases = nn.ParameterList(
+            nn.Parameter(torch.stack([ls[i].bias.detach()[None] for ls in linears]))
+            for i in range(len(linears[0])))
+
+    def layer_params(self) -> list[tuple[Tensor, Tensor]]:
+        """``[(weight (K, in, out), bias (K, 1, out)), …]`` per layer."""
+        return list(zip(self.weights, self.biases))
+
+    def forward(self, obs: Tensor, action: Tensor,
+                params: Optional[list[tuple[Tensor, Tensor]]] = None) -> Tensor:
+        params = self.layer_params() if params is None else params
+        h = torch.cat([obs, action], dim=-1)
+        h = h.unsqueeze(0).expand(self.num, *h.shape)
+        last = len(params) - 1
+        for i, (w, b) in enumerate(params):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = torch.relu(h)
+        return h.squeeze(-1)
+
+    def member(self, k: int) -> nn.Sequential:
+        """Critic ``k`` as a plain ``nn.Sequential`` taking ``cat([obs, action])`` (a copy)."""
+        layers = []
+        for i, (w, b) in enumerate(self.layer_params()):
+            lin = nn.Linear(w.shape[1], w.shape[2])
+            with torch.no_grad():
+                lin.weight.copy_(w[k].t())
+                lin.bias.copy_(b[k, 0])
+            layers.append(lin)
+            if i < len(self.weights) - 1:
+                layers.append(nn.ReLU())
+        return nn.Sequential(*layers)

@@ -1,0 +1,109 @@
+"""Proximal policy optimization on TorchRL: GAE advantages and the clipped surrogate loss.
+
+The policy is a :class:`~ndclf.rl.networks.TanhGaussianActor` wrapped as a TorchRL
+``ProbabilisticActor`` (``TanhNormal`` over [-1, 1]^m, log-probabilities stored at collection),
+the value network a ``ValueOperator``; ``torchrl.objectives.ClipPPOLoss`` and
+``torchrl.objectives.value.GAE`` do the maths. Policy and value have their own learning rates
+(the paper's Lunar Lander uses 2e-5 and 3e-4).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from ndclf.rl.networks import TanhGaussianActor, mlp
+from ndclf.rl.settings import PPOSettings
+
+Tensor = torch.Tensor
+
+
+class PPOAgent(nn.Module):
+    """Policy, value network, GAE, the clipped PPO loss and one Adam optimizer.
+
+    Args:
+        obs_dim: observation size d; action_dim: m (actions in [-1, 1]^m).
+        settings: :class:`PPOSettings`.
+        gamma: discount γ_RL used by GAE.
+
+    ``policy`` is the TensorDict module to give a collector (reads ``"observation"``, writes
+    ``"action"`` and its log-probability).
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, settings: PPOSettings, gamma: float):
+        super().__init__()
+        s = settings
+        self.settings, self.gamma = s, float(gamma)
+        self.actor = TanhGaussianActor(obs_dim, action_dim, s.policy_hidden)
+        self.policy = ProbabilisticActor(
+            TensorDictModule(self.actor, in_keys=["observation"], out_keys=["loc", "scale"]),
+            in_keys=["loc", "scale"], distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0}, return_log_prob=True)
+        self.value = ValueOperator(mlp(obs_dim, s.value_hidden, 1), in_keys=["observation"])
+        self.advantage = GAE(gamma=self.gamma, lmbda=s.gae_lambda, value_network=self.value,
+                             average_gae=False)
+        self.loss = ClipPPOLoss(self.policy, self.value, clip_epsilon=s.clip_epsilon,
+                                entropy_bonus=True, entropy_coeff=s.entropy_coef,
+                                critic_coeff=s.critic_coef, loss_critic_type="l2",
+                                normalize_advantage=s.normalize_advantage)
+        self.optimizer = torch.optim.Adam(
+            [{"params": list(self.actor.parameters()), "lr": s.policy_lr},
+             {"params": list(self.value.parameters()), "lr": s.value_lr}])
+
+    def update(self, batch: TensorDictBase, generator: torch.Generator | None = None
+               ) -> dict[str, Tensor]:
+        """PPO epochs over one on-policy batch (any batch shape, time last).
+
+        Computes GAE in place, then ``epochs`` passes of shuffled minibatches. Returns mean
+        losses over the minibatches (detached scalar tensors): ``loss_objective``,
+        ``loss_critic``, ``loss_entropy``, ``entropy``, ``kl_approx``, and ``num_updates``.
+        """
+        s = self.settings
+        with torch.no_grad():
+            self.advantage(batch)
+        flat = batch.reshape(-1)
+        n = flat.shape[0]
+        sums: dict[str, Tensor] = {}
+        count = 0
+        params = list(self.parameters())
+        for _ in range(s.epochs):
+            perm = torch.randperm(n, generator=generator)
+            for start in range(0, n - s.minibatch_size + 1, s.minibatch_size):
+                mb = flat[perm[start:start + s.minibatch_size]]
+                out = self.loss(mb)
+                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                if s.max_grad_norm is not None:
+                    nn.utils.clip_grad_norm_(params, s.max_grad_norm)
+                self.optimizer.step()
+                for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy",
+                            "kl_approx"):
+                    if key in out.keys():
+                        v = out[key].detach().mean()
+                        sums[key] = sums[key] + v if key in sums else v
+                count += 1
+        stats = {k: v / max(count, 1) for k, v in sums.items()}
+        stats["num_updates"] = torch.tensor(count)
+        return stats
+
+    @torch.no_grad()
+    def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
+        """Actions ``(*B, m)`` in [-1, 1] for observations ``(*B, d)``."""
+        return self.actor.act(obs, deterministic)
+
+    def training_state(self) -> dict:
+        """Everything needed to resume (plain state dicts of tensors)."""
+        return {"model": {"actor": self.actor.state_dict(), "value": self.value.state_dict()},
+                "optimizer": self.optimizer.state_dict()}
+
+    def load_training_state(self, state: dict) -> None:
+        """Inverse of :meth:`training_state`."""
+        self.actor.load_state_dict(state["model"]["actor"])
+        self.value.load_state_dict(state["model"]["value"])
+        self.optimizer.load_state_dict(state["optimizer"])

@@ -1,0 +1,86 @@
+"""`ndclf train` config handling: bad configs fail with clear messages before any work starts."""
+
+import argparse
+
+import pytest
+import yaml
+
+from ndclf.commands import train as train_cmd
+from ndclf.config import ConfigError, load_config
+
+BASE = {"experiment": "t", "system": "dubins",
+        "rl": {"algo": "sac", "shaping": "none", "frames": 80, "num_envs": 2,
+               "eval_every": 0, "eval_episodes": 2, "checkpoint_every": 0, "progress": False,
+               "env": {"max_steps": 20},
+               "sac": {"hidden": [16], "batch_size": 16, "buffer_size": 100,
+                       "frames_per_batch": 20, "init_random_frames": 20}}}
+
+
+def _write(tmp_path, data, name="cfg.yaml"):
+    path = tmp_path / name
+    data = yaml.safe_load(yaml.safe_dump(data))
+    data["rl"]["log_dir"] = str(tmp_path / "runs")
+    data["checkpoint_dir"] = str(tmp_path / "checkpoints")
+    data["output_dir"] = str(tmp_path / "out")
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _args(path, *overrides, resume=False):
+    return argparse.Namespace(config=str(path), overrides=list(overrides), resume=resume,
+                              no_progress=True)
+
+
+@pytest.mark.parametrize("overrides, match", [
+    (["rl.bogus=1"], r"rl: unknown key\(s\) 'bogus'"),
+    (["rl.sac.batchsize=3"], r"rl.sac: unknown key\(s\) 'batchsize'"),
+    (["rl.frames=lots"], r"rl.frames: expected an integer"),
+    (["rl.algo=dqn"], r"rl.algo: got 'dqn'; allowed values: 'sac', 'ppo'"),
+    (["rl.shaping=dlcf"], r"rl.shaping: got 'dlcf'"),
+    (["rl.gamma=1.5"], r"gamma must be in \[0.0, 1.0\]"),
+    (["rl.sac.frames_per_batch=21"], r"rl.sac.frames_per_batch \(21\) must be a multiple of "
+                                     r"rl.num_envs \(2\)"),
+    (["rl.env.max_steps=0"], r"max_steps"),
+    (["rl.env.not_a_setting=0"], r"not_a_setting"),
+    (["rl.shaping=dclf"], r"rl.shaping='dclf' needs .*dclf.json, which does not exist"),
+    (["rl.shaping=clvf"], r"rl.shaping='clvf' needs .*full.pt"),
+])
+def test_bad_config_fails_before_work(tmp_path, overrides, match):
+    path = _write(tmp_path, BASE)
+    with pytest.raises(ConfigError, match=match):
+        train_cmd.main(_args(path, *overrides))
+    assert not (tmp_path / "runs").exists()  # nothing was started or written
+
+
+def test_resume_without_checkpoint_is_a_config_error(tmp_path):
+    path = _write(tmp_path, BASE)
+    with pytest.raises(ConfigError, match="no checkpoint to resume from"):
+        train_cmd.main(_args(path, resume=True))
+
+
+def test_train_command_prints_final_line_and_records_config(tmp_path, capsys):
+    path = _write(tmp_path, BASE)
+    assert train_cmd.main(_args(path, "rl.gamma=0.95")) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1].startswith("final eval: success_rate=") and out[-1].endswith("frames=80")
+    run_dir = tmp_path / "runs" / "t" / "sac-none-seed0"
+    recorded = load_config(run_dir / "config.yaml")
+    assert recorded.rl.gamma == 0.95 and recorded.rl.frames == 80
+    # resuming a finished run does no more work and reports the same frame count
+    assert train_cmd.main(_args(path, "rl.gamma=0.95", resume=True)) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].endswith("frames=80")
+
+
+def test_run_command_trains_on_the_embedded_default_and_prints_final_line(tmp_path, capsys):
+    from ndclf.commands import run as run_cmd
+
+    path = _write(tmp_path, BASE)
+    args = argparse.Namespace(name="dubins", config=str(path), resume=False, no_progress=True,
+                              overrides=["rl.shaping=none", "rl.frames=40", "rl.eval_every=0",
+                                         "rl.checkpoint_every=0"])
+    assert run_cmd.main(args) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-2].startswith("TensorBoard logs: ")
+    assert out[-1].startswith("final eval: success_rate=") and out[-1].endswith("frames=40")
+    # the embedded default is shaped SAC (the DCLF is solved/fitted or reused before training)
+    assert "rl.shaping=dclf" in run_cmd.DEFAULTS["dubins"]
