@@ -22,6 +22,8 @@ fit:
 rl:
   algo: sac
   shaping: dclf                   # none | dclf | dclf_grid | clvf
+  beta: 50.0                      # = cost_scale / dt: ΔW per step then weighs like the paper's
+                                  # ΔW against a per-step cost ‖p‖·dt (with beta 1 it is ~3% of r)
   gamma: 0.9                      # paper: 0.99 baseline, 0.9 shaped (override with --set rl.gamma=0.99)
   frames: 30000
   sac:                            # paper Table 1: replay 1e4, batch 256, Adam 3e-4, 2 x 256

@@ -6,6 +6,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Optional
 
+from ndclf.validation import (check_choice, check_flag, check_integer, check_number,
+                              replace_validated)
+
 SCHEMES = ("first", "eno2", "weno3", "weno5")
 DISSIPATIONS = ("global", "local")
 DTYPES = ("float32", "float64")
@@ -74,24 +77,11 @@ class SolverSettings:
     def validate(self) -> "SolverSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
 
-        def number(name: str, lo: float, hi: float = math.inf, lo_open=False, hi_open=False,
-                   allow_none=False):
-            v = getattr(self, name)
-            if v is None and allow_none:
-                return
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-                raise ValueError(f"{name} must be a number, got {v!r}")
-            bad_lo = v <= lo if lo_open else v < lo
-            bad_hi = v >= hi if hi_open else v > hi
-            if bad_lo or bad_hi:
-                left = "(" if lo_open else "["
-                right = ")" if hi_open or hi == math.inf else "]"
-                raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {v!r}")
+        def number(name, lo, hi=math.inf, **kw):
+            check_number(self, name, lo, hi, **kw)
 
-        def choice(name: str, allowed):
-            v = getattr(self, name)
-            if v not in allowed:
-                raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {v!r}")
+        def choice(name, allowed):
+            check_choice(self, name, allowed)
 
         number("gamma", 0.0)
         if not math.isfinite(self.gamma):
@@ -100,9 +90,7 @@ class SolverSettings:
         choice("rk_order", (1, 2, 3))
         number("cfl", 0.0, 1.0, lo_open=True)
         number("tol", 0.0, lo_open=True)
-        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
-                or self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        check_integer(self, "max_iterations", 1)
         number("max_time", 0.0, lo_open=True)
         number("max_wall_time", 0.0, lo_open=True, allow_none=True)
         number("divergence_threshold", 0.0, lo_open=True, allow_none=True)
@@ -117,13 +105,9 @@ class SolverSettings:
             raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
                              f"got {self.device!r}")
         for name in ("compile", "progress", "scis"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        for name in ("compile_min_points", "check_interval"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "compile_min_points" else 1):
-                raise ValueError(f"{name} must be an integer >= "
-                                 f"{0 if name == 'compile_min_points' else 1}, got {v!r}")
+            check_flag(self, name)
+        check_integer(self, "compile_min_points", 0)
+        check_integer(self, "check_interval", 1)
         if self.target_weights is not None:
             w = list(self.target_weights)
             if not w or any(isinstance(x, bool) or not isinstance(x, (int, float))
@@ -134,13 +118,7 @@ class SolverSettings:
 
     def replace(self, **overrides) -> "SolverSettings":
         """A validated copy with some fields changed; unknown names raise ValueError."""
-        fields = asdict(self)
-        unknown = sorted(set(overrides) - set(fields))
-        if unknown:
-            raise ValueError(f"unknown solver setting(s) {', '.join(unknown)}; allowed: "
-                             f"{', '.join(fields)}")
-        fields.update(overrides)
-        return SolverSettings(**fields).validate()
+        return replace_validated(self, "solver", **overrides)
 
     def to_dict(self) -> dict:
         """JSON-serializable copy of the fields."""

@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Optional
 
+from ndclf.validation import check_flag, check_integer, check_number, replace_validated
+
 ACTIVATIONS = ("tanh", "softplus")
 COMBINATIONS = ("sum", "max")
 
@@ -92,25 +94,14 @@ class FitSettings:
     def validate(self) -> "FitSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
 
-        def number(name: str, lo: float, hi: float = math.inf, lo_open=False, hi_open=False,
-                   allow_none=False):
-            v = getattr(self, name)
-            if v is None and allow_none:
-                return
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-            if (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi):
-                left, right = "(" if lo_open else "[", ")" if hi_open or hi == math.inf else "]"
-                raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {v!r}")
+        def number(name, lo, hi=math.inf, **kw):
+            check_number(self, name, lo, hi, finite=True, **kw)
 
-        def integer(name: str, lo: int):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+        def integer(name, lo):
+            check_integer(self, name, lo)
 
-        def flag(name: str):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        def flag(name):
+            check_flag(self, name)
 
         if not isinstance(self.hidden, (list, tuple)) or not self.hidden or any(
                 isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
@@ -141,13 +132,7 @@ class FitSettings:
 
     def replace(self, **overrides) -> "FitSettings":
         """A validated copy with some fields changed; unknown names raise ValueError."""
-        fields = asdict(self)
-        unknown = sorted(set(overrides) - set(fields))
-        if unknown:
-            raise ValueError(f"unknown fit setting(s) {', '.join(unknown)}; allowed: "
-                             f"{', '.join(fields)}")
-        fields.update(overrides)
-        return FitSettings(**fields).validate()
+        return replace_validated(self, "fit", **overrides)
 
     def to_dict(self) -> dict:
         """JSON-serializable copy of the fields."""

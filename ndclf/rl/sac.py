@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Optional
 
 import torch
 from torch import nn

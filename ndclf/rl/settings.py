@@ -15,48 +15,11 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Optional
 
+from ndclf.validation import check_choice, check_flag, check_integer, check_number, check_widths
+
 ALGOS = ("sac", "ppo")
 SHAPINGS = ("none", "dclf", "dclf_grid", "clvf")
 SHAPING_MODES = ("difference", "potential")
-
-
-def _number(obj, name: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open=False,
-            hi_open=False, allow_none=False) -> None:
-    v = getattr(obj, name)
-    if v is None and allow_none:
-        return
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    if (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi):
-        left = "(" if lo_open else "["
-        right = ")" if hi_open or hi == math.inf else "]"
-        raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {v!r}")
-
-
-def _integer(obj, name: str, lo: int, allow_none=False) -> None:
-    v = getattr(obj, name)
-    if v is None and allow_none:
-        return
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-
-
-def _choice(obj, name: str, allowed) -> None:
-    v = getattr(obj, name)
-    if v not in allowed:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {v!r}")
-
-
-def _hidden(obj, name: str) -> None:
-    v = getattr(obj, name)
-    if not isinstance(v, (list, tuple)) or not v or any(
-            isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in v):
-        raise ValueError(f"{name} must be a non-empty list of layer widths >= 1, got {v!r}")
-
-
-def _flag(obj, name: str) -> None:
-    if not isinstance(getattr(obj, name), bool):
-        raise ValueError(f"{name} must be true or false, got {getattr(obj, name)!r}")
 
 
 @dataclass
@@ -96,19 +59,19 @@ class SACSettings:
 
     def validate(self) -> "SACSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
-        _hidden(self, "hidden")
+        check_widths(self, "hidden")
         for name in ("actor_lr", "critic_lr", "alpha_lr"):
-            _number(self, name, 0.0, lo_open=True)
-        _integer(self, "batch_size", 1)
-        _integer(self, "buffer_size", 1)
-        _integer(self, "frames_per_batch", 1)
-        _integer(self, "updates_per_batch", 0, allow_none=True)
-        _integer(self, "init_random_frames", 0)
-        _number(self, "tau", 0.0, 1.0, lo_open=True)
-        _number(self, "alpha", 0.0, allow_none=True)
-        _number(self, "alpha_init", 0.0, lo_open=True)
-        _number(self, "target_entropy", allow_none=True)
-        _integer(self, "num_critics", 1)
+            check_number(self, name, 0.0, lo_open=True)
+        check_integer(self, "batch_size", 1)
+        check_integer(self, "buffer_size", 1)
+        check_integer(self, "frames_per_batch", 1)
+        check_integer(self, "updates_per_batch", 0, allow_none=True)
+        check_integer(self, "init_random_frames", 0)
+        check_number(self, "tau", 0.0, 1.0, lo_open=True)
+        check_number(self, "alpha", 0.0, allow_none=True)
+        check_number(self, "alpha_init", 0.0, lo_open=True)
+        check_number(self, "target_entropy", allow_none=True)
+        check_integer(self, "num_critics", 1)
         if self.batch_size > self.buffer_size:
             raise ValueError(f"batch_size ({self.batch_size}) must not exceed buffer_size "
                              f"({self.buffer_size})")
@@ -149,19 +112,19 @@ class PPOSettings:
 
     def validate(self) -> "PPOSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
-        _hidden(self, "policy_hidden")
-        _hidden(self, "value_hidden")
-        _number(self, "policy_lr", 0.0, lo_open=True)
-        _number(self, "value_lr", 0.0, lo_open=True)
-        _integer(self, "frames_per_batch", 1)
-        _integer(self, "epochs", 1)
-        _integer(self, "minibatch_size", 1)
-        _number(self, "clip_epsilon", 0.0, lo_open=True)
-        _number(self, "gae_lambda", 0.0, 1.0)
-        _number(self, "entropy_coef", 0.0)
-        _number(self, "critic_coef", 0.0)
-        _number(self, "max_grad_norm", 0.0, lo_open=True, allow_none=True)
-        _flag(self, "normalize_advantage")
+        check_widths(self, "policy_hidden")
+        check_widths(self, "value_hidden")
+        check_number(self, "policy_lr", 0.0, lo_open=True)
+        check_number(self, "value_lr", 0.0, lo_open=True)
+        check_integer(self, "frames_per_batch", 1)
+        check_integer(self, "epochs", 1)
+        check_integer(self, "minibatch_size", 1)
+        check_number(self, "clip_epsilon", 0.0, lo_open=True)
+        check_number(self, "gae_lambda", 0.0, 1.0)
+        check_number(self, "entropy_coef", 0.0)
+        check_number(self, "critic_coef", 0.0)
+        check_number(self, "max_grad_norm", 0.0, lo_open=True, allow_none=True)
+        check_flag(self, "normalize_advantage")
         if self.minibatch_size > self.frames_per_batch:
             raise ValueError(f"minibatch_size ({self.minibatch_size}) must not exceed "
                              f"frames_per_batch ({self.frames_per_batch})")
@@ -219,27 +182,27 @@ class RLSettings:
 
     def validate(self) -> "RLSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
-        _choice(self, "algo", ALGOS)
-        _choice(self, "shaping", SHAPINGS)
-        _number(self, "beta", 0.0)
+        check_choice(self, "algo", ALGOS)
+        check_choice(self, "shaping", SHAPINGS)
+        check_number(self, "beta", 0.0)
         if not math.isfinite(self.beta):
             raise ValueError(f"beta must be finite, got {self.beta!r}")
-        _choice(self, "shaping_mode", SHAPING_MODES)
-        _number(self, "clip", 0.0, lo_open=True, allow_none=True)
-        _number(self, "gamma", 0.0, 1.0, hi_open=False)
-        _integer(self, "seed", 0)
-        _integer(self, "frames", 1)
-        _integer(self, "num_envs", 1)
-        _integer(self, "eval_every", 0)
-        _integer(self, "eval_episodes", 1)
-        _integer(self, "checkpoint_every", 0)
-        _integer(self, "log_every", 1)
+        check_choice(self, "shaping_mode", SHAPING_MODES)
+        check_number(self, "clip", 0.0, lo_open=True, allow_none=True)
+        check_number(self, "gamma", 0.0, 1.0, hi_open=False)
+        check_integer(self, "seed", 0)
+        check_integer(self, "frames", 1)
+        check_integer(self, "num_envs", 1)
+        check_integer(self, "eval_every", 0)
+        check_integer(self, "eval_episodes", 1)
+        check_integer(self, "checkpoint_every", 0)
+        check_integer(self, "log_every", 1)
         if not isinstance(self.log_dir, str) or not self.log_dir:
             raise ValueError(f"log_dir must be a non-empty path string, got {self.log_dir!r}")
         if not isinstance(self.device, str) or not self.device:
             raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
                              f"got {self.device!r}")
-        _flag(self, "progress")
+        check_flag(self, "progress")
         if not isinstance(self.env, dict):
             raise ValueError(f"env must be a mapping of env settings, got {self.env!r}")
         if isinstance(self.sac, SACSettings):
