@@ -78,6 +78,16 @@ def _evaluate(W: Callable[[Tensor], Tensor], state: Tensor) -> Tensor:
     return value.to(state.dtype).reshape(*state.shape[:-1], 1)
 
 
+def check_shaping_args(mode: str, beta: float, clip: Optional[float]) -> None:
+    """Raise ValueError unless mode is known, beta >= 0 and clip is None or > 0."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
+    if beta < 0:
+        raise ValueError(f"beta must be >= 0, got {beta!r}")
+    if clip is not None and clip <= 0:
+        raise ValueError(f"clip must be > 0 or None, got {clip!r}")
+
+
 class DCLFShaping(Transform):
     """TorchRL transform: replace ``reward`` by the ΔW-shaped reward (see module docstring).
 
@@ -97,12 +107,7 @@ class DCLFShaping(Transform):
     def __init__(self, W: Callable[[Tensor], Tensor], *, beta: float = 1.0,
                  mode: str = "difference", gamma: float = 0.99, clip: Optional[float] = None,
                  state_key: str = "state"):
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
-        if beta < 0:
-            raise ValueError(f"beta must be >= 0, got {beta!r}")
-        if clip is not None and clip <= 0:
-            raise ValueError(f"clip must be > 0 or None, got {clip!r}")
+        check_shaping_args(mode, beta, clip)
         super().__init__(in_keys=[state_key], out_keys=[W_KEY])
         self.W = W
         self.beta = float(beta)
@@ -179,12 +184,7 @@ class DCLFShapingWrapper(gym.Wrapper):
                  mode: str = "difference", gamma: float = 0.99, clip: Optional[float] = None,
                  state_fn: Optional[Callable] = None):
         super().__init__(env)
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
-        if beta < 0:
-            raise ValueError(f"beta must be >= 0, got {beta!r}")
-        if clip is not None and clip <= 0:
-            raise ValueError(f"clip must be > 0 or None, got {clip!r}")
+        check_shaping_args(mode, beta, clip)
         self.W, self.beta, self.mode, self.gamma, self.clip = W, float(beta), mode, float(gamma), clip
         self.state_fn = state_fn or (lambda obs, info: info.get("state", obs))
         self._w: Optional[Tensor] = None
