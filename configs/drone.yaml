@@ -2,16 +2,20 @@
 experiment: drone
 system: drone
 subsystems:
+  # 31^4 first-order upwind + TVD-RK2: converges in ~2 min per 4D subsystem on one CPU
+  # core (31^4 weno5/RK3 takes hours); odd counts keep the goal (origin) on a node.
   - {name: x_vx_thx_wx, shape: [31, 31, 31, 31]}
   - {name: y_vy_thy_wy, shape: [31, 31, 31, 31]}
   - {name: z_vz, shape: [101, 101]}
 solver:
   gamma: 0.2
-  scheme: weno5
-  rk_order: 3
+  scheme: first                   # first order is adequate at this resolution (monotone, no kinks)
+  rk_order: 2                     # TVD-RK2 (forward Euler is not monotone enough here)
   tol: 1.0e-3
 fit:
   hidden: [64, 64]
+  max_time: null                  # no wall-clock cap: the fit depends only on the config and seed
+  max_epochs: 80                  # ~1.5-2 min per subsystem on one loaded CPU core
 rl:
   algo: sac
   shaping: dclf

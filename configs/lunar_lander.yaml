@@ -3,15 +3,24 @@
 experiment: lunar_lander
 system: lunar_lander
 subsystems:
+  # 31^4 first-order upwind + TVD-RK2: each 4D solve converges in ~1-3 min on one CPU core
+  # (31^4 weno5/RK3 would take hours); odd counts keep the goal (origin) on a node.
   - {name: x_vx_theta_omega, shape: [31, 31, 31, 31]}
   - {name: y_vy_theta_omega, shape: [31, 31, 31, 31]}
 solver:
   gamma: 0.1
-  scheme: weno5
-  rk_order: 3
+  scheme: first
+  rk_order: 2
   tol: 1.0e-3
+  # g = ||diag(w) z|| on (position, velocity, theta, omega) of each subsystem: w = 8 / (typical
+  # scale) with scales 8 m, 5 m/s, 1 rad, 2 rad/s (the state box's half-ranges for x, vx, θ, ω),
+  # so that each state at its box edge weighs like 8 m of position. Unweighted, 1 rad of tilt
+  # would count like 1 m out of 8 and the shaping would all but ignore attitude.
+  target_weights: [1.0, 1.6, 8.0, 4.0]
 fit:
   hidden: [64, 64]
+  max_time: null                  # no wall-clock cap: the fit depends only on the config and seed
+  max_epochs: 80                  # ~1.5-2 min per subsystem on one loaded CPU core
 rl:
   algo: sac
   shaping: dclf
