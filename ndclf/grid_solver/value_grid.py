@@ -144,6 +144,7 @@ class ValueGrid:
         self.divergence_threshold = None if divergence_threshold is None else float(divergence_threshold)
         self.extras = dict(extras or {})
         self._grad_cache: Optional[Tensor] = None
+        self._fields_cache: Optional[tuple[Tensor, Tensor]] = None
 
     # ------------------------------------------------------------------ evaluation
     @property
@@ -178,14 +179,17 @@ class ValueGrid:
     def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """``(V(x), ∇V(x))`` with shapes ``(batch,)`` and ``(batch, k)`` in one interpolation."""
         xv = self._check(x)
-        fields = torch.cat([self.values.unsqueeze(0), self.node_gradients()])
-        out = interpolate(fields, self.grid, xv).to(x.device, x.dtype)
+        grads = self.node_gradients()
+        if self._fields_cache is None or self._fields_cache[1] is not grads:
+            # values and gradients stacked once, not per call (a 4D grid is megabytes to copy)
+            self._fields_cache = (torch.cat([self.values.unsqueeze(0), grads]), grads)
+        out = interpolate(self._fields_cache[0], self.grid, xv).to(x.device, x.dtype)
         return out[0], out[1:].T.contiguous()
 
     def to(self, device=None, dtype: Optional[torch.dtype] = None) -> "ValueGrid":
         """Move the values to another device and/or dtype (in place); returns self."""
         self.values = self.values.to(device=device, dtype=dtype)
-        self._grad_cache = None
+        self._grad_cache = self._fields_cache = None
         return self
 
     @property
