@@ -6,7 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Optional
 
-from ndclf.validation import check_flag, check_integer, check_number, replace_validated
+from ndclf.validation import (check_choice, check_flag, check_integer, check_number, check_widths,
+                              replace_validated)
 
 ACTIVATIONS = ("tanh", "softplus")
 COMBINATIONS = ("sum", "max")
@@ -103,15 +104,9 @@ class FitSettings:
         def flag(name):
             check_flag(self, name)
 
-        if not isinstance(self.hidden, (list, tuple)) or not self.hidden or any(
-                isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden):
-            raise ValueError(f"hidden must be a non-empty list of integers >= 1, got {self.hidden!r}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"activation must be one of {', '.join(map(repr, ACTIVATIONS))}; "
-                             f"got {self.activation!r}")
-        if self.combine not in COMBINATIONS:
-            raise ValueError(f"combine must be one of {', '.join(map(repr, COMBINATIONS))}; "
-                             f"got {self.combine!r}")
+        check_widths(self, "hidden")
+        check_choice(self, "activation", ACTIVATIONS)
+        check_choice(self, "combine", COMBINATIONS)
         for name in ("output_features", "train_samples", "val_samples", "batch_size",
                      "max_epochs", "patience", "eval_samples"):
             integer(name, 1)
