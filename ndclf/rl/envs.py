@@ -14,7 +14,8 @@ Conventions (the contract of docs/architecture.md):
   ``dt = 0.01`` s by default; periodic axes (the Dubins heading) are wrapped after the step;
 * every step writes, under ``"next"``: ``"observation"`` (float32), ``"state"`` (float32,
   ``(N, n)``, physical units, paper state order), ``"success"`` (bool ``(N, 1)``: the goal
-  criterion holds at the new state), ``"distance"`` (float32 ``(N, 1)``, metres to the goal
+  criterion holds at the new state), ``"failure"`` (bool ``(N, 1)``: the new state left the box;
+  every termination is exactly one of success or failure), ``"distance"`` (float32 ``(N, 1)``, metres to the goal
   position), ``"episode_step"`` (int64 ``(N, 1)``, steps taken since the reset), ``"reward"``
   (float32 ``(N, 1)``) and bool ``(N, 1)`` ``"done"``, ``"terminated"``, ``"truncated"``;
 * reward ``r_k = −cost_scale·ℓ(x_k)`` with ℓ the cost at the pre-step state, plus
@@ -358,7 +359,8 @@ class ControlTask:
                 steps taken so far in the episode.
         Returns:
             dict with ``state`` (next states), ``control`` (``(..., m)``, physical units),
-            ``reward``, ``success``, ``terminated``, ``truncated`` and ``steps`` (all ``(..., 1)``).
+            ``reward``, ``success``, ``failure`` (left the box), ``terminated``, ``truncated`` and
+            ``steps`` (all ``(..., 1)``). Every termination is exactly one of success or failure.
         """
         u = self.control(action.to(x.dtype))
         nxt = self.integrate(x, u)
@@ -372,7 +374,7 @@ class ControlTask:
         if s.success_bonus:
             reward = reward + s.success_bonus * success.to(reward.dtype)
         reward = reward - self.exit_penalty * exited.to(reward.dtype)
-        return dict(state=nxt, control=u, reward=reward, success=success,
+        return dict(state=nxt, control=u, reward=reward, success=success, failure=exited,
                     terminated=terminated, truncated=truncated, steps=steps)
 
     # subclass interface ------------------------------------------------------
@@ -521,6 +523,7 @@ class SystemEnv(EnvBase):
                                   device=dev),
             state=Unbounded(shape=(N, n), dtype=torch.float32, device=dev),
             success=flag(),
+            failure=flag(),
             distance=Unbounded(shape=(N, 1), dtype=torch.float32, device=dev),
             episode_step=Unbounded(shape=(N, 1), dtype=torch.int64, device=dev),
             shape=(N,), device=dev)
@@ -539,11 +542,13 @@ class SystemEnv(EnvBase):
         """Distance of the position to the goal position, m: states ``(..., n)`` -> ``(...,)``."""
         return self.task.distance_to_goal(state)
 
-    def _out(self, state, success, steps, terminated, truncated, reward=None) -> TensorDict:
+    def _out(self, state, success, failure, steps, terminated, truncated,
+             reward=None) -> TensorDict:
         out = {
             "observation": self.task.observation(state),
             "state": state,
             "success": success,
+            "failure": failure,
             "distance": self.task.distance_to_goal(state).unsqueeze(-1),
             "episode_step": steps,
             "terminated": terminated,
@@ -561,13 +566,14 @@ class SystemEnv(EnvBase):
         state = self.task.sample_initial_states(N, self.rng, device=self.device)
         false = torch.zeros(N, 1, dtype=torch.bool, device=self.device)
         steps = torch.zeros(N, 1, dtype=torch.int64, device=self.device)
-        return self._out(state, self.task.success(state), steps, false, false.clone())
+        return self._out(state, self.task.success(state), false.clone(), steps, false,
+                         false.clone())
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         r = self._transition(tensordict.get("state"), tensordict.get("action"),
                              tensordict.get("episode_step"))
-        return self._out(r["state"], r["success"], r["steps"], r["terminated"], r["truncated"],
-                         r["reward"])
+        return self._out(r["state"], r["success"], r["failure"], r["steps"], r["terminated"],
+                         r["truncated"], r["reward"])
 
 
 class DubinsEnv(SystemEnv):
