@@ -45,6 +45,7 @@ from torch import nn
 from ndclf.rl.checkpoint import (has_checkpoint, load_checkpoint, replay_state, restore_replay,
                                  save_checkpoint, set_rng_state)
 from ndclf.rl.evaluation import evaluate
+from ndclf.rl.records import resume_state, step_seconds, write_run_record
 from ndclf.rl.settings import RLSettings
 
 Tensor = torch.Tensor
@@ -66,7 +67,11 @@ class TrainResult:
         run_dir: the run's folder (TensorBoard events, checkpoint, config).
         frames: env transitions collected in total; updates: gradient updates in total.
         final_eval: metrics of the last evaluation (see :mod:`ndclf.rl.evaluation`).
-        evals: ``[{"frames": …, **metrics}, …]`` of every evaluation of this process.
+        evals: ``[{"frames", "sim_seconds", "episodes", "wall_time", **metrics}, …]`` of every
+            evaluation of the run (those before a resume read back from ``evals.csv``; see
+            :mod:`ndclf.rl.records`).
+        episodes: training episodes finished in total; wall_time: seconds in ``train`` in total
+            (over resumes); sim_seconds: ``frames × dt`` of the env, s (NaN if dt is unknown).
     """
 
     run_dir: Path
@@ -74,6 +79,9 @@ class TrainResult:
     updates: int
     final_eval: dict
     evals: list = field(default_factory=list)
+    episodes: int = 0
+    wall_time: float = 0.0
+    sim_seconds: float = float("nan")
 
     def summary_line(self) -> str:
         """``final eval: success_rate=<float> mean_return=<float> frames=<int>``."""
@@ -309,6 +317,9 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
         buffer = None
 
     frames, updates = 0, 0
+    episodes, wall_before, t_start = 0, 0.0, time.perf_counter()
+    dt_env = step_seconds(cfg.system, env)
+    evals: list[dict] = []
     if resume:
         state = load_checkpoint(run_dir)
         agent.load_training_state(state["agent"])
@@ -316,20 +327,30 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
         if buffer is not None:
             restore_replay(buffer, state.get("replay"))
         set_rng_state(state["rng"])
+        evals, episodes, wall_before = resume_state(run_dir, frames)
         # fresh episodes after a resume: reseed the env from the run seed and the frame count
         env.set_seed(rl.seed + frames)
 
     total = math.ceil(rl.frames / fpb) * fpb
     remaining = total - frames
     writer = SummaryWriter(str(run_dir), purge_step=frames if resume else None)
-    evals: list[dict] = []
     final_eval: Optional[dict] = None
+
+    def record_meta() -> dict:
+        return {"run": rl.run_name, "experiment": cfg.experiment, "system": cfg.system,
+                "frames": frames, "total_frames": total, "finished": frames >= total,
+                "updates": updates, "episodes": episodes,
+                "wall_time": wall_before + time.perf_counter() - t_start,
+                "sim_seconds": frames * dt_env, "dt": dt_env, "final_eval": final_eval}
 
     def log_eval(at_frames: int) -> dict:
         metrics = _evaluate_agent(agent, eval_env, rl)
         for k, v in metrics.items():
             writer.add_scalar(f"eval/{k}", v, at_frames)
-        evals.append({"frames": at_frames, **metrics})
+        evals.append({"frames": at_frames, "sim_seconds": at_frames * dt_env,
+                      "episodes": episodes,
+                      "wall_time": wall_before + time.perf_counter() - t_start, **metrics})
+        write_run_record(run_dir, evals, {**record_meta(), "final_eval": metrics})
         return metrics
 
     def checkpoint() -> None:
@@ -337,7 +358,8 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
         save_checkpoint(run_dir, agent_state=agent.training_state(), frames=frames,
                         updates=updates, replay=replay,
                         extra={"run": rl.run_name, "experiment": cfg.experiment,
-                               "total_frames": total})
+                               "total_frames": total, "episodes": episodes,
+                               "wall_time": wall_before + time.perf_counter() - t_start})
 
     if remaining > 0:
         if rl.algo == "sac":
@@ -360,6 +382,7 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
                 n_new = batch.numel()
                 prev_frames, frames = frames, frames + n_new
                 stats.add_batch(batch)
+                episodes += int(batch.get(("next", "done")).sum())
                 if rl.algo == "sac":
                     buffer.extend(batch.reshape(-1).select(*REPLAY_KEYS))
                     if frames >= rl.sac.init_random_frames:
@@ -417,10 +440,16 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
         finally:
             bar.close()
             collector.shutdown()
-    if final_eval is None or evals[-1]["frames"] != frames:
+    if not evals or evals[-1]["frames"] != frames:
         final_eval = log_eval(frames)
+    elif final_eval is None:  # resumed after the last evaluation: its record holds the metrics
+        final_eval = {k: evals[-1][k] for k in evals[-1] if k not in
+                      ("frames", "sim_seconds", "episodes", "wall_time")}
     checkpoint()
+    write_run_record(run_dir, evals, record_meta())
     writer.flush()
     writer.close()
+    meta = record_meta()
     return TrainResult(run_dir=run_dir, frames=frames, updates=updates, final_eval=final_eval,
-                       evals=evals)
+                       evals=evals, episodes=episodes, wall_time=meta["wall_time"],
+                       sim_seconds=meta["sim_seconds"])

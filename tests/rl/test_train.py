@@ -106,7 +106,8 @@ def test_resume_without_checkpoint_fails(tmp_path):
 def test_same_seed_same_first_evaluation(tmp_path):
     a = train(_cfg(tmp_path / "a", frames=200), potential=W)
     b = train(_cfg(tmp_path / "b", frames=200), potential=W)
-    assert a.evals[0] == b.evals[0]
+    same = lambda e: {k: v for k, v in e.items() if k != "wall_time"}  # noqa: E731 (a clock)
+    assert same(a.evals[0]) == same(b.evals[0])
     wa = load_checkpoint(a.run_dir)["agent"]["model"]
     wb = load_checkpoint(b.run_dir)["agent"]["model"]
     assert all(torch.equal(wa[k], wb[k]) for k in wa)

@@ -1,0 +1,136 @@
+"""The plain-file record of one RL run: ``<run_dir>/evals.csv`` and ``<run_dir>/result.json``.
+
+``train`` writes both atomically (temp file + ``os.replace``) after every evaluation and at the
+end, so a finished run can be known, and its curve read, without TensorBoard or the checkpoint.
+
+``evals.csv`` has one row per evaluation, columns :data:`EVAL_FIELDS`:
+
+* ``frames``: env transitions collected so far (all envs together);
+* ``sim_seconds``: seconds of simulated data, ``frames × dt`` (dt = the env's step in s: Dubins and
+  drone ``rl.env.dt``, 0.01 s by default; Lunar Lander 0.02 s);
+* ``episodes``: training episodes finished so far (all envs together);
+* ``wall_time``: seconds of wall-clock time spent in ``train`` so far (summed over resumes);
+* the metrics of :mod:`ndclf.rl.evaluation` (``success_rate``, ``mean_return``,
+  ``final_distance``, ``episode_length``), on the env's own reward.
+
+``result.json``: ``{"run", "experiment", "system", "frames", "total_frames", "finished",
+"updates", "episodes", "wall_time", "sim_seconds", "dt", "final_eval", "evals"}``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import Optional
+
+from ndclf.rl.evaluation import METRICS
+
+EVAL_FIELDS = ("frames", "sim_seconds", "episodes", "wall_time") + tuple(METRICS)
+EVALS_FILE = "evals.csv"
+RESULT_FILE = "result.json"
+_INT_FIELDS = ("frames", "episodes")
+
+
+def step_seconds(system: str, env=None) -> float:
+    """Seconds of simulated time per env step of ``system`` (NaN where unknown).
+
+    Lunar Lander: Gymnasium's 50 FPS, 0.02 s. Otherwise the env's ``settings.dt`` or ``dt``
+    (the wrapped base env of a ``TransformedEnv`` is looked at first).
+    """
+    if system == "lunar_lander":
+        from ndclf.systems.lunar_lander import DT
+        return float(DT)
+    for obj in (getattr(env, "base_env", None), env):
+        if obj is None:
+            continue
+        for holder in (getattr(obj, "settings", None), obj):
+            dt = getattr(holder, "dt", None)
+            if isinstance(dt, (int, float)) and not isinstance(dt, bool):
+                return float(dt)
+    return float("nan")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def evals_to_csv(evals: list[dict]) -> str:
+    """CSV text of evaluation records (columns :data:`EVAL_FIELDS`, missing values empty)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS), extrasaction="ignore",
+                       lineterminator="\n")
+    w.writeheader()
+    w.writerows(evals)
+    return buf.getvalue()
+
+
+def evals_from_csv(text: str) -> list[dict]:
+    """Evaluation records from :func:`evals_to_csv` text (ints for frames/episodes)."""
+    out = []
+    for row in csv.DictReader(io.StringIO(text)):
+        rec = {}
+        for k, v in row.items():
+            if v in ("", None):
+                rec[k] = None
+            elif k in _INT_FIELDS:
+                rec[k] = int(float(v))
+            else:
+                rec[k] = float(v)
+        out.append(rec)
+    return out
+
+
+def write_run_record(run_dir: str | os.PathLike, evals: list[dict], meta: dict) -> None:
+    """Write ``evals.csv`` and ``result.json`` (``meta`` + ``evals``) atomically."""
+    run_dir = Path(run_dir)
+    _atomic_write(run_dir / EVALS_FILE, evals_to_csv(evals))
+    payload = {**meta, "evals": evals}
+    _atomic_write(run_dir / RESULT_FILE, json.dumps(_finite(payload), indent=1))
+
+
+def read_result(run_dir: str | os.PathLike) -> Optional[dict]:
+    """``result.json`` of a run folder, or None if it is missing or unreadable."""
+    path = Path(run_dir) / RESULT_FILE
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def resume_state(run_dir: str | os.PathLike, frames: int) -> tuple[list[dict], int, float]:
+    """``(evals, episodes, wall_time)`` of a run resumed from its checkpoint at ``frames``.
+
+    The evaluations come from ``evals.csv`` (those at or before ``frames``); episodes and wall
+    time from ``checkpoint.json`` (0 where the checkpoint predates these records).
+    """
+    run_dir = Path(run_dir)
+    evals: list[dict] = []
+    if (run_dir / EVALS_FILE).is_file():
+        evals = [e for e in evals_from_csv((run_dir / EVALS_FILE).read_text())
+                 if e["frames"] <= frames]
+    episodes, wall = 0, 0.0
+    try:
+        meta = json.loads((run_dir / "checkpoint.json").read_text())
+        episodes = int(meta.get("episodes", 0))
+        wall = float(meta.get("wall_time", 0.0))
+    except (OSError, ValueError):
+        pass
+    return evals, episodes, wall
+
+
+def _finite(obj):
+    """NaN/inf -> None, so the JSON is standard."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
