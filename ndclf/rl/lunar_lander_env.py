@@ -30,7 +30,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import GymEnv, Transform, TransformedEnv
 
-from ndclf.rl.envs import settings_from, _check_number
+from ndclf.systems.task import check_value as _check_number, settings_from
 from ndclf.systems.lunar_lander import ENV_ID, observation_to_state
 
 PAD_HALF_WIDTH = 2.0  # m: Gymnasium's pad spans chunk_x[4] .. chunk_x[6] = 8 .. 12 m, centre 10 m

@@ -1,13 +1,18 @@
-"""Floor 1: dynamics models (pure torch). One model per system, shared by solver, networks and envs."""
+"""Floor 1: dynamics models and their RL tasks (pure torch). One file per system: model + task."""
 
 from ndclf.systems.base import ControlAffineSystem, FiniteControlSystem, SubsystemSpec, project
 from ndclf.systems.decomposition import (DecompositionReport, check_decomposition,
                                         find_decomposition)
+from ndclf.systems.definition import SystemDefinition, goal_definition
 from ndclf.systems.drone import drone
 from ndclf.systems.dubins import dubins_car
 from ndclf.systems.lunar_lander import lunar_lander
-from ndclf.systems.registry import SYSTEM_NAMES, get_system
+from ndclf.systems.registry import (SYSTEM_NAMES, SystemSpecError, get_definition, get_system,
+                                    resolve_spec)
+from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings, settings_from
 
 __all__ = ["ControlAffineSystem", "FiniteControlSystem", "SubsystemSpec", "project",
            "dubins_car", "drone", "lunar_lander", "get_system", "SYSTEM_NAMES",
-           "find_decomposition", "check_decomposition", "DecompositionReport"]
+           "find_decomposition", "check_decomposition", "DecompositionReport",
+           "SystemDefinition", "goal_definition", "get_definition", "SystemSpecError",
+           "resolve_spec", "ControlTask", "GoalTask", "GoalTaskSettings", "settings_from"]

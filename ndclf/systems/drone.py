@@ -34,10 +34,15 @@ Decomposition (no shared states or controls): (x, vx, θx, ωx) with u₁, (y, v
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Optional
 
 import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
+from ndclf.systems.definition import SystemDefinition
+from ndclf.systems.integration import wrap_periodic
+from ndclf.systems.task import ControlTask, check_range, check_value, settings_from
 
 GRAVITY = 9.81
 K_T = 1.1
@@ -87,3 +92,92 @@ def drone(gravity: float = GRAVITY, k_t: float = K_T, p0: float = P0, p1: float 
         decomposition=[SubsystemSpec("x_vx_thx_wx", (0, 3, 6, 8), (0,)),
                        SubsystemSpec("y_vy_thy_wy", (1, 4, 7, 9), (1,)),
                        SubsystemSpec("z_vz", (2, 5), (2,))])
+
+
+# ---------------------------------------------------------------------------- the RL task
+@dataclass
+class DroneEnvSettings:
+    """The 10D drone landing task (goal: every state 0, i.e. at rest on the landing point).
+
+    Start distribution (paper §V.C): z ∈ U[start_height] m (1.5–3 m above the landing point),
+    x, y ∈ U[−start_xy, start_xy] m, zero velocities, angles and rates. Success when the position
+    is within ``position_tolerance`` m of the origin and the speed below ``velocity_tolerance``
+    m/s. Leaving the drone's state box (``ndclf.systems.drone``: |x|, |y| ≤ 3 m, z ∈ [−1, 4] m,
+    |v| ≤ 3 m/s per axis, |θ| ≤ 0.6 rad, |ω| ≤ 6 rad/s) terminates. The model has no ground: z < 0
+    is allowed down to the box. The default horizon, 500 steps = 5 s, is checked reachable from
+    the corners of the start box with a saturated LQR controller in tests/rl/test_envs.py.
+
+    Attributes:
+        dt: integration step, s. max_steps: horizon in steps.
+        start_height: (lo, hi) of the start height z, m. start_xy: half-width of the x, y start, m.
+        position_tolerance: m. velocity_tolerance: m/s.
+        cost_scale: reward per step is −cost_scale·‖x‖ (Euclidean norm of the 10D state in its
+            physical units, the CLVF's g): with 0.5, −0.75 … −1.7 at the start.
+        success_bonus, exit_penalty: as for :class:`DubinsEnvSettings`.
+    """
+
+    dt: float = 0.01
+    max_steps: int = 500
+    start_height: tuple[float, float] = (1.5, 3.0)
+    start_xy: float = 1.0
+    position_tolerance: float = 0.1
+    velocity_tolerance: float = 0.2
+    cost_scale: float = 0.5
+    success_bonus: float = 0.0
+    exit_penalty: Optional[float] = None
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field and its allowed values."""
+        check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
+        check_value("max_steps", self.max_steps, low=1, integer=True)
+        check_range("start_height", self.start_height, low=-1.0, high=4.0)
+        check_value("start_xy", self.start_xy, low=0.0, high=3.0)
+        check_value("position_tolerance", self.position_tolerance, low=0.0, low_open=True)
+        check_value("velocity_tolerance", self.velocity_tolerance, low=0.0, low_open=True)
+        if self.start_height[0] <= self.position_tolerance:
+            raise ValueError(f"start_height lo must be > position_tolerance = "
+                             f"{self.position_tolerance} (starts must not be at the goal), "
+                             f"got {self.start_height!r}")
+        check_value("cost_scale", self.cost_scale, low=0.0, low_open=True)
+        check_value("success_bonus", self.success_bonus, low=0.0)
+        if self.exit_penalty is not None:
+            check_value("exit_penalty", self.exit_penalty, low=0.0)
+
+
+class DroneTask(ControlTask):
+    """10D drone landing task; observation = the state; cost ℓ = ‖x‖ (10D, physical units)."""
+
+    observation_dim = 10
+
+    def __init__(self, settings: Optional[DroneEnvSettings] = None,
+                 system: Optional[ControlAffineSystem] = None):
+        super().__init__(system if system is not None else drone(),
+                         settings_from(DroneEnvSettings, settings))
+
+    def sample_initial_states(self, count, generator, device=None, dtype=torch.float32):
+        s = self.settings
+        r = torch.rand(count, 3, generator=generator, device=device, dtype=dtype)
+        lo, hi = s.start_height
+        position = torch.stack([s.start_xy * (2.0 * r[:, 0] - 1.0),
+                                s.start_xy * (2.0 * r[:, 1] - 1.0), lo + (hi - lo) * r[:, 2]], -1)
+        return torch.cat([position, position.new_zeros(count, 7)], -1)
+
+    def observation(self, x):
+        return x.clone()  # not a view of "state": in-place observation transforms stay local
+
+    def cost(self, x):
+        return torch.linalg.vector_norm(x, dim=-1)
+
+    def success(self, x):
+        s = self.settings
+        near = torch.linalg.vector_norm(x[..., 0:3], dim=-1) <= s.position_tolerance
+        slow = torch.linalg.vector_norm(x[..., 3:6], dim=-1) <= s.velocity_tolerance
+        return (near & slow).unsqueeze(-1)
+
+    def distance_to_goal(self, x):
+        return torch.linalg.vector_norm(x[..., 0:3], dim=-1)
+
+
+def make_system() -> SystemDefinition:
+    """The drone model with its RL task (DroneTask, settings DroneEnvSettings)."""
+    return SystemDefinition(drone(), task=DroneTask, env_settings=DroneEnvSettings)

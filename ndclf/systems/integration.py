@@ -1,0 +1,57 @@
+"""Pure tensor helpers for stepping a system in time: RK4, periodic wrapping, action maps.
+
+Shared by every task (:mod:`ndclf.systems.task`), the batched TorchRL env and the Gymnasium envs.
+Shapes: states ``(..., n)``, controls and actions ``(..., m)``, bounds ``(n,)`` or ``(m,)``.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+
+Tensor = torch.Tensor
+
+
+def rk4_step(dynamics: Callable[[Tensor, Tensor], Tensor], x: Tensor, u: Tensor,
+             dt: float) -> Tensor:
+    """One classical Runge–Kutta 4 step of ``ẋ = dynamics(x, u)`` with ``u`` held constant.
+
+    Args:
+        dynamics: maps states ``(..., n)`` and controls ``(..., m)`` to ``(..., n)``.
+        x: states ``(..., n)``; u: controls ``(..., m)``; dt: step in seconds.
+    Returns:
+        the states after ``dt``, ``(..., n)`` (periodic axes not wrapped).
+    """
+    # torch.add(..., alpha=) fuses each scale-and-add into one kernel (eager speed at large N)
+    k1 = dynamics(x, u)
+    k2 = dynamics(torch.add(x, k1, alpha=0.5 * dt), u)
+    k3 = dynamics(torch.add(x, k2, alpha=0.5 * dt), u)
+    k4 = dynamics(torch.add(x, k3, alpha=dt), u)
+    return torch.add(x, torch.add(k1, k2 + k3, alpha=2.0).add_(k4), alpha=dt / 6.0)
+
+
+def action_to_control(action: Tensor, control_lo: Tensor, control_hi: Tensor) -> Tensor:
+    """Map actions in ``[-1, 1]^m`` affinely onto the box ``[control_lo, control_hi]``.
+
+    Actions outside ``[-1, 1]`` are clipped first. Shapes: ``(..., m)`` and ``(m,)`` bounds.
+    """
+    a = action.clamp(-1.0, 1.0)
+    centre = 0.5 * (control_hi + control_lo)
+    half = 0.5 * (control_hi - control_lo)
+    return centre + half * a
+
+
+def control_to_action(control: Tensor, control_lo: Tensor, control_hi: Tensor) -> Tensor:
+    """Inverse of :func:`action_to_control` (for controllers written in physical units)."""
+    centre = 0.5 * (control_hi + control_lo)
+    half = 0.5 * (control_hi - control_lo)
+    return (control - centre) / half
+
+
+def wrap_periodic(x: Tensor, periodic: Tensor, lo: Tensor, hi: Tensor) -> Tensor:
+    """Wrap the components flagged in ``periodic`` (bool ``(n,)``) into ``[lo, hi)``."""
+    wrapped = torch.remainder(x - lo, hi - lo) + lo
+    # remainder of a tiny negative number can round up to the full period in float32
+    wrapped = torch.where(wrapped >= hi, wrapped - (hi - lo), wrapped)
+    return torch.where(periodic, wrapped, x)

@@ -1,0 +1,379 @@
+"""The RL task of a system: start distribution, cost, success, termination — pure torch.
+
+A :class:`ControlTask` turns a :class:`~ndclf.systems.ControlAffineSystem` into an MDP. It is the
+public interface a system file implements (beside its model) to get the batched TorchRL env
+(:class:`ndclf.rl.envs.SystemEnv`), the Gymnasium env and ``ndclf train``; it needs no torchrl.
+
+A task subclass defines five tensor functions (states ``(..., n)`` in physical units):
+
+* :meth:`~ControlTask.sample_initial_states` ``(count, generator, device, dtype) -> (count, n)``;
+* :meth:`~ControlTask.observation` ``(..., n) -> (..., observation_dim)`` (set the class attribute
+  ``observation_dim``);
+* :meth:`~ControlTask.cost` ``(..., n) -> (...,)``, ℓ(x) >= 0 per step, before ``cost_scale``;
+* :meth:`~ControlTask.success` ``(..., n) -> bool (..., 1)``, the goal criterion;
+* :meth:`~ControlTask.distance_to_goal` ``(..., n) -> (...,)``, in the units of the position.
+
+and holds a settings dataclass with at least ``dt`` (s), ``max_steps``, ``cost_scale``,
+``success_bonus`` and ``exit_penalty`` (None: the bound below) and a ``validate()`` method that
+raises ValueError naming the field. The base class supplies the rest of the MDP:
+
+* actions ``a`` in ``[-1, 1]^m`` are clipped and mapped affinely onto the control box;
+* one RK4 step of ``dt`` with ``u`` held, periodic axes wrapped (:mod:`ndclf.systems.integration`);
+* reward ``r_k = −cost_scale·ℓ(x_k)`` (pre-step state) ``+ success_bonus`` on reaching the goal
+  ``− exit_penalty`` on leaving the system's state box (non-periodic axes);
+* success and leaving the box terminate (exactly one of ``success`` / ``failure`` holds on every
+  termination); ``max_steps`` truncates;
+* the default exit penalty is ``cost_scale · ℓ_max · max_steps`` with ℓ_max the cost at the box
+  corner of largest |x_i|: leaving never pays, undiscounted or for any discount
+  ``γ <= 1 − 1/max_steps``.
+
+:class:`GoalTask` is a ready task for any system with a state box: starts uniform in a box, cost and
+success on the (periodic-aware) distance to the goal. :func:`settings_from` builds and validates a
+settings dataclass from None, an instance or a mapping (the config's ``rl.env`` section).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional, Union
+
+import torch
+
+from ndclf.systems.base import ControlAffineSystem
+from ndclf.systems.integration import rk4_step, wrap_periodic
+
+Tensor = torch.Tensor
+
+
+def settings_from(cls, settings: Union[None, Mapping[str, Any], Any], where: str = "rl.env"):
+    """A settings dataclass ``cls`` from ``None`` (defaults), an instance, or a plain mapping.
+
+    Mapping keys must be fields of ``cls``: an unknown key raises ValueError naming it and the
+    allowed keys. Lists are accepted for tuple fields. ``validate()`` is called on the result.
+    """
+    if settings is None:
+        obj = cls()
+    elif isinstance(settings, cls):
+        obj = settings
+    elif isinstance(settings, Mapping):
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(settings) - set(names))
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} for "
+                             f"{cls.__name__}; allowed keys: {', '.join(names)}")
+        hints = typing.get_type_hints(cls)
+        kwargs = {}
+        for key, value in settings.items():
+            if typing.get_origin(hints[key]) is tuple and isinstance(value, list):
+                value = tuple(value)
+            kwargs[key] = value
+        obj = cls(**kwargs)
+    else:
+        raise TypeError(f"{where}: expected a {cls.__name__}, a mapping of its fields or None, "
+                        f"got {type(settings).__name__}")
+    obj.validate()
+    return obj
+
+
+def check_value(name: str, value, *, low: float = -math.inf, high: float = math.inf,
+                  low_open: bool = False, integer: bool = False) -> None:
+    kind = "an integer" if integer else "a number"
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or (not integer and math.isnan(value)):
+        raise ValueError(f"{name} must be {kind}, got {value!r}")
+    if value < low or (low_open and value == low) or value > high:
+        left = "(" if low_open else "["
+        raise ValueError(f"{name} must be in {left}{low}, {high}], got {value!r}")
+
+
+def check_range(name: str, value, *, low: float, high: float = math.inf) -> None:
+    if (not isinstance(value, tuple) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"{name} must be a pair (lo, hi) of numbers, got {value!r}")
+    if not low <= value[0] <= value[1] <= high:
+        raise ValueError(f"{name} must satisfy {low} <= lo <= hi <= {high}, got {value!r}")
+
+
+
+class ControlTask:
+    """The MDP of one system as pure tensor functions (shared by the TorchRL and Gym envs).
+
+    Subclasses define :meth:`sample_initial_states`, :meth:`observation`, :meth:`cost`,
+    :meth:`success` and :meth:`distance_to_goal`. States are ``(..., n)`` tensors in physical
+    units; the bounds are cached per (device, dtype).
+
+    Attributes:
+        exit_penalty: reward subtracted on leaving the state box (default: module docstring).
+    """
+
+    settings: Any
+    observation_dim: int
+
+    def __init__(self, system: ControlAffineSystem, settings):
+        self.system = system
+        self.settings = settings
+        self.state_dim = system.state_dim
+        self.control_dim = system.control_dim
+        self._cache: dict = {}
+        bound = torch.maximum(system.state_lo.abs(), system.state_hi.abs())
+        bound = torch.where(torch.tensor(system.periodic), torch.zeros_like(bound), bound)
+        self._bound_corner = bound  # the state of largest |x_i| per non-periodic axis
+        self.exit_penalty = (float(settings.exit_penalty) if settings.exit_penalty is not None
+                             else float(settings.cost_scale * self.max_cost() * self.max_steps))
+
+    def _tensors(self, like: Tensor) -> dict:
+        key = (like.device, like.dtype)
+        if key not in self._cache:
+            s = self.system
+            self._cache[key] = dict(
+                control_lo=s.control_lo.to(like.device, like.dtype),
+                control_hi=s.control_hi.to(like.device, like.dtype),
+                state_lo=s.state_lo.to(like.device, like.dtype),
+                state_hi=s.state_hi.to(like.device, like.dtype),
+                periodic=torch.tensor(s.periodic, device=like.device),
+            )
+            c = self._cache[key]
+            c["control_centre"] = 0.5 * (c["control_hi"] + c["control_lo"])
+            c["control_half"] = 0.5 * (c["control_hi"] - c["control_lo"])
+            c["box_centre"] = 0.5 * (c["state_hi"] + c["state_lo"])
+            # periodic axes never leave the box: give them an infinite half-width
+            c["box_half"] = torch.where(c["periodic"], torch.full_like(c["state_hi"], math.inf),
+                                        0.5 * (c["state_hi"] - c["state_lo"]))
+        return self._cache[key]
+
+    @property
+    def max_steps(self) -> int:
+        """Horizon in steps (truncation)."""
+        return int(self.settings.max_steps)
+
+    def max_cost(self) -> float:
+        """ℓ_max: the largest per-step cost ℓ (before cost_scale) over the state box.
+
+        Evaluated at the box corner of largest |x_i| (periodic axes at 0), which is exact for
+        costs that grow with each |x_i|, as the norms used here do.
+        """
+        return float(self.cost(self._bound_corner.unsqueeze(0)).item())
+
+    def observation_bounds(self) -> tuple[Tensor, Tensor]:
+        """Bounds (lo, hi), float64 ``(observation_dim,)``, of every observation an episode yields.
+
+        States stay in the state box until the step that leaves it, which overshoots by one
+        step's motion at most; the bounds widen the box by 10% of its span on each side for that.
+        """
+        s = self.system
+        margin = 0.1 * (s.state_hi - s.state_lo)
+        return self.observation(s.state_lo - margin), self.observation(s.state_hi + margin)
+
+    def control(self, action: Tensor) -> Tensor:
+        """Actions in ``[-1, 1]^m`` -> controls in the system's box, ``(..., m)``."""
+        t = self._tensors(action)
+        return t["control_centre"] + t["control_half"] * action.clamp(-1.0, 1.0)
+
+    def dynamics(self, x: Tensor, u: Tensor) -> Tensor:
+        """ẋ = f(x) + G(x)u via the system's drift and control matrix, ``(..., n)``."""
+        G = self.system.control_matrix(x)
+        out = self.system.drift(x)
+        # m <= 3 here: summing the columns one by one beats a batched (n, m) @ (m,) product or a
+        # broadcast-and-reduce on CPU by 2-3x at batch 4096.
+        for j in range(self.control_dim):
+            out = torch.addcmul(out, G[..., j], u[..., j:j + 1])
+        return out
+
+    def integrate(self, x: Tensor, u: Tensor) -> Tensor:
+        """One RK4 step of ``dt`` with ``u`` held, periodic axes wrapped: ``(..., n)``."""
+        t = self._tensors(x)
+        dynamics = self.dynamics
+        if self.system.constant_control_matrix:
+            # G u is the same at every RK stage: evaluate it once (G at one state suffices)
+            G = self.system.control_matrix(x.reshape(-1, x.shape[-1])[:1])[0]  # (n, m)
+            control_term = torch.einsum("nm,...m->...n", G, u)
+            dynamics = lambda state, _u: self.system.drift(state) + control_term  # noqa: E731
+        nxt = rk4_step(dynamics, x, u, float(self.settings.dt))
+        if any(self.system.periodic):
+            nxt = wrap_periodic(nxt, t["periodic"], t["state_lo"], t["state_hi"])
+        return nxt
+
+    def out_of_bounds(self, x: Tensor) -> Tensor:
+        """True where a non-periodic component leaves the state box, bool ``(..., 1)``."""
+        t = self._tensors(x)
+        return ((x - t["box_centre"]).abs() > t["box_half"]).any(-1, keepdim=True)
+
+    def step(self, x: Tensor, action: Tensor, steps: Tensor):
+        """One transition of the MDP for a batch.
+
+        Args:
+            x: states ``(..., n)``; action: ``(..., m)`` in ``[-1, 1]``; steps: int ``(..., 1)``
+                steps taken so far in the episode.
+        Returns:
+            dict with ``state`` (next states), ``control`` (``(..., m)``, physical units),
+            ``reward``, ``success``, ``failure`` (left the box), ``terminated``, ``truncated`` and
+            ``steps`` (all ``(..., 1)``). Every termination is exactly one of success or failure.
+        """
+        u = self.control(action.to(x.dtype))
+        nxt = self.integrate(x, u)
+        steps = steps + 1
+        success = self.success(nxt)
+        exited = self.out_of_bounds(nxt) & ~success
+        terminated = success | exited
+        truncated = (steps >= self.max_steps) & ~terminated
+        s = self.settings
+        reward = (-s.cost_scale) * self.cost(x).unsqueeze(-1)
+        if s.success_bonus:
+            reward = reward + s.success_bonus * success.to(reward.dtype)
+        reward = reward - self.exit_penalty * exited.to(reward.dtype)
+        return dict(state=nxt, control=u, reward=reward, success=success, failure=exited,
+                    terminated=terminated, truncated=truncated, steps=steps)
+
+    # subclass interface ------------------------------------------------------
+    def sample_initial_states(self, count: int, generator: Optional[torch.Generator],
+                              device=None, dtype=torch.float32) -> Tensor:
+        """``count`` start states ``(count, n)`` from the documented start distribution."""
+        raise NotImplementedError
+
+    def observation(self, x: Tensor) -> Tensor:
+        """Policy input ``(..., observation_dim)`` from states ``(..., n)``."""
+        raise NotImplementedError
+
+    def cost(self, x: Tensor) -> Tensor:
+        """Per-step cost ℓ(x) ≥ 0 before ``cost_scale``, ``(...,)``."""
+        raise NotImplementedError
+
+    def success(self, x: Tensor) -> Tensor:
+        """Goal criterion, bool ``(..., 1)``."""
+        raise NotImplementedError
+
+    def distance_to_goal(self, x: Tensor) -> Tensor:
+        """Distance of the position to the goal position, m, ``(...,)``."""
+        raise NotImplementedError
+
+
+@dataclass
+class GoalTaskSettings:
+    """Settings of :class:`GoalTask` (the ``rl.env`` section of a config for such a system).
+
+    Attributes:
+        dt: integration step, s (0 < dt <= 1). max_steps: horizon in steps.
+        start_lo, start_hi: the box starts are drawn from uniformly, one entry per state (None:
+            the middle half of the system's state box around its centre).
+        goal_radius: success when the weighted distance to the goal is <= goal_radius.
+        cost_weights: per-state weights w of the distance ‖diag(w)(x − goal)‖ (None: all 1);
+            differences on periodic axes are wrapped to the shortest angle.
+        cost_scale: reward per step is −cost_scale·distance.
+        success_bonus: reward added on the step that reaches the goal (>= 0).
+        exit_penalty: reward subtracted on leaving the state box (None: the bound in the module
+            docstring).
+    """
+
+    dt: float = 0.01
+    max_steps: int = 300
+    start_lo: Optional[tuple[float, ...]] = None
+    start_hi: Optional[tuple[float, ...]] = None
+    goal_radius: float = 0.1
+    cost_weights: Optional[tuple[float, ...]] = None
+    cost_scale: float = 1.0
+    success_bonus: float = 0.0
+    exit_penalty: Optional[float] = None
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field (lengths are checked by the task)."""
+        check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
+        check_value("max_steps", self.max_steps, low=1, integer=True)
+        check_value("goal_radius", self.goal_radius, low=0.0, low_open=True)
+        check_value("cost_scale", self.cost_scale, low=0.0, low_open=True)
+        check_value("success_bonus", self.success_bonus, low=0.0)
+        if self.exit_penalty is not None:
+            check_value("exit_penalty", self.exit_penalty, low=0.0)
+        for name in ("start_lo", "start_hi", "cost_weights"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, tuple) or not v or not all(
+                    isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e)
+                    for e in v)):
+                raise ValueError(f"{name} must be a list of finite numbers (one per state) or "
+                                 f"null, got {v!r}")
+        if self.cost_weights is not None and (any(w < 0 for w in self.cost_weights)
+                                              or not any(w > 0 for w in self.cost_weights)):
+            raise ValueError(f"cost_weights must be >= 0 and not all 0, got {self.cost_weights!r}")
+
+
+class GoalTask(ControlTask):
+    """Reach the system's goal: starts uniform in a box, cost = weighted distance to the goal.
+
+    Observation: the state with every periodic angle θ replaced by (sin θ, cos θ), so
+    ``observation_dim = n + (number of periodic axes)``. Success when the weighted distance
+    ‖diag(w)(x − goal)‖ (periodic differences wrapped) is <= ``goal_radius``; ``distance_to_goal``
+    is that same distance. The system needs a state box.
+
+    Args:
+        system: the model (with ``state_lo``/``state_hi``).
+        settings: :class:`GoalTaskSettings`, a mapping of its fields, or None.
+    """
+
+    def __init__(self, system: ControlAffineSystem, settings=None):
+        if system.state_lo is None or system.state_hi is None:
+            raise ValueError(f"GoalTask needs a state box: system {system.name!r} has no "
+                             f"state_lo/state_hi")
+        s = settings_from(GoalTaskSettings, settings)
+        n = system.state_dim
+        for name in ("start_lo", "start_hi", "cost_weights"):
+            v = getattr(s, name)
+            if v is not None and len(v) != n:
+                raise ValueError(f"{name} must have {n} entries (one per state of "
+                                 f"{system.name!r}), got {len(v)}")
+        centre = 0.5 * (system.state_lo + system.state_hi)
+        half = 0.25 * (system.state_hi - system.state_lo)
+        lo = torch.tensor(s.start_lo, dtype=torch.float64) if s.start_lo else (centre - half).double()
+        hi = torch.tensor(s.start_hi, dtype=torch.float64) if s.start_hi else (centre + half).double()
+        if bool((lo > hi).any()):
+            raise ValueError(f"start_lo must be <= start_hi in every entry, got {lo.tolist()} and "
+                             f"{hi.tolist()}")
+        self.start_lo, self.start_hi = lo, hi
+        self.weights = torch.tensor(s.cost_weights if s.cost_weights else [1.0] * n,
+                                    dtype=torch.float64)
+        self.periodic_axes = [i for i, p in enumerate(system.periodic) if p]
+        self.observation_dim = n + len(self.periodic_axes)
+        super().__init__(system, s)
+
+    def _weighted_offset(self, x: Tensor) -> Tensor:
+        s = self.system
+        d = x - s.goal.to(x.device, x.dtype)
+        for i in self.periodic_axes:
+            period = float(s.state_hi[i] - s.state_lo[i])
+            d[..., i] = torch.remainder(d[..., i] + 0.5 * period, period) - 0.5 * period
+        return d * self.weights.to(x.device, x.dtype)
+
+    def sample_initial_states(self, count, generator, device=None, dtype=torch.float32):
+        lo = self.start_lo.to(device, dtype)
+        hi = self.start_hi.to(device, dtype)
+        r = torch.rand(count, self.state_dim, generator=generator, device=device, dtype=dtype)
+        x = lo + (hi - lo) * r
+        t = self._tensors(x)
+        return wrap_periodic(x, t["periodic"], t["state_lo"], t["state_hi"])
+
+    def observation(self, x):
+        if not self.periodic_axes:
+            return x.clone()
+        parts = [x[..., i:i + 1] for i in range(self.state_dim) if i not in self.periodic_axes]
+        for i in self.periodic_axes:
+            parts += [torch.sin(x[..., i:i + 1]), torch.cos(x[..., i:i + 1])]
+        return torch.cat(parts, -1)
+
+    def observation_bounds(self):
+        lo, hi = super().observation_bounds()
+        k = len(self.periodic_axes)
+        if not k:
+            return lo, hi
+        keep = [i for i in range(self.state_dim) if i not in self.periodic_axes]
+        m = torch.ones(2 * k, dtype=lo.dtype)
+        return torch.cat([lo[keep], -m]), torch.cat([hi[keep], m])
+
+    def cost(self, x):
+        return torch.linalg.vector_norm(self._weighted_offset(x), dim=-1)
+
+    def success(self, x):
+        return (self.distance_to_goal(x) <= self.settings.goal_radius).unsqueeze(-1)
+
+    def distance_to_goal(self, x):
+        return torch.linalg.vector_norm(self._weighted_offset(x), dim=-1)
