@@ -5,7 +5,7 @@ One YAML file per experiment (``configs/dubins.yaml`` …) holds every setting o
 .. code-block:: yaml
 
     experiment: dubins          # name used for output folders
-    system: dubins              # a name known to ndclf.systems.get_system
+    system: dubins              # built-in name, pkg.module:function or file.py:function
     output_dir: outputs/dubins  # grids, reports, runs go below this folder
     checkpoint_dir: checkpoints/dubins  # fitted networks (small, shipped)
     subsystems:                 # one grid per subsystem of the system's decomposition
@@ -151,8 +151,18 @@ def from_dict(cls, data: Optional[dict], where: str = "config"):
     except ConfigError:
         raise
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where}: {exc}") from exc
+        raise ConfigError(field_message(where, exc, fields)) from exc
     return obj
+
+
+def field_message(where: str, exc: Exception, names) -> str:
+    """``"<where>.<field>: <message>"`` when the message of ``exc`` starts with one of the field
+    ``names`` (the settings checks write ``"gamma must be …"``), else ``"<where>: <message>"``."""
+    msg = str(exc)
+    head = msg.split(" ", 1)[0].rstrip(":")
+    if head in names:
+        return f"{where}.{head}: {msg}"
+    return f"{where}: {msg}"
 
 
 def to_dict(obj) -> Any:
@@ -172,9 +182,11 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like section.key=value")
         path, raw = item.split("=", 1)
-        keys = [k for k in path.strip().split(".") if k]
-        if not keys:
-            raise ConfigError(f"override {item!r} has an empty key")
+        keys = path.strip().split(".")
+        if not path.strip() or any(not k.strip() for k in keys):
+            raise ConfigError(f"override {item!r}: empty key in {path.strip()!r} (write "
+                              f"section.key=value, e.g. rl.gamma=0.9)")
+        keys = [k.strip() for k in keys]
         try:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
@@ -238,9 +250,19 @@ class ExperimentConfig:
         return Path(self.output_dir or os.path.join("outputs", self.experiment))
 
     @property
+    def system_name(self) -> str:
+        """The system's own name (``"dubins"``; for a spec such as ``my_robot.py:make_system``
+        the ``name`` its model declares)."""
+        cached = self.__dict__.get("_system_name")
+        if cached is None:
+            from ndclf.systems import get_system
+            cached = self.__dict__["_system_name"] = get_system(self.system).name
+        return cached
+
+    @property
     def checkpoint_path(self) -> Path:
-        """Folder of the fitted networks (default ``checkpoints/<system>``)."""
-        return Path(self.checkpoint_dir or os.path.join("checkpoints", self.system))
+        """Folder of the fitted networks (default ``checkpoints/<system name>``)."""
+        return Path(self.checkpoint_dir or os.path.join("checkpoints", self.system_name))
 
     def solver_for(self, grid: SubsystemGridConfig):
         """The solver settings of one grid: the ``solver:`` section with the grid's overrides."""
@@ -259,20 +281,33 @@ def _check_solver_overrides(cfg: ExperimentConfig, grid: SubsystemGridConfig, wh
         raise ConfigError(f"{where}: {exc}") from exc
 
 
-def _build_experiment(data: dict, where: str) -> ExperimentConfig:
+def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig:
     SolverSettings, FitSettings, RLSettings = _section_types()
     data = dict(data)
     sections = {}
     for key, cls in (("solver", SolverSettings), ("fit", FitSettings), ("rl", RLSettings)):
+        if key in data and data[key] is None:
+            raise ConfigError(f"{where}.{key}: is empty (null); give a mapping of settings, or "
+                              f"leave the key out to use the defaults")
         sections[key] = from_dict(cls, data.pop(key, None), f"{where}.{key}")
+    from ndclf.systems import get_definition, resolve_spec  # validates the system spec
+    if isinstance(data.get("system"), str):
+        data["system"] = resolve_spec(data["system"], base_dir)
     cfg = from_dict(ExperimentConfig, data, where)
     for key, value in sections.items():
         setattr(cfg, key, value)
-    from ndclf.systems import get_system  # validates the system name against the registry
+    _check_experiment_name(cfg.experiment, f"{where}.experiment")
     try:
-        system = get_system(cfg.system)
+        definition = get_definition(cfg.system)
     except KeyError as exc:
         raise ConfigError(f"{where}.system: {exc.args[0]}") from exc
+    except Exception as exc:  # noqa: BLE001 - the user's file raised while being imported
+        raise ConfigError(f"{where}.system: {cfg.system!r} failed to load: "
+                          f"{type(exc).__name__}: {exc}") from exc
+    system = definition.system
+    cfg.__dict__["_system_name"] = system.name
+    _check_devices(cfg, where)
+    _check_env_settings(cfg, definition, where)
     known = {s.name for s in system.decomposition}
     for i, sub in enumerate(cfg.subsystems):
         if sub.name not in known:
@@ -285,9 +320,8 @@ def _build_experiment(data: dict, where: str) -> ExperimentConfig:
                 raise ConfigError(f"{where}.subsystems[{i}].{key}: needs {k} entries (one per "
                                   f"state of {sub.name}), got {len(val)}")
         _check_solver_overrides(cfg, sub, f"{where}.subsystems[{i}].solver")
-        if any(n < 3 for n in sub.shape):
-            raise ConfigError(f"{where}.subsystems[{i}].shape: every entry must be >= 3, "
-                              f"got {sub.shape}")
+        _check_box(sub, system, list(system.subsystem_spec(sub.name).states),
+                   f"{where}.subsystems[{i}]")
     if cfg.full_grid is not None:
         _check_solver_overrides(cfg, cfg.full_grid, f"{where}.full_grid.solver")
         n = system.state_dim
@@ -296,7 +330,85 @@ def _build_experiment(data: dict, where: str) -> ExperimentConfig:
             if val is not None and len(val) != n:
                 raise ConfigError(f"{where}.full_grid.{key}: needs {n} entries (one per state of "
                                   f"{cfg.system}), got {len(val)}")
+        _check_box(cfg.full_grid, system, list(range(n)), f"{where}.full_grid")
     return cfg
+
+
+def _check_box(grid: SubsystemGridConfig, system, states: list, where: str) -> None:
+    """Grid shape >= 3 per axis and lo < hi (given or the system's box on ``states``)."""
+    if any(n < 3 for n in grid.shape):
+        raise ConfigError(f"{where}.shape: every entry must be >= 3, got {grid.shape}")
+    lo = grid.lo if grid.lo is not None else (
+        None if system.state_lo is None else [float(system.state_lo[i]) for i in states])
+    hi = grid.hi if grid.hi is not None else (
+        None if system.state_hi is None else [float(system.state_hi[i]) for i in states])
+    if lo is None or hi is None:
+        if grid.lo is None or grid.hi is None:
+            raise ConfigError(f"{where}: lo and hi are required (system {system.name!r} has no "
+                              f"state box)")
+        return
+    bad = [k for k, (a, b) in enumerate(zip(lo, hi)) if not a < b]
+    if bad:
+        k = bad[0]
+        key = "lo" if grid.lo is not None else "hi"
+        raise ConfigError(f"{where}.{key}: lo must be < hi on every axis; axis {k} has "
+                          f"lo = {lo[k]}, hi = {hi[k]}")
+
+
+_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-+")
+
+
+def _check_experiment_name(name: str, where: str) -> None:
+    """A plain folder name: letters, digits, ``_ . - +``; not ``.``/``..``, no separators."""
+    if not name or name in (".", "..") or not set(name) <= _NAME_CHARS or name.startswith("."):
+        raise ConfigError(f"{where}: {name!r} must be a plain folder name (letters, digits, "
+                          f"'_', '-', '.', '+'; no '/' and not starting with '.'): it names the "
+                          f"run and output folders")
+
+
+def _check_device(value: str, where: str) -> None:
+    import torch
+    try:
+        dev = torch.device(value)
+    except (RuntimeError, TypeError, ValueError):
+        raise ConfigError(f"{where}: {value!r} is not a torch device; allowed: 'cpu', 'cuda', "
+                          f"'cuda:<index>', 'mps'") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"{where}: {value!r} but this torch build has no usable CUDA "
+                              f"device (torch {torch.__version__}); use 'cpu'")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"{where}: {value!r} but only {torch.cuda.device_count()} CUDA "
+                              f"device(s) are visible")
+    elif dev.type == "mps":
+        if not (hasattr(torch.backends, "mps") and torch.backends.mps.is_available()):
+            raise ConfigError(f"{where}: {value!r} but MPS is not available; use 'cpu'")
+    elif dev.type != "cpu":
+        raise ConfigError(f"{where}: {value!r}; allowed: 'cpu', 'cuda', 'cuda:<index>', 'mps'")
+
+
+def _check_devices(cfg: ExperimentConfig, where: str) -> None:
+    _check_device(cfg.rl.device, f"{where}.rl.device")
+    _check_device(cfg.solver.device, f"{where}.solver.device")
+
+
+def _check_env_settings(cfg: ExperimentConfig, definition, where: str) -> None:
+    """``rl.env`` against the system's task settings (field-level messages)."""
+    if cfg.system == "lunar_lander":
+        from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings as cls
+    elif definition.env_settings is not None:
+        cls = definition.env_settings
+    else:
+        return  # no RL task: `ndclf train` says so; solve/fit/check do not need one
+    from ndclf.systems.task import settings_from
+    try:
+        settings_from(cls, dict(cfg.rl.env), where=f"{where}.rl.env")
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        if msg.startswith(f"{where}.rl.env"):
+            raise ConfigError(msg) from exc
+        names = [f.name for f in dataclasses.fields(cls)]
+        raise ConfigError(field_message(f"{where}.rl.env", exc, names)) from exc
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
@@ -315,14 +427,16 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping")
     apply_overrides(data, overrides)
-    return _build_experiment(data, path.stem)
+    return _build_experiment(data, path.stem, base_dir=path.resolve().parent)
 
 
-def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config") -> ExperimentConfig:
-    """Validate an experiment config given as a dict (tests, embedded defaults)."""
+def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config",
+                     base_dir=None) -> ExperimentConfig:
+    """Validate an experiment config given as a dict (tests, embedded defaults); a file-path
+    ``system`` is read relative to ``base_dir`` (default: the current folder)."""
     data = json.loads(json.dumps(data))  # deep copy of plain data
     apply_overrides(data, overrides)
-    return _build_experiment(data, where)
+    return _build_experiment(data, where, base_dir=base_dir)
 
 
 def save_resolved(cfg: ExperimentConfig, path: str | os.PathLike) -> None:

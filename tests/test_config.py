@@ -43,7 +43,7 @@ def test_defaults_and_nested():
     ({"name": "a", "steps": 1.5}, "config.steps: expected an integer"),
     ({"name": "a", "flag": 1}, "config.flag: expected true or false"),
     ({"name": "a", "inner": {"layers": [1, "x"]}}, "config.inner.layers[1]: expected an integer"),
-    ({"name": "a", "inner": {"lr": -1.0}}, "config.inner: lr must be > 0"),
+    ({"name": "a", "inner": {"lr": -1.0}}, "config.inner.lr: lr must be > 0"),
     ({}, "config.name: required key is missing"),
 ])
 def test_errors_name_the_field(data, message):
