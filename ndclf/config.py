@@ -243,6 +243,7 @@ class ExperimentConfig:
     fit: Any = None
     rl: Any = None
     full_grid: Optional[SubsystemGridConfig] = None
+    study: Any = None  # ndclf.study.StudySettings (the `study:` section), None when absent
 
     @property
     def output_path(self) -> Path:
@@ -290,6 +291,11 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
             raise ConfigError(f"{where}.{key}: is empty (null); give a mapping of settings, or "
                               f"leave the key out to use the defaults")
         sections[key] = from_dict(cls, data.pop(key, None), f"{where}.{key}")
+    if data.get("study") is not None:  # variants × seeds for `ndclf study` (ndclf.study.settings)
+        from ndclf.study.settings import StudySettings
+        sections["study"] = from_dict(StudySettings, data.pop("study"), f"{where}.study")
+    else:
+        data.pop("study", None)
     from ndclf.systems import get_definition, resolve_spec  # validates the system spec
     if isinstance(data.get("system"), str):
         data["system"] = resolve_spec(data["system"], base_dir)

@@ -1,0 +1,175 @@
+"""Settings of a study (the ``study:`` section of an experiment config).
+
+A study is a set of *variants* times K seeds. A variant is a name and a mapping of config
+overrides (dotted keys, as ``--set`` takes them) applied on top of the experiment config; every
+other setting is shared, so a baseline and a shaped variant differ only in what they name. The
+runner sets ``rl.seed`` itself (seeds ``first_seed … first_seed + seeds − 1``).
+
+.. code-block:: yaml
+
+    study:
+      seeds: 5
+      criterion: {metric: success_rate, threshold: 0.9}
+      variants:
+        - {name: sac-none-g0.99, overrides: {rl.shaping: none, rl.gamma: 0.99}}
+        - {name: sac-dclf-g0.9, overrides: {rl.shaping: dclf, rl.gamma: 0.9},
+           baseline: sac-none-g0.9}
+
+Kept free of heavy imports so that configs load fast.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Literal, Optional
+
+from ndclf.validation import check_choice, check_integer, check_number
+
+METRICS = ("success_rate", "mean_return")
+REPORTABLE = ("success_rate", "mean_return", "final_distance", "episode_length")
+BACKENDS = ("local", "ray")
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
+RESERVED_KEYS = ("rl.seed", "rl.log_dir", "rl.progress")
+
+
+@dataclass
+class CriterionSettings:
+    """When a run has learned the task (``study.criterion``), on the env's own reward.
+
+    Attributes:
+        metric: evaluation metric compared with the threshold: ``"success_rate"`` (fraction of
+            deterministic evaluation episodes reaching the goal) or ``"mean_return"`` (mean
+            undiscounted env return).
+        threshold: the criterion holds at an evaluation where ``metric >= threshold``.
+        report: evaluation metrics reported at the end of every run besides ``metric`` (Lunar
+            Lander: the landing rate, ``success_rate``).
+    """
+
+    metric: Literal["success_rate", "mean_return"] = "success_rate"
+    threshold: float = 0.9
+    report: list[str] = field(default_factory=lambda: ["success_rate", "mean_return"])
+
+    def validate(self) -> "CriterionSettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+        check_choice(self, "metric", METRICS)
+        check_number(self, "threshold")
+        if not math.isfinite(self.threshold):
+            raise ValueError(f"threshold must be finite, got {self.threshold!r}")
+        for i, m in enumerate(self.report):
+            if m not in REPORTABLE:
+                raise ValueError(f"report[{i}]: got {m!r}; allowed values: "
+                                 + ", ".join(map(repr, REPORTABLE)))
+        return self
+
+
+@dataclass
+class VariantSettings:
+    """One variant of a study (an entry of ``study.variants``).
+
+    Attributes:
+        name: unique, file-name safe (letters, digits, ``_ . + = -``); names the variant's run
+            folders and result files.
+        overrides: dotted config keys and values applied to every run of this variant, e.g.
+            ``{rl.shaping: none, rl.gamma: 0.99}`` (``rl.seed``, ``rl.log_dir``, ``rl.progress``
+            and ``study.*`` are set by the runner and may not appear).
+        baseline: name of the variant this one is compared with (probability of improvement);
+            None for a baseline.
+        claim: the paper's figure for this row, as text (shown beside the measured one).
+    """
+
+    name: str
+    overrides: dict = field(default_factory=dict)
+    baseline: Optional[str] = None
+    claim: Optional[str] = None
+
+    def validate(self) -> "VariantSettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+            raise ValueError(f"name must be letters, digits and _ . + = - (starting with a letter "
+                             f"or digit), got {self.name!r}")
+        for key in self.overrides:
+            if not isinstance(key, str) or not key or key.startswith("study.") or key == "study" \
+                    or key in RESERVED_KEYS:
+                raise ValueError(f"overrides: key {key!r} is not allowed (the runner sets "
+                                 f"{', '.join(RESERVED_KEYS)} and study.*)")
+        return self
+
+    def override_list(self) -> list[str]:
+        """The overrides as ``key=value`` strings for ``load_config`` (values as JSON = YAML)."""
+        import json
+        return [f"{k}={json.dumps(v)}" for k, v in self.overrides.items()]
+
+
+@dataclass
+class StudySettings:
+    """A study (the ``study:`` section): variants × seeds, criterion, where results go.
+
+    Attributes:
+        variants: the variants (at least one; see :class:`VariantSettings`).
+        seeds: K, the number of seeds per variant; first_seed: the first one.
+        criterion: the success criterion (:class:`CriterionSettings`).
+        overrides: ``key=value`` overrides shared by every run of the study.
+        results_dir: where result files go (None: ``results/<system>``).
+        log_dir: root of the run folders (None: ``<rl.log_dir>/study``); each variant's runs go
+            to ``<log_dir>/<variant>/<experiment>/<algo>-<shaping>-seed<k>/`` (TensorBoard,
+            checkpoint, ``config.yaml``), the layout of ``ndclf train`` one level down.
+        workers: runs at once (None: one per CPU core; each run uses one thread).
+        backend: ``"local"`` (process pool) or ``"ray"`` (one Ray task per run).
+        cpus_per_run: CPUs each Ray task asks for.
+        bootstrap_reps: bootstrap replications of the confidence intervals.
+    """
+
+    variants: list[VariantSettings] = field(default_factory=list)
+    seeds: int = 5
+    first_seed: int = 0
+    criterion: CriterionSettings = field(default_factory=CriterionSettings)
+    overrides: list[str] = field(default_factory=list)
+    results_dir: Optional[str] = None
+    log_dir: Optional[str] = None
+    workers: Optional[int] = None
+    backend: Literal["local", "ray"] = "local"
+    cpus_per_run: float = 1.0
+    bootstrap_reps: int = 2000
+
+    def validate(self) -> "StudySettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+        if not self.variants:
+            raise ValueError("variants: a study needs at least one variant")
+        names = [v.name for v in self.variants]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"variants: names must be unique; repeated: {', '.join(dup)}")
+        for i, v in enumerate(self.variants):
+            if v.baseline is not None and (v.baseline not in names or v.baseline == v.name):
+                raise ValueError(f"variants[{i}].baseline: {v.baseline!r} is not another variant; "
+                                 f"allowed: {', '.join(n for n in names if n != v.name)}")
+        check_integer(self, "seeds", 1)
+        check_integer(self, "first_seed", 0)
+        check_integer(self, "workers", 1, allow_none=True)
+        check_choice(self, "backend", BACKENDS)
+        check_number(self, "cpus_per_run", 0.0, lo_open=True)
+        check_integer(self, "bootstrap_reps", 10)
+        for i, o in enumerate(self.overrides):
+            if not isinstance(o, str) or "=" not in o:
+                raise ValueError(f"overrides[{i}]: expected 'key=value', got {o!r}")
+        return self
+
+    @property
+    def seed_list(self) -> list[int]:
+        """``[first_seed, …, first_seed + seeds − 1]``."""
+        return list(range(self.first_seed, self.first_seed + self.seeds))
+
+    def variant(self, name: str) -> VariantSettings:
+        """The variant called ``name`` (KeyError listing the names otherwise)."""
+        for v in self.variants:
+            if v.name == name:
+                return v
+        raise KeyError(f"no variant {name!r}; allowed: {', '.join(v.name for v in self.variants)}")
+
+    def select(self, names: Optional[list[str]]) -> list[VariantSettings]:
+        """The variants named (all if ``names`` is None), in the order given."""
+        if not names:
+            return list(self.variants)
+        return [self.variant(n) for n in names]
