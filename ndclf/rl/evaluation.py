@@ -1,13 +1,18 @@
 """Deterministic evaluation of a policy on a batch of fresh episodes.
 
 Each of the env's N copies runs exactly one episode (until its first ``done``) under a
-deterministic policy; later steps of finished copies are ignored. Metrics, all over the N
-episodes:
+deterministic policy (TorchRL's ``ExplorationType.DETERMINISTIC`` is set while it runs); later
+steps of finished copies are ignored. Metrics, all over the N episodes:
 
 * ``mean_return``: mean undiscounted sum of the *env* reward (``env_reward`` when the env is
   shaped, else ``reward``), so shaped and unshaped runs are compared on the same scale;
-* ``success_rate``: fraction of episodes in which the goal criterion (``success``) held at some
-  step (the envs terminate on success);
+* ``success_rate``: fraction of episodes that *ended* in a success: the ``success`` flag on the
+  episode's last step, which must be a termination (a success flag raised on a step that does not
+  end the episode, or on a truncation, does not count);
+* ``failure_rate``: fraction that ended in a termination that is not a success (the envs flag
+  those ``failure``: left the box, crashed);
+* ``timeout_rate``: fraction that ended without a termination (truncated, or still running at
+  ``max_steps``); the three rates sum to 1;
 * ``final_distance``: mean distance to the goal at the episode's last state (the env's
   ``distance`` key when present, else the Euclidean norm of ``state``), in the state's units;
 * ``episode_length``: mean number of steps.
@@ -15,15 +20,17 @@ episodes:
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Union
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import step_mdp
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 Tensor = torch.Tensor
-METRICS = ("mean_return", "success_rate", "final_distance", "episode_length")
+METRICS = ("mean_return", "success_rate", "failure_rate", "timeout_rate", "final_distance",
+           "episode_length")
 
 
 def _distance(td: TensorDictBase) -> Tensor:
@@ -33,38 +40,53 @@ def _distance(td: TensorDictBase) -> Tensor:
 
 
 @torch.no_grad()
-def evaluate(env: EnvBase, act: Callable[[Tensor], Tensor], max_steps: int = 100_000,
-             seed: int | None = None) -> dict[str, float]:
+def evaluate(env: EnvBase, act: Union[Callable[[Tensor], Tensor], TensorDictModuleBase],
+             max_steps: int = 100_000, seed: int | None = None) -> dict[str, float]:
     """Run one deterministic episode per env copy and return the metrics of the module docstring.
 
     Args:
-        env: a batched env (batch shape ``(N,)``) writing ``observation``, ``state``, ``success``,
-            ``done`` (and ``distance``, ``env_reward`` when available).
-        act: deterministic policy, observations ``(N, d)`` → actions ``(N, m)`` in [-1, 1].
-        max_steps: safety cap on the episode length (episodes still running are cut there).
+        env: a batched env (batch shape ``(N,)`` or ``()``) writing ``observation``, ``state``,
+            ``success``, ``terminated``, ``done`` (and ``distance``, ``env_reward`` when
+            available).
+        act: deterministic policy, observations ``(N, d)`` → actions ``(N, m)`` in [-1, 1]; or a
+            TensorDict policy module (run under ``ExplorationType.DETERMINISTIC``).
+        max_steps: safety cap on the episode length (episodes still running are cut there and
+            count as timeouts).
         seed: reseed the env before the reset (same seed, same start states).
     """
     if seed is not None:
         env.set_seed(seed)
-    td = env.reset()
-    n = td.batch_size.numel()
-    running = torch.ones(n, dtype=torch.bool)
-    ret = torch.zeros(n)
-    length = torch.zeros(n, dtype=torch.long)
-    success = torch.zeros(n, dtype=torch.bool)
-    final = _distance(td).clone()
-    for _ in range(max_steps):
-        td.set("action", act(td.get("observation")))
-        td = env.step(td)
-        nxt = td.get("next")
-        reward = nxt.get("env_reward") if "env_reward" in nxt.keys() else nxt.get("reward")
-        ret += torch.where(running, reward.reshape(-1).float(), torch.zeros(()))
-        length += running.long()
-        success |= running & nxt.get("success").reshape(-1)
-        final = torch.where(running, _distance(nxt).float(), final)
-        running &= ~nxt.get("done").reshape(-1)
-        if not running.any():
-            break
-        td = step_mdp(td)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        n = td.batch_size.numel()
+        running = torch.ones(n, dtype=torch.bool)
+        ret = torch.zeros(n)
+        length = torch.zeros(n, dtype=torch.long)
+        success = torch.zeros(n, dtype=torch.bool)
+        failure = torch.zeros(n, dtype=torch.bool)
+        final = _distance(td).clone()
+        for _ in range(max_steps):
+            if isinstance(act, TensorDictModuleBase):
+                td = act(td)
+            else:
+                td.set("action", act(td.get("observation")))
+            td = env.step(td)
+            nxt = td.get("next")
+            reward = nxt.get("env_reward") if "env_reward" in nxt.keys() else nxt.get("reward")
+            ret += torch.where(running, reward.reshape(-1).float(), torch.zeros(()))
+            length += running.long()
+            ends = running & nxt.get("done").reshape(-1)
+            term = ends & nxt.get("terminated").reshape(-1)
+            succ = term & nxt.get("success").reshape(-1)
+            success |= succ
+            failure |= term & ~succ
+            final = torch.where(running, _distance(nxt).float(), final)
+            running &= ~ends
+            if not running.any():
+                break
+            td = step_mdp(td)
+    timeout = ~(success | failure)
     return {"mean_return": float(ret.mean()), "success_rate": float(success.float().mean()),
+            "failure_rate": float(failure.float().mean()),
+            "timeout_rate": float(timeout.float().mean()),
             "final_distance": float(final.mean()), "episode_length": float(length.float().mean())}

@@ -17,8 +17,10 @@ Spaces: actions ``Box(-1, 1, (m,), float32)`` mapped onto the control box; obser
 ``Box(lo, hi, (d,), float32)`` (Dubins: x₁, x₂, sin θ, cos θ; drone: the state), the state box
 widened by 10% of its span (room for the one step that leaves the box). The episode
 ends itself (``truncated`` after ``max_steps``), so the ids carry no extra ``TimeLimit``.
-``info`` holds ``"state"`` (float32 ``(n,)``, physical units), ``"success"`` (bool) and
-``"distance"`` (m to the goal position). Seeding: ``reset(seed=k)`` seeds Gymnasium's
+``info`` holds ``"state"`` (float32 ``(n,)``, physical units), ``"success"`` (bool),
+``"failure"`` (bool: the step left the box; every termination is exactly one of success or
+failure, which :class:`~ndclf.rl.shaping.DCLFShapingWrapper` reads) and ``"distance"`` (m to the
+goal position). Seeding: ``reset(seed=k)`` seeds Gymnasium's
 ``np_random``, which draws a torch generator seed at every reset (same seed, same episode).
 """
 
@@ -62,9 +64,9 @@ class SystemGymEnv(gym.Env):
         """The task's settings dataclass."""
         return self.task.settings
 
-    def _info(self, state: torch.Tensor, success: bool) -> dict[str, Any]:
+    def _info(self, state: torch.Tensor, success: bool, failure: bool = False) -> dict[str, Any]:
         return {"state": state[0].numpy().copy(), "success": bool(success),
-                "distance": float(self.task.distance_to_goal(state)[0])}
+                "failure": bool(failure), "distance": float(self.task.distance_to_goal(state)[0])}
 
     def _observation(self, state: torch.Tensor) -> np.ndarray:
         return self.task.observation(state)[0].numpy().astype(np.float32, copy=True)
@@ -86,10 +88,10 @@ class SystemGymEnv(gym.Env):
         with torch.no_grad():
             r = self.task.step(self._state, a, self._steps)
         self._state, self._steps = r["state"], r["steps"]
-        success = bool(r["success"][0, 0])
+        success, failure = bool(r["success"][0, 0]), bool(r["failure"][0, 0])
         return (self._observation(self._state), float(r["reward"][0, 0]),
                 bool(r["terminated"][0, 0]), bool(r["truncated"][0, 0]),
-                self._info(self._state, success))
+                self._info(self._state, success, failure))
 
 
 class DubinsGymEnv(SystemGymEnv):

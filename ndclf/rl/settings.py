@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Literal, Optional
+from typing import Literal, Optional, Union
 
 from ndclf.validation import check_choice, check_flag, check_integer, check_number, check_widths
 
@@ -132,6 +132,35 @@ class PPOSettings:
 
 
 @dataclass
+class TerminalWSettings:
+    """W(x') on terminating transitions, per kind of termination (the ``rl.terminal_W:`` section).
+
+    Truncation (time limit) always keeps W(x'). A termination is a *success* (the goal was
+    reached; the env's ``"success"`` flag) or a *failure* (left the box, crashed; ``"failure"``).
+
+    Attributes:
+        success: ``"zero"`` (default): W(x') counts as 0, the goal's potential; ``"value"``:
+            W(x') itself.
+        failure: ``"value"`` (default): W(x') itself, so failing is never paid for in the
+            difference form; or a number b >= 0: W(x') counts as b (a stated bound on W, e.g. its
+            maximum over the state box).
+    """
+
+    success: Literal["zero", "value"] = "zero"
+    failure: Union[Literal["value"], float] = "value"
+
+    def validate(self) -> "TerminalWSettings":
+        """Check both fields; raise ValueError naming the field and the allowed values."""
+        check_choice(self, "success", ("zero", "value"))
+        if self.failure != "value":
+            if isinstance(self.failure, bool) or not isinstance(self.failure, (int, float)) \
+                    or not math.isfinite(self.failure) or self.failure < 0:
+                raise ValueError(f"failure must be 'value' or a finite number >= 0 (a bound on "
+                                 f"W), got {self.failure!r}")
+        return self
+
+
+@dataclass
 class RLSettings:
     """One RL run (the ``rl:`` section).
 
@@ -144,6 +173,8 @@ class RLSettings:
         shaping_mode: ``"difference"``: r − β(W(x') − W(x)); ``"potential"``:
             r − β(γ·W(x') − W(x)) (potential-based, preserves the optimal policy).
         clip: clip the shaping term to [−clip, clip] (None: no clipping).
+        terminal_W: W(x') on success / failure terminations (:class:`TerminalWSettings`;
+            defaults: 0 on success, W(x') on failure; truncation always keeps W(x')).
         gamma: RL discount factor γ_RL (also used by the potential mode).
         seed: seeds torch, numpy, Python and the envs.
         frames: total env transitions of the run (all envs together).
@@ -165,6 +196,7 @@ class RLSettings:
     beta: float = 1.0
     shaping_mode: Literal["difference", "potential"] = "difference"
     clip: Optional[float] = None
+    terminal_W: TerminalWSettings = field(default_factory=TerminalWSettings)
     gamma: float = 0.99
     seed: int = 0
     frames: int = 30_000
@@ -205,6 +237,13 @@ class RLSettings:
         check_flag(self, "progress")
         if not isinstance(self.env, dict):
             raise ValueError(f"env must be a mapping of env settings, got {self.env!r}")
+        if not isinstance(self.terminal_W, TerminalWSettings):
+            raise ValueError(f"terminal_W must be a mapping {{success: zero | value, failure: "
+                             f"value | <number>}}, got {self.terminal_W!r}")
+        try:
+            self.terminal_W.validate()
+        except ValueError as exc:
+            raise ValueError(f"terminal_W.{exc}") from None
         if isinstance(self.sac, SACSettings):
             self.sac.validate()
         if isinstance(self.ppo, PPOSettings):

@@ -295,7 +295,8 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
     env = env_factory(rl.num_envs, rl.seed)
     if potential is not None:
         env = TransformedEnv(env, DCLFShaping(potential, beta=rl.beta, mode=rl.shaping_mode,
-                                              gamma=rl.gamma, clip=rl.clip))
+                                              gamma=rl.gamma, clip=rl.clip,
+                                              terminal_W=rl.terminal_W))
     try:
         eval_env = env_factory(rl.eval_episodes, rl.seed + EVAL_SEED_OFFSET)
     except ValueError:  # envs with one copy only (Lunar Lander): episodes run one by one

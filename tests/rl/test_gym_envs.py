@@ -71,7 +71,8 @@ def test_seeding_and_truncation(env_id):
             break
     # starts are >= 1 m from the goal (drone: >= 1.5 m up): 15 steps cannot end otherwise
     assert ends == [(False, False)] * 14 + [(False, True)]
-    assert set(info) == {"state", "success", "distance"}
+    assert set(info) == {"state", "success", "failure", "distance"}
+    assert not info["success"] and not info["failure"]
 
 
 def test_bad_settings_raise_naming_the_key():
