@@ -7,12 +7,13 @@ leaving the screen: −100; coming to rest, Box2D's "asleep": +100) and its 1000
 
 * ``"state"``: float32 ``(*batch, 6)``, (x, y, vx, vy, θ, ω) in the Box2D world's physical units
   (:func:`ndclf.systems.lunar_lander.observation_to_state`), the goal at the origin;
-* ``"success"``: bool ``(*batch, 1)``, *landed*: both legs in contact with the ground, speed
-  ‖(vx, vy)‖ ≤ ``success_speed`` m/s, |ω| ≤ ``success_angular_speed`` rad/s and the lander on the
-  pad, |x| ≤ ``pad_half_width`` m. When the env ends an episode with its +100 landing reward the
-  lander has been at rest for 0.5 s, so ``success`` holds on that step (checked with Gymnasium's
-  heuristic pilot in tests/rl/test_envs.py); it may already hold a few steps earlier, while the
-  lander settles. It does not end the episode;
+* ``"success"``: bool ``(*batch, 1)``, true only on the step that ends the episode with the
+  env's own +100 landing (the lander came to rest, Box2D's "asleep") with both legs on the ground
+  and on the pad between the flags, |x| ≤ ``pad_half_width`` m;
+* ``"failure"``: bool ``(*batch, 1)``, true on every other termination: a crash or leaving the
+  screen (the env's −100), or coming to rest off the pad. Every termination is exactly one of
+  success or failure; truncation (the time limit) is neither, and so is a lander that touches down
+  without the episode ending (it may still tip over and crash);
 * ``"distance"``: float32 ``(*batch, 1)``, ‖(x, y)‖ in m.
 
 Actions are the env's own, in ``[-1, 1]²`` (a ``Bounded`` spec): unlike the Dubins car and drone
@@ -42,9 +43,10 @@ class LunarLanderEnvSettings:
 
     Attributes:
         max_steps: Gymnasium time limit in steps (its default is 1000; 50 steps = 1 s).
-        success_speed: largest speed ‖(vx, vy)‖ of a landed lander, m/s.
-        success_angular_speed: largest |ω| of a landed lander, rad/s.
-        pad_half_width: largest |x| of a landed lander, m (the pad is 2 m either side).
+        success_speed: largest speed ‖(vx, vy)‖ for :func:`landed`, m/s (a diagnostic: the
+            ``success`` flag is the env's own at-rest landing, see the module docstring).
+        success_angular_speed: largest |ω| for :func:`landed`, rad/s (diagnostic, as above).
+        pad_half_width: largest |x| of a successful landing, m (the pad is 2 m either side).
         enable_wind: Gymnasium's wind and turbulence (off in the paper's setting).
     """
 
@@ -64,15 +66,41 @@ class LunarLanderEnvSettings:
             raise ValueError(f"enable_wind must be true or false, got {self.enable_wind!r}")
 
 
+#: reward Gymnasium gives on the step where the lander comes to rest (it replaces the step's
+#: shaping reward, so it is exact); a crash or leaving the screen gives −LANDING_REWARD
+LANDING_REWARD = 100.0
+
+
 def landed(observation: torch.Tensor, state: torch.Tensor,
            settings: LunarLanderEnvSettings) -> torch.Tensor:
-    """The success criterion (module docstring): observations ``(..., 8)``, states ``(..., 6)``
-    -> bool ``(..., 1)``."""
+    """Touched down: both legs in contact, speed ≤ ``success_speed``, |ω| ≤
+    ``success_angular_speed``, on the pad; observations ``(..., 8)``, states ``(..., 6)`` -> bool
+    ``(..., 1)``. A diagnostic of one state, not the success criterion: it may hold on steps
+    before a crash (see :func:`termination_kind`)."""
     legs = (observation[..., 6] > 0.5) & (observation[..., 7] > 0.5)
     slow = torch.linalg.vector_norm(state[..., 2:4], dim=-1) <= settings.success_speed
     still = state[..., 5].abs() <= settings.success_angular_speed
     on_pad = state[..., 0].abs() <= settings.pad_half_width
     return (legs & slow & still & on_pad).unsqueeze(-1)
+
+
+def termination_kind(observation: torch.Tensor, state: torch.Tensor, reward: torch.Tensor,
+                     terminated: torch.Tensor, settings: LunarLanderEnvSettings
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(success, failure)``, bool ``(..., 1)`` each, of a step (module docstring).
+
+    Args:
+        observation: ``(..., 8)`` after the step; state: ``(..., 6)`` after the step.
+        reward: the env's own reward of the step, ``(..., 1)``: exactly +100 when the lander came
+            to rest.
+        terminated: ``(..., 1)``, the env's termination flag.
+    """
+    term = terminated.bool().reshape(*state.shape[:-1], 1)
+    at_rest = (reward.reshape(term.shape) - LANDING_REWARD).abs() < 1e-3
+    legs = (observation[..., 6] > 0.5) & (observation[..., 7] > 0.5)
+    on_pad = state[..., 0].abs() <= settings.pad_half_width
+    success = term & at_rest & (legs & on_pad).unsqueeze(-1)
+    return success, term & ~success
 
 
 def distance_to_goal(state: torch.Tensor) -> torch.Tensor:
@@ -81,34 +109,50 @@ def distance_to_goal(state: torch.Tensor) -> torch.Tensor:
 
 
 class LunarLanderState(Transform):
-    """Writes ``"state"``, ``"success"`` and ``"distance"`` from ``"observation"`` (module doc)."""
+    """Writes ``"state"``, ``"success"``, ``"failure"`` and ``"distance"`` from ``"observation"``,
+    the env's ``"reward"`` and ``"terminated"`` (module docstring). Must come before any reward
+    transform (it reads the env's own reward)."""
 
     def __init__(self, settings: Optional[LunarLanderEnvSettings] = None):
-        super().__init__(in_keys=["observation"], out_keys=["state", "success", "distance"])
+        super().__init__(in_keys=["observation", "reward", "terminated"],
+                         out_keys=["state", "success", "failure", "distance"])
         self.settings = settings_from(LunarLanderEnvSettings, settings)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs = next_tensordict.get("observation")
         state = observation_to_state(obs).to(torch.float32)
         next_tensordict.set("state", state)
-        next_tensordict.set("success", landed(obs, state, self.settings))
+        reward = next_tensordict.get("reward", None)
+        terminated = next_tensordict.get("terminated", None)
+        if reward is None or terminated is None:  # a reset: no step, no termination
+            success = torch.zeros(*state.shape[:-1], 1, dtype=torch.bool, device=state.device)
+            failure = success.clone()
+        else:
+            success, failure = termination_kind(obs, state, reward, terminated, self.settings)
+        next_tensordict.set("success", success)
+        next_tensordict.set("failure", failure)
         next_tensordict.set("distance", distance_to_goal(state).unsqueeze(-1))
         return next_tensordict
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Apply to stored data (e.g. a replay batch) holding ``"observation"``."""
+        """Apply to stored data (e.g. a replay batch) holding ``"observation"`` (and, for the
+        flags, the env's ``"reward"`` and ``"terminated"``: in ``"next"`` for transitions)."""
+        if "next" in tensordict.keys():
+            self._call(tensordict.get("next"))
+            return tensordict
         return self._call(tensordict)
 
     def _reset(self, tensordict: TensorDictBase,
                tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._call(tensordict_reset)
+        return self._call(tensordict_reset)  # not terminated at reset: both flags false
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape, device = observation_spec.shape, observation_spec.device
         observation_spec["state"] = Unbounded(shape=(*shape, 6), dtype=torch.float32,
                                               device=device)
-        observation_spec["success"] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
-                                                  device=device)
+        for flag in ("success", "failure"):
+            observation_spec[flag] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
+                                                 device=device)
         observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
                                                  device=device)
         return observation_spec

@@ -310,8 +310,11 @@ def test_settings_validation_names_the_field():
 
 
 def test_lunar_lander_state_and_success_follow_the_env():
+    """Recorded episodes (fixed seed): Gymnasium's heuristic pilot lands (+100, at rest on the
+    pad), engines off crashes (-100). success/failure are true only on the terminating step."""
     from gymnasium.envs.box2d.lunar_lander import heuristic
 
+    from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings, landed
     from ndclf.systems.lunar_lander import observation_to_state
 
     env = make_env("lunar_lander", 1, seed=0)
@@ -320,7 +323,8 @@ def test_lunar_lander_state_and_success_follow_the_env():
     outcomes = []
     for policy in ("heuristic", "heuristic", "engines_off"):
         td = env.reset()
-        assert not td["success"].item()
+        assert not td["success"].item() and not td["failure"].item()
+        touched_down_before_end = False
         for _ in range(1000):
             if policy == "heuristic":
                 a = torch.as_tensor(heuristic(gym_env, td["observation"].numpy()),
@@ -335,11 +339,36 @@ def test_lunar_lander_state_and_success_follow_the_env():
             assert torch.isclose(nxt["distance"][0].double(), ref[:2].norm(), atol=1e-5)
             if nxt["done"].item():
                 break
+            assert not nxt["success"].item() and not nxt["failure"].item()
+            touched_down_before_end |= bool(landed(nxt["observation"], nxt["state"],
+                                                   LunarLanderEnvSettings()).item())
             td = nxt
-        outcomes.append((nxt["terminated"].item(), nxt["reward"].item() > 50,
-                         nxt["success"].item()))
-    # Gymnasium's +100 "at rest" landings are successes; a free-fall crash (-100) is not.
-    assert outcomes == [(True, True, True), (True, True, True), (True, False, False)]
+        outcomes.append((nxt["terminated"].item(), nxt["reward"].item(), nxt["success"].item(),
+                         nxt["failure"].item(), touched_down_before_end))
+    # the landings touch down (the old "landed at some step" criterion) before they come to rest
+    assert outcomes == [(True, 100.0, True, False, True), (True, 100.0, True, False, True),
+                        (True, -100.0, False, True, False)]
+
+
+def test_lunar_lander_touch_down_then_crash_is_a_failure():
+    """Hand-made steps: a lander on the pad, legs down, slow (the old success criterion) is a
+    success only on the env's +100 at-rest termination."""
+    from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings, landed, termination_kind
+
+    s = LunarLanderEnvSettings()
+    # observations: (x, y, vx, vy, θ, ω, leg1, leg2) in Gymnasium's scaled units
+    obs = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]] * 4
+                       + [[0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]])
+    from ndclf.systems.lunar_lander import observation_to_state
+    state = observation_to_state(obs).float()
+    reward = torch.tensor([[2.0], [-100.0], [100.0], [5.0], [100.0]])
+    terminated = torch.tensor([[False], [True], [True], [False], [True]])
+    assert landed(obs, state, s)[:4].all()  # touched down in rows 0-3
+    success, failure = termination_kind(obs, state, reward, terminated, s)
+    # touched down, running | tipped over: crash | at rest on the pad | running | at rest off pad
+    assert success[:, 0].tolist() == [False, False, True, False, False]
+    assert failure[:, 0].tolist() == [False, True, False, False, True]
+    assert not (success & failure).any() and ((success | failure) == terminated).all()
 
 
 def test_lunar_lander_batched_and_settings():
