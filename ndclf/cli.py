@@ -16,6 +16,7 @@ COMMANDS = {
     "fit": "Fit the neural CLVFs of every subsystem (after solve); write checkpoints and a report.",
     "check": "Measure the fraction of full states where the DCLF W can decrease (Assumption 1).",
     "train": "Train one RL run (SAC or PPO, shaped or not) from a config.",
+    "study": "Run a config's study (variants x seeds, resumable, local or Ray) and its statistics.",
     "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, evaluate.",
     "identify": "Identify a model's parameters from rollouts of the real environment.",
 }

@@ -1,0 +1,66 @@
+"""``ndclf study CONFIG``: every (variant × seed) of the config's ``study:`` section, then the
+statistics, table and plots.
+
+    ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
+        [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
+
+Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
+``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
+recorded in the results folder (``results/<system>/runs/<variant>/seed<k>.json``) are skipped,
+killed runs resume from their checkpoints, so the command can be stopped at any time and run
+again. Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
+plots, ``study.json``) and ``results/summary.json`` (all systems). Exit code 1 if a run failed.
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def add_arguments(parser) -> None:
+    """Arguments of ``ndclf study``."""
+    parser.add_argument("config", help="experiment YAML with a `study:` section")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="override a config value for every run (repeatable); a variant's "
+                             "own overrides still win")
+    parser.add_argument("--variants", nargs="+", metavar="NAME",
+                        help="run only these variants (default: all of study.variants)")
+    parser.add_argument("--seeds", type=int, metavar="K", help="seeds per variant (study.seeds)")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="runs at once (default: study.workers, else one per CPU core)")
+    parser.add_argument("--backend", choices=("local", "ray"),
+                        help="local process pool or one Ray task per run (study.backend)")
+    parser.add_argument("--address", help="Ray cluster address (--backend ray; default: start a "
+                                          "local cluster)")
+    parser.add_argument("--results", metavar="DIR",
+                        help="results folder of this system (default: results/<system>)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def main(args) -> int:
+    """Entry point of ``ndclf study``."""
+    from ndclf.config import ConfigError
+    from ndclf.study.runner import execute, plan_study, summarize
+
+    overrides = list(args.overrides)
+    for flag, key in ((args.seeds, "study.seeds"), (args.workers, "study.workers"),
+                      (args.backend, "study.backend"), (args.results, "study.results_dir")):
+        if flag is not None:
+            overrides.append(f"{key}={flag}")
+    if args.address and (args.backend or "ray") != "ray":
+        raise ConfigError("--address is for --backend ray only")
+    plan = plan_study(args.config, overrides, args.variants)
+    if args.address and plan.study.backend != "ray":
+        raise ConfigError("--address is for --backend ray only")
+    print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
+          f"finished (in {plan.results_dir}), {len(plan.pending)} to run", file=sys.stderr)
+    failures = execute(plan, address=args.address, progress=not args.no_progress)
+    rows = summarize(plan, plots=not args.no_plots)
+    from ndclf.study.table import markdown_table
+    print(markdown_table(rows), end="")
+    print(f"results: {plan.results_dir}")
+    for label, msg in failures:
+        print(f"run {label} failed: {msg}", file=sys.stderr)
+    return 1 if failures else 0

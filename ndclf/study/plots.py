@@ -1,0 +1,96 @@
+"""PNG plots of a study (matplotlib, Agg backend): learning curves and performance profiles.
+
+* ``curves_<axis>.png`` for axis ``frames`` (env steps), ``episodes`` (training episodes) and
+  ``sim_seconds`` (seconds of simulated data), the paper's three axes: per variant, the IQM over
+  seeds of the criterion metric at each evaluation, with its stratified bootstrap 95% band, and
+  the criterion threshold as a dashed line. Curves on episodes are step functions of each run
+  resampled onto a grid covered by every run (episode counts differ between seeds).
+* ``profile.png``: performance profiles of the final criterion metric (fraction of runs whose
+  final score exceeds τ, with bootstrap bands).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ndclf.study import stats
+
+AXES = {"frames": "env steps", "episodes": "training episodes",
+        "sim_seconds": "seconds of simulated data"}
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def curve_bands(curves: list[list[dict]], metric: str, axis: str, reps: int = 2000):
+    """``(x, iqm, lower, upper)`` of a variant's runs (``curves``: one list of evaluation
+    records per run) on ``axis``; runs are resampled as step functions where x differs."""
+    xs = [[e[axis] for e in c] for c in curves]
+    ys = [[e[metric] for e in c] for c in curves]
+    if all(len(x) == len(xs[0]) and np.allclose(x, xs[0]) for x in xs):
+        grid, mat = np.asarray(xs[0], dtype=float), np.asarray(ys, dtype=float)
+    else:
+        grid = stats.common_grid(xs)
+        mat = stats.step_resample(xs, ys, grid)
+    point, lo, hi = stats.curve_interval(mat, reps)
+    return grid, point, lo, hi
+
+
+def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, threshold: float,
+                axis: str, path: Path, title: str = "", reps: int = 2000) -> Path:
+    """Write the learning-curve figure for one axis (see the module docstring); returns path."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for name, curves in runs_by_variant.items():
+        x, p, lo, hi = curve_bands(curves, metric, axis, reps)
+        (line,) = ax.plot(x, p, label=f"{name} ({len(curves)} seeds)")
+        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.axhline(threshold, color="k", linestyle="--", linewidth=0.8, label="criterion")
+    ax.set_xlabel(AXES[axis])
+    ax.set_ylabel(f"{metric} (IQM, 95% bootstrap CI)")
+    ax.set_title(title)
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def plot_profile(final_by_variant: dict[str, list[float]], metric: str, path: Path,
+                 title: str = "", reps: int = 2000) -> Path:
+    """Write the performance-profile figure of the final criterion metric; returns path."""
+    plt = _pyplot()
+    vals = np.concatenate([np.asarray(v, dtype=float) for v in final_by_variant.values()])
+    lo, hi = float(np.min(vals)), float(np.max(vals))
+    pad = 0.05 * (hi - lo) if hi > lo else 0.5
+    taus = np.linspace(lo - pad, hi + pad, 41)
+    profiles, cis = stats.performance_profile(final_by_variant, taus, reps)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for name in final_by_variant:
+        (line,) = ax.plot(taus, profiles[name], label=name)
+        ax.fill_between(taus, cis[name][0], cis[name][1], color=line.get_color(), alpha=0.2,
+                        linewidth=0)
+    ax.set_xlabel(f"final {metric} τ")
+    ax.set_ylabel(f"fraction of runs with final {metric} > τ")
+    ax.set_title(title)
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

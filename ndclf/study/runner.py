@@ -1,0 +1,354 @@
+"""Run a study: every (variant × seed) through the same ``train`` as ``ndclf train``.
+
+:func:`plan_study` loads the config, builds every run's config (study overrides, then the
+command line's ``--set``, then the variant's overrides, then ``rl.seed`` / ``rl.log_dir`` /
+``rl.progress``), checks all of them before anything runs (bad settings, missing W files, a
+recorded result whose settings differ from the current ones: :class:`~ndclf.config.ConfigError`),
+and sorts the runs into finished (a ``runs/<variant>/seed<k>.json`` in the results folder: this
+is the record a fresh clone has) and pending. :func:`execute` runs the pending ones on
+
+* ``"local"``: a process pool (``spawn``), one run per worker process, one thread each;
+* ``"ray"``: one Ray task per run with ``num_cpus=study.cpus_per_run`` (and ``num_gpus=1`` when
+  ``rl.device`` is CUDA); ``ray.init(address)`` joins a cluster, no address starts a local one.
+  Workers return the run's record to the driver, which writes the result files, so the results
+  folder is on the driver's machine whatever the cluster.
+
+Each worker resumes a killed run from its checkpoint (``train(cfg, resume=True)``) when the run
+folder holds one written with the same settings, else starts it afresh. :func:`summarize` then
+writes ``summary.json``, ``table.md``, the plots and the all-systems ``../summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+from ndclf.study import results as res
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study: everything a worker needs (picklable, plain data).
+
+    Attributes:
+        config_path: the experiment YAML (absolute); overrides: all ``key=value`` overrides of
+            the run; variant, seed: what it is; cwd: the driver's working directory (relative
+            paths in the config resolve against it); gpus: GPUs a Ray task asks for.
+    """
+
+    config_path: str
+    overrides: tuple
+    variant: str
+    seed: int
+    cwd: str
+    gpus: float = 0.0
+
+    @property
+    def label(self) -> str:
+        """``<variant>/seed<k>``."""
+        return f"{self.variant}/seed{self.seed}"
+
+
+@dataclass
+class StudyPlan:
+    """A planned study: the base config, its study settings, the runs, where results go."""
+
+    config_path: str
+    cfg: object
+    variants: list
+    results_dir: Path
+    log_root: Path
+    pending: list[RunSpec] = field(default_factory=list)
+    finished: dict = field(default_factory=dict)  # (variant, seed) -> record
+
+    @property
+    def study(self):
+        """The ``study:`` settings."""
+        return self.cfg.study
+
+    @property
+    def total(self) -> int:
+        """Runs in the study (finished + pending)."""
+        return len(self.pending) + len(self.finished)
+
+
+# ---------------------------------------------------------------------------- the worker
+def _can_resume(cfg, run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a checkpoint of a run with the same settings as ``cfg``."""
+    import yaml
+
+    from ndclf.config import to_dict
+    from ndclf.rl.checkpoint import has_checkpoint
+    if not has_checkpoint(run_dir) or not (run_dir / "config.yaml").is_file():
+        return False
+    try:
+        old = yaml.safe_load((run_dir / "config.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(old, dict) and res.comparable(old) == res.comparable(to_dict(cfg))
+
+
+def run_one(spec: RunSpec) -> dict:
+    """Train one run (resuming it from its checkpoint where possible) and return its record
+    ``{"variant", "seed", "system", "config", "result", "resumed"}`` (``result``: the run's
+    ``result.json``, evaluation curve included). One thread."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+    torch.set_num_threads(1)
+    if spec.cwd and os.path.isdir(spec.cwd):
+        os.chdir(spec.cwd)
+    from ndclf.commands.train import prepare
+    from ndclf.config import load_config, to_dict
+    from ndclf.rl.records import read_result
+    from ndclf.rl.train import run_dir_for, train
+
+    cfg = load_config(spec.config_path, list(spec.overrides))
+    run_dir = run_dir_for(cfg)
+    resume = _can_resume(cfg, run_dir)
+    prepare(cfg, resume)
+    train(cfg, resume=resume)
+    result = read_result(run_dir)
+    if result is None or not result.get("finished"):
+        raise RuntimeError(f"{spec.label}: train returned but {run_dir}/result.json is not "
+                           f"marked finished")
+    return {"variant": spec.variant, "seed": spec.seed, "system": res.system_label(cfg),
+            "config": to_dict(cfg), "result": result, "resumed": resume}
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+    torch.set_num_threads(1)
+
+
+# ---------------------------------------------------------------------------- planning
+def run_overrides(cfg, variant, seed: int, cli_overrides: Sequence[str], log_root: Path
+                  ) -> list[str]:
+    """All overrides of one run, in the order they apply (later wins): the study's shared
+    ``overrides``, the command line's ``--set``, the variant's, then seed, log folder and
+    progress bar (set by the runner)."""
+    return [*cfg.study.overrides, *cli_overrides, *variant.override_list(),
+            f"rl.seed={seed}", f"rl.log_dir={json.dumps(str(log_root / variant.name))}",
+            "rl.progress=false"]
+
+
+def _preflight_message(cfg) -> Optional[str]:
+    """What ``ndclf train`` would reject about ``cfg`` before work starts, or None."""
+    from ndclf.rl.train import ShapingSourceError, preflight
+    try:
+        preflight(cfg)
+    except ShapingSourceError as exc:
+        return str(exc)
+    except ValueError as exc:
+        return f"rl: {exc}"
+    return None
+
+
+def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
+               variant_names: Optional[Sequence[str]] = None) -> StudyPlan:
+    """Load, check and plan a study (see the module docstring); writes nothing.
+
+    Raises:
+        ConfigError: no ``study:`` section, an unknown variant name, a run config that fails
+            validation or preflight (naming the variant), or a recorded result whose settings
+            differ from the current ones (naming the keys).
+    """
+    from ndclf.config import ConfigError, load_config, to_dict
+
+    path = str(Path(config_path).resolve())
+    cfg = load_config(path, list(cli_overrides))
+    if cfg.study is None:
+        raise ConfigError(f"{config_path}: no `study:` section (variants, seeds, criterion); "
+                          f"see ndclf/study/settings.py")
+    study = cfg.study
+    try:
+        variants = study.select(list(variant_names) if variant_names else None)
+    except KeyError as exc:
+        raise ConfigError(f"--variants: {exc.args[0]}") from exc
+    results_dir = Path(study.results_dir or Path("results") / res.system_label(cfg))
+    log_root = Path(study.log_dir or Path(cfg.rl.log_dir) / "study")
+    plan = StudyPlan(config_path=config_path, cfg=cfg, variants=variants,
+                     results_dir=results_dir, log_root=log_root)
+    cwd = os.getcwd()
+    for v in variants:
+        for i, seed in enumerate(study.seed_list):
+            ov = run_overrides(cfg, v, seed, cli_overrides, log_root)
+            try:
+                run_cfg = load_config(path, ov)
+            except ConfigError as exc:
+                raise ConfigError(f"study variant {v.name!r}: {exc}") from exc
+            if i == 0:  # settings other than the seed are the same for every seed
+                msg = _preflight_message(run_cfg)
+                if msg:
+                    raise ConfigError(f"study variant {v.name!r}: {msg}")
+            rec = res.read_run(results_dir, v.name, seed)
+            if rec is not None:
+                diff = res.config_differences(res.comparable(rec["config"]),
+                                              res.comparable(to_dict(run_cfg)))
+                if diff:
+                    raise ConfigError(
+                        f"study variant {v.name!r} seed {seed}: the recorded result in "
+                        f"{res.run_paths(results_dir, v.name, seed)[1]} was run with other "
+                        f"settings ({', '.join(diff[:8])}); rename the variant, use another "
+                        f"--results folder, or delete that record to rerun it")
+                plan.finished[(v.name, seed)] = rec
+                continue
+            gpus = 1.0 if str(run_cfg.rl.device).startswith("cuda") else 0.0
+            plan.pending.append(RunSpec(path, tuple(ov), v.name, seed, cwd, gpus))
+    return plan
+
+
+# ---------------------------------------------------------------------------- execution
+def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                             initializer=_init_worker) as pool:
+        futures = {pool.submit(run_one, s): s for s in specs}
+        try:
+            while futures:
+                done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    spec = futures.pop(fut)
+                    try:
+                        on_done(spec, fut.result())
+                    except Exception as exc:  # a failed run does not stop the others
+                        on_error(spec, exc)
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: float,
+             on_done: Callable, on_error: Callable) -> None:
+    try:
+        import ray
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        from ndclf.config import ConfigError
+        raise ConfigError("--backend ray needs Ray: pip install -e '.[ray]'") from exc
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(workers, 1), include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+        started = True
+    try:
+        pending = {}
+        for s in specs:
+            task = ray.remote(num_cpus=cpus, num_gpus=s.gpus, max_retries=0)(run_one)
+            pending[task.remote(s)] = s
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                spec = pending.pop(ref)
+                try:
+                    on_done(spec, ray.get(ref))
+                except Exception as exc:
+                    on_error(spec, exc)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional[int] = None,
+            address: Optional[str] = None, progress: bool = True) -> list[tuple[str, str]]:
+    """Run the plan's pending runs, writing each finished run's result files as it comes in.
+
+    Args:
+        backend: ``"local"`` | ``"ray"`` (default: ``study.backend``).
+        workers: runs at once (default: ``study.workers``, else one per CPU core).
+        address: a Ray cluster address (``--backend ray`` only; None: a local cluster).
+        progress: show the study's progress bar (runs done / total, ETA).
+    Returns:
+        ``[(run label, error message), …]`` of runs that failed (empty when all finished).
+    """
+    from tqdm.auto import tqdm
+
+    study = plan.study
+    backend = backend or study.backend
+    workers = workers or study.workers or os.cpu_count() or 1
+    failures: list[tuple[str, str]] = []
+    if not plan.pending:
+        return failures
+    from ndclf.config import save_resolved
+    save_resolved(plan.cfg, plan.results_dir / "study.yaml")
+    bar = tqdm(total=plan.total, initial=len(plan.finished), unit="run", disable=not progress,
+               desc=f"study {res.system_label(plan.cfg)}", dynamic_ncols=True)
+
+    def on_done(spec: RunSpec, record: dict) -> None:
+        res.write_run(plan.results_dir, record)
+        plan.finished[(spec.variant, spec.seed)] = record
+        fe = record["result"]["final_eval"] or {}
+        bar.write(f"[{spec.label}] done{' (resumed)' if record.get('resumed') else ''}: "
+                  f"success_rate={fe.get('success_rate', float('nan')):.3f} "
+                  f"mean_return={fe.get('mean_return', float('nan')):.2f}")
+        bar.update(1)
+
+    def on_error(spec: RunSpec, exc: BaseException) -> None:
+        failures.append((spec.label, f"{type(exc).__name__}: {exc}"))
+        bar.write(f"[{spec.label}] FAILED: {type(exc).__name__}: {exc}")
+
+    try:
+        n = max(1, min(workers, len(plan.pending)))
+        if backend == "ray":
+            _run_ray(plan.pending, n, address, study.cpus_per_run, on_done, on_error)
+        else:
+            _run_local(plan.pending, n, on_done, on_error)
+    finally:
+        bar.close()
+    plan.pending = [s for s in plan.pending if (s.variant, s.seed) not in plan.finished]
+    return failures
+
+
+# ---------------------------------------------------------------------------- summary
+def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
+    """Rows of every variant of the study with finished runs (seeds of the study only), written
+    to ``summary.json``, ``table.md``, the PNG plots and the all-systems ``../summary.json``."""
+    from ndclf.study.table import markdown_table
+
+    study, system = plan.study, res.system_label(plan.cfg)
+    rows, curves, finals = [], {}, {}
+    for v in study.variants:  # every variant of the study, also those not run this time
+        recs = [r for r in (plan.finished.get((v.name, s)) or res.read_run(plan.results_dir,
+                                                                           v.name, s)
+                            for s in study.seed_list) if r is not None]
+        if not recs:
+            continue
+        row = res.variant_row(system, v, recs, study.criterion, reps=study.bootstrap_reps,
+                              config_path=plan.config_path)
+        rows.append(row)
+        curves[v.name] = [r["result"]["evals"] for r in sorted(recs, key=lambda r: r["seed"])]
+        finals[v.name] = row["final_metric"]
+    res.add_comparisons(rows, study.bootstrap_reps)
+    out = plan.results_dir
+    res.atomic_write(out / "summary.json", res.dump_json(rows))
+    res.atomic_write(out / "table.md", markdown_table(rows))
+    res.atomic_write(out / "study.json", res.dump_json({
+        "config": plan.config_path, "system": system, "seeds": study.seed_list,
+        "variants": [{"name": v.name, "overrides": v.overrides, "baseline": v.baseline,
+                      "claim": v.claim} for v in study.variants],
+        "criterion": {"metric": study.criterion.metric, "threshold": study.criterion.threshold},
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S"), "argv": sys.argv}))
+    if plots and rows:
+        from ndclf.study import plots as pl
+        m, thr = study.criterion.metric, study.criterion.threshold
+        for axis in pl.AXES:
+            if axis == "sim_seconds" and any(r.get("budget_sim_seconds") is None for r in rows):
+                continue
+            pl.plot_curves(curves, m, thr, axis, out / f"curves_{axis}.png",
+                           title=f"{system}: {m} vs {pl.AXES[axis]}", reps=study.bootstrap_reps)
+        pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
+                        reps=study.bootstrap_reps)
+    root = out.resolve().parent
+    res.atomic_write(root / "summary.json", res.dump_json(res.aggregate(root)))
+    return rows
