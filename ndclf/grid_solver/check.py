@@ -1,7 +1,7 @@
 """Check a solved value grid as a control Lyapunov function.
 
 At each checked node x the CLF decrease condition min_u ∇V(x)·f(x, u) + γV(x) <= tol is tested,
-with ∇V the node gradient of :func:`ndclf.grid_solver.value_grid.node_gradient` (the gradient that
+with ∇V the node gradient of :func:`ndclf.grid_solver.gradient.node_gradient` (the gradient that
 :meth:`ValueGrid.grad` interpolates) and the exact minimum over the controls (no dissipation).
 
 Checked nodes: at least ``margin`` nodes away from every non-periodic boundary (the ghost cells
@@ -13,11 +13,15 @@ differences next to it are meaningless).
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import torch
 
+from ndclf.grid_solver.gradient import node_gradient
 from ndclf.grid_solver.hamiltonian import grid_dynamics
-from ndclf.grid_solver.value_grid import ValueGrid, node_gradient
+
+if TYPE_CHECKING:  # annotations only: value_grid.py imports this module
+    from ndclf.grid_solver.value_grid import ValueGrid
 
 
 def checked_nodes(vg: ValueGrid, margin: int = 2) -> torch.Tensor:

@@ -6,7 +6,10 @@ component that does not change when axis k is resampled does not depend on k), t
 component on the broadcastable sub-grid of just its axes (built from :meth:`Grid.axis_view`), so a
 component costs ∏_{k ∈ deps} N_k values instead of N·C. The result is verified against direct
 evaluation on a random sample of grid nodes; if they disagree (a dependence the probes missed) we
-fall back to evaluating on the full materialized grid, with a warning.
+fall back to evaluating on the full materialized grid, with a warning. Before any of this the
+field is evaluated once on every node, in chunks, and a NaN or ±inf anywhere raises
+:class:`NonFiniteFieldError` naming the state (probes and verification would miss a field that is
+non-finite on part of the box only).
 """
 
 from __future__ import annotations
@@ -55,6 +58,44 @@ def probe_dependencies(fn: Callable[[Tensor], Tensor], grid: Grid, samples: int 
     return deps, zero.tolist()
 
 
+class NonFiniteFieldError(ValueError):
+    """The vector field (dynamics) returns NaN or ±inf on grid states."""
+
+
+def _format_state(grid: Grid, index) -> str:
+    coords = [float(grid.axis(k)[int(i)]) for k, i in enumerate(index)]
+    return "(" + ", ".join(f"{v:.4g}" for v in coords) + ")"
+
+
+def check_finite_field(fn: Callable[[Tensor], Tensor], grid: Grid, seed: int = 0,
+                       chunk: int = 1 << 16) -> None:
+    """Raise :class:`NonFiniteFieldError` naming a grid state where ``fn`` is NaN or ±inf.
+
+    Evaluates ``fn`` on every node in chunks of ``chunk`` states (float64), so it sees a field
+    that is non-finite on part of the box only; nothing is kept. Cost: one full evaluation.
+    """
+    axes = grid.axes(torch.float64)
+    total = grid.num_points
+    strides = [math.prod(grid.shape[i + 1:]) for i in range(grid.ndim)]
+    for start in range(0, total, chunk):
+        idx = torch.arange(start, min(start + chunk, total))
+        multi = [(idx // strides[i]) % grid.shape[i] for i in range(grid.ndim)]
+        x = torch.stack([axes[i][multi[i]] for i in range(grid.ndim)], dim=-1)
+        out = fn(x)
+        finite = torch.isfinite(out)
+        if not bool(finite.all()):
+            row, comp = torch.nonzero(~finite)[0].tolist()
+            node = [int(m[row]) for m in multi]
+            bad_rows = int((~finite).any(-1).sum())
+            kind = "nan" if bool(torch.isnan(out[row, comp])) else "inf"
+            raise NonFiniteFieldError(
+                f"the dynamics return non-finite values ({kind}) on the grid: output component "
+                f"{comp} at state {_format_state(grid, node)} (grid node {node}; {bad_rows} "
+                f"state(s) in that chunk of {x.shape[0]}; grid box lo={list(grid.lo)}, "
+                f"hi={list(grid.hi)}); fix the model or shrink the grid box to where it is "
+                f"defined")
+
+
 def subgrid_states(grid: Grid, axes: tuple[int, ...], dtype=torch.float64, device=None) -> Tensor:
     """States on the sub-grid of ``axes``: shape ``(s_0, .., s_{n-1}, n)`` with s_k = N_k on
     ``axes`` and 1 elsewhere; coordinates off ``axes`` sit at the middle node of their axis."""
@@ -83,6 +124,7 @@ def broadcast_field(fn: Callable[[Tensor], Tensor], grid: Grid, *, dtype=torch.f
         a tensor of shape ``(s_0, .., s_{n-1})`` (s_k ∈ {1, N_k}); ``info`` records the detected
         dependencies and whether the full-grid fallback was used.
     """
+    check_finite_field(fn, grid, seed=seed)
     deps, zero = probe_dependencies(lambda x: fn(x), grid, seed=seed)
     C = len(deps)
     comps: list[Optional[Tensor]] = [None] * C

@@ -76,6 +76,11 @@ def _equilibrium_controls(system, x: Tensor):
         return None
     G = system.control_matrix(x).to(torch.float64)
     f = system.drift(x).to(torch.float64)
+    if not (bool(torch.isfinite(G).all()) and bool(torch.isfinite(f).all())):
+        row = int((~torch.isfinite(f).all(-1) | ~torch.isfinite(G).flatten(-2).all(-1))
+                  .nonzero()[0, 0])
+        raise ValueError(f"the dynamics return non-finite values at the target's minimum, state "
+                         f"{x[row].tolist()}: the drift or control matrix is NaN/inf there")
     u = torch.linalg.lstsq(G, -f.unsqueeze(-1)).solution.squeeze(-1)
     return system.clip_control(u)
 

@@ -89,4 +89,20 @@ def target_on_grid(target: Target, grid: Grid, dtype=torch.float64, device=None,
         flat[start:start + x.shape[0]] = val.to(torch.float64)
     if not bool(torch.isfinite(out).all()):
         raise ValueError("target returned non-finite values on the grid")
+    check_nonnegative(out, grid)
     return out.to(dtype=dtype, device=device)
+
+
+def check_nonnegative(values: Tensor, grid: Grid) -> None:
+    """Raise ValueError naming the state where the target ``values`` (``grid.shape``) are < 0.
+
+    A CLVF target is a distance-like cost with its minimum 0 at the goal; a negative target gives
+    V < 0 (V(goal) = min g), which is no Lyapunov function.
+    """
+    low = float(values.min())
+    if low < 0:
+        node = torch.nonzero(values == values.min())[0].tolist()
+        state = ", ".join(f"{float(grid.axis(k)[i]):.4g}" for k, i in enumerate(node))
+        raise ValueError(f"target must be >= 0 on the whole grid (a distance-like cost, 0 at the "
+                         f"goal); its minimum is {low:.4g} at state ({state}): shift it, e.g. "
+                         f"max(g - m, 0)")

@@ -25,26 +25,12 @@ from typing import Any, Optional
 
 import torch
 
+from ndclf.grid_solver.check import clf_check_fraction
+from ndclf.grid_solver.gradient import node_gradient  # noqa: F401 - re-exported
 from ndclf.grid_solver.grid import Grid
 
 Tensor = torch.Tensor
 FORMAT_VERSION = 1
-
-
-def node_gradient(values: Tensor, grid: Grid) -> Tensor:
-    """Gradient of node values, ``grid.shape -> (ndim, *grid.shape)``, in units of V per state unit.
-
-    Central differences inside; one-sided second-order differences at non-periodic ends; periodic
-    axes wrap.
-    """
-    out = []
-    for i, (h, per) in enumerate(zip(grid.spacing, grid.periodic)):
-        if per:
-            d = (torch.roll(values, -1, dims=i) - torch.roll(values, 1, dims=i)) / (2 * h)
-        else:
-            (d,) = torch.gradient(values, spacing=h, dim=i, edge_order=2)
-        out.append(d)
-    return torch.stack(out)
 
 
 def _cell_coordinates(x: Tensor, grid: Grid) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
@@ -209,7 +195,6 @@ class ValueGrid:
         See :func:`ndclf.grid_solver.check.clf_check_fraction` (``system`` must be the system the
         grid was solved for; ``tol`` is in units of V per second).
         """
-        from ndclf.grid_solver.check import clf_check_fraction
         return clf_check_fraction(self, system, tol=tol)["fraction"]
 
     # ------------------------------------------------------------------ persistence
