@@ -60,7 +60,7 @@ def fit_config(cfg, progress: bool = True) -> dict:
         vg = ValueGrid.load(path)
         spec = system.subsystem_spec(sub.name)
         subsystem = system.subsystem(sub.name)
-        print(f"fitting {cfg.system}/{sub.name} on grid {vg.grid.shape} (gamma = {vg.gamma})",
+        print(f"fitting {system.name}/{sub.name} on grid {vg.grid.shape} (gamma = {vg.gamma})",
               file=sys.stderr)
         result = fit_subsystem(vg, subsystem, settings, log_dir=log_dir, name=sub.name)
         net = result.network
@@ -74,7 +74,7 @@ def fit_config(cfg, progress: bool = True) -> dict:
             "fit_settings": to_dict(settings), "metrics": result.metrics,
             "network_figures": figures})
         nets[sub.name] = net
-    meta = {"system": cfg.system, "experiment": cfg.experiment, "state_dim": system.state_dim,
+    meta = {"system": system.name, "experiment": cfg.experiment, "state_dim": system.state_dim,
             "combine": settings.combine, "grid_dir": str(cfg.grid_dir), "subsystems": entries}
     save_checkpoint(cfg.checkpoint_path, meta, nets)
     write_text(Path(cfg.checkpoint_path) / "report.md", format_report(meta))

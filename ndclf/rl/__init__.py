@@ -14,7 +14,8 @@ _EXPORTS = {
     "SACAgent": "sac", "PPOAgent": "ppo", "evaluate": "evaluation",
     "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
     "train": "train", "TrainResult": "train", "ShapingSourceError": "train",
-    "make_env": "envs",
+    "make_env": "envs", "SystemEnv": "envs",
+    "make_shaped_env": "foreign", "make_state_env": "foreign", "ObservationState": "foreign",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,0 +1,201 @@
+"""Shape a Gymnasium env someone else wrote: :func:`make_shaped_env`.
+
+The env keeps its own dynamics, reward, termination and time limit. The caller gives W (any
+callable from model states ``(B, n)`` to ``(B,)``: a DCLF, a grid, a ``ValueGrid``), ``state_fn``
+(observation ``(..., d)`` -> model state ``(..., n)``, torch tensors, physical units — as
+:func:`ndclf.systems.lunar_lander.observation_to_state` does for Lunar Lander) and, when the env
+terminates episodes, ``success_fn`` saying which terminations are successes. The terminal semantics
+are those of :mod:`ndclf.rl.shaping`: on a success W(x') counts as 0 (``terminal_W``), on a failure
+W(x') is kept; without ``success_fn`` every termination is a failure. Truncations (time limits)
+always keep W(x').
+
+With ``library="torchrl"`` the result is ``TransformedEnv(GymEnv(env_id), Compose(ObservationState,
+[ActionScaling], DCLFShaping))``: :class:`ObservationState` writes ``"state"``, ``"success"``,
+``"failure"`` and ``"distance"`` (the norm of the state, for the evaluation's final distance) beside
+``"observation"``. With ``library="gymnasium"`` it is the Gymnasium env wrapped in
+:class:`~ndclf.rl.shaping.DCLFShapingWrapper` (rewards shaped; ``info`` gains ``W``, ``delta_W``…).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.envs import Transform
+
+Tensor = torch.Tensor
+StateFn = Callable[[Tensor], Tensor]
+SuccessFn = Callable[[Tensor, Tensor], Tensor]
+LIBRARIES = ("torchrl", "gymnasium")
+
+
+class ObservationState(Transform):
+    """Writes ``"state"`` = state_fn(observation) and the kind of every termination.
+
+    ``"success"`` (bool ``(*batch, 1)``) is ``success_fn(observation, reward)`` on terminating
+    steps (False elsewhere, and everywhere without ``success_fn``); ``"failure"`` is
+    ``terminated & ~success``. ``"distance"`` is ‖state − goal‖ (``goal`` default the origin).
+
+    Args:
+        state_fn: observations ``(..., d)`` -> states ``(..., n)`` (torch, any float dtype).
+        state_dim: n. success_fn: ``(observation, reward) -> bool (..., 1)`` or None.
+        goal: the goal state for ``"distance"`` (length n; default the origin).
+    """
+
+    def __init__(self, state_fn: StateFn, state_dim: int, success_fn: Optional[SuccessFn] = None,
+                 goal=None):
+        super().__init__(in_keys=["observation"],
+                         out_keys=["state", "success", "failure", "distance"])
+        if not callable(state_fn):
+            raise TypeError("state_fn must be a callable observation -> state")
+        if success_fn is not None and not callable(success_fn):
+            raise TypeError("success_fn must be a callable (observation, reward) -> bool or None")
+        self.state_fn, self.success_fn, self.state_dim = state_fn, success_fn, int(state_dim)
+        self.goal = torch.zeros(self.state_dim) if goal is None else torch.as_tensor(
+            goal, dtype=torch.float32)
+
+    def _state(self, obs: Tensor) -> Tensor:
+        state = torch.as_tensor(self.state_fn(obs)).to(torch.float32)
+        if state.shape != (*obs.shape[:-1], self.state_dim):
+            raise ValueError(f"state_fn must map observations {tuple(obs.shape)} to states "
+                             f"{(*obs.shape[:-1], self.state_dim)}, got {tuple(state.shape)}")
+        return state
+
+    def _write(self, td: TensorDictBase, terminated: Optional[Tensor], reward) -> TensorDictBase:
+        obs = td.get("observation")
+        state = self._state(obs)
+        shape = (*obs.shape[:-1], 1)
+        success = torch.zeros(shape, dtype=torch.bool, device=obs.device)
+        term = (torch.zeros_like(success) if terminated is None
+                else terminated.reshape(shape).bool())
+        if self.success_fn is not None and reward is not None and bool(term.any()):
+            success = torch.as_tensor(self.success_fn(obs, reward)).reshape(shape).bool() & term
+        td.set("state", state)
+        td.set("success", success)
+        td.set("failure", term & ~success)
+        td.set("distance", torch.linalg.vector_norm(state - self.goal.to(state.device), dim=-1,
+                                                    keepdim=True))
+        return td
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return self._write(next_tensordict, next_tensordict.get("terminated", None),
+                           next_tensordict.get("reward", None))
+
+    def _reset(self, tensordict: TensorDictBase,
+               tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._write(tensordict_reset, None, None)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Apply to stored data holding ``"observation"`` (no termination kinds)."""
+        return self._write(tensordict, None, None)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape, device = observation_spec.shape, observation_spec.device
+        observation_spec["state"] = Unbounded(shape=(*shape, self.state_dim), dtype=torch.float32,
+                                              device=device)
+        for key in ("success", "failure"):
+            observation_spec[key] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
+                                                device=device)
+        observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
+                                                 device=device)
+        return observation_spec
+
+
+def _state_dim(env_id: str, state_fn: StateFn, env_kwargs: dict) -> int:
+    import gymnasium as gym
+    probe = gym.make(env_id, **env_kwargs)
+    try:
+        obs, _ = probe.reset(seed=0)
+    finally:
+        probe.close()
+    state = torch.as_tensor(state_fn(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0)))
+    if state.ndim != 2 or state.shape[0] != 1:
+        raise ValueError(f"state_fn must map observations (batch, d) to states (batch, n), got "
+                         f"{tuple(state.shape)} for one observation")
+    return int(state.shape[-1])
+
+
+def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: StateFn,
+                    beta: float = 1.0, mode: str = "difference", library: str = "torchrl",
+                    gamma: float = 0.99, clip: Optional[float] = None, terminal_W=None,
+                    success_fn: Optional[SuccessFn] = None, scale_actions: bool = False,
+                    device="cpu", seed: Optional[int] = None, **env_kwargs):
+    """A Gymnasium env ``env_id`` with ΔW reward shaping (module docstring).
+
+    Args:
+        env_id: a registered Gymnasium id (``"Pendulum-v1"``).
+        W: callable model states ``(B, n)`` -> ``(B,)``.
+        state_fn: observations ``(..., d)`` -> model states ``(..., n)`` (torch tensors).
+        beta, mode, gamma, clip, terminal_W: as :class:`~ndclf.rl.shaping.DCLFShaping` (``gamma``
+            is used by the potential mode only).
+        library: ``"torchrl"`` (a ``TransformedEnv``) or ``"gymnasium"`` (a ``gymnasium.Env``).
+        success_fn: ``(observation, reward) -> bool`` on terminating steps (torch tensors; for
+            ``"gymnasium"`` one observation and a float reward); None: every termination is a
+            failure.
+        scale_actions: expose actions in ``[-1, 1]^m`` mapped affinely onto the env's box.
+        device: device of the TorchRL env's tensors. seed: ``env.set_seed`` (torchrl) or the
+            first ``reset(seed=...)`` (gymnasium).
+        **env_kwargs: passed to ``GymEnv`` / ``gymnasium.make``.
+    Raises:
+        ValueError: unknown ``library`` or mode, bad beta/clip, a ``state_fn`` of the wrong shape.
+    """
+    from ndclf.rl.shaping import DCLFShaping, DCLFShapingWrapper, check_shaping_args
+
+    if library not in LIBRARIES:
+        raise ValueError(f"library must be one of {', '.join(map(repr, LIBRARIES))}; got "
+                         f"{library!r}")
+    if not callable(W):
+        raise TypeError("W must be a callable states (B, n) -> (B,)")
+    check_shaping_args(mode, beta, clip)
+    state_dim = _state_dim(env_id, state_fn, env_kwargs)
+    if library == "gymnasium":
+        import gymnasium as gym
+        env = gym.make(env_id, **env_kwargs)
+        if scale_actions:
+            env = gym.wrappers.RescaleAction(env, -1.0, 1.0)
+
+        def gym_state(obs, info):
+            return state_fn(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0]
+
+        gym_success = None if success_fn is None else (
+            lambda obs, reward, info: bool(success_fn(
+                torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0),
+                torch.tensor([[float(reward)]]))))
+        wrapped = DCLFShapingWrapper(env, W, beta=beta, mode=mode, gamma=gamma, clip=clip,
+                                     state_fn=gym_state, terminal_W=terminal_W,
+                                     success_fn=gym_success if gym_success else
+                                     (lambda obs, reward, info: False))
+        if seed is not None:
+            wrapped.reset(seed=seed)
+        return wrapped
+
+    env = make_state_env(env_id, state_fn=state_fn, success_fn=success_fn,
+                         scale_actions=scale_actions, device=device, state_dim=state_dim,
+                         **env_kwargs)
+    env.append_transform(DCLFShaping(W, beta=beta, mode=mode, gamma=gamma, clip=clip,
+                                     terminal_W=terminal_W))
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
+def make_state_env(env_id: str, *, state_fn: StateFn, success_fn: Optional[SuccessFn] = None,
+                   scale_actions: bool = False, device="cpu", seed: Optional[int] = None,
+                   state_dim: Optional[int] = None, **env_kwargs):
+    """The unshaped part of :func:`make_shaped_env` (``library="torchrl"``): ``GymEnv(env_id)``
+    with :class:`ObservationState` (and ``ActionScaling`` with ``scale_actions``). Appending
+    ``DCLFShaping(W, ...)`` to it gives exactly the env :func:`make_shaped_env` returns; the
+    unshaped baseline of a comparison uses it as is."""
+    from torchrl.envs import ActionScaling, GymEnv, TransformedEnv
+
+    if state_dim is None:
+        state_dim = _state_dim(env_id, state_fn, env_kwargs)
+    env = TransformedEnv(GymEnv(env_id, device=device, **env_kwargs),
+                         ObservationState(state_fn, state_dim, success_fn))
+    if scale_actions:
+        env.append_transform(ActionScaling())
+    if seed is not None:
+        env.set_seed(seed)
+    return env

@@ -1,0 +1,161 @@
+"""The run folder's rules: one writer at a time, no silent overwrite, resume only the same run.
+
+* :func:`run_lock` — a lock file ``<run_dir>.lock`` (beside the folder, holding the owner's pid)
+  taken with ``O_CREAT | O_EXCL``; a second ``ndclf train`` on the same folder is refused while the
+  owner lives; a lock left by a dead process is taken over.
+* :func:`check_run_folder` — a folder that already holds a trained run (``checkpoint.pt`` or
+  ``result.json``) is refused unless ``resume`` (continue it) or ``overwrite`` (replace it).
+* :func:`config_changes` — on resume, the resolved config must equal the saved ``config.yaml``
+  except for a larger (or equal) ``rl.frames`` and the cosmetic ``rl.progress``.
+
+All checks only read; :func:`clear_run_folder` (for ``overwrite``) is the one function that
+deletes, and the command calls it only after every check passed.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import yaml
+
+#: fields that may differ on resume (path in the resolved config -> rule)
+RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any"}
+#: files whose presence marks a run that trained
+RUN_MARKERS = ("checkpoint.pt", "result.json")
+
+
+class RunFolderError(ValueError):
+    """The run folder is in use, holds a run that would be overwritten, or resume changes it."""
+
+
+def lock_path(run_dir: str | os.PathLike) -> Path:
+    """``<run_dir>.lock``."""
+    run_dir = Path(run_dir)
+    return run_dir.with_name(run_dir.name + ".lock")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextmanager
+def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
+    """Hold the run folder's lock for the ``with`` block (see module docstring).
+
+    Raises:
+        RunFolderError: another live process holds it (names the pid and the lock file).
+    """
+    path = lock_path(run_dir)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    me = f"{os.getpid()} {socket.gethostname()}\n"
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                owner = path.read_text().split()
+                pid = int(owner[0])
+            except (OSError, ValueError, IndexError):
+                pid = None
+            if pid is not None and pid != os.getpid() and not _alive(pid):
+                path.unlink(missing_ok=True)  # stale: its owner died
+                continue
+            raise RunFolderError(f"run folder {Path(run_dir)} is in use by process {pid} (lock "
+                                 f"{path}); wait for it to finish, or delete the lock file if no "
+                                 f"such process runs") from None
+        with os.fdopen(fd, "w") as fh:
+            fh.write(me)
+        break
+    try:
+        yield path
+    finally:
+        path.unlink(missing_ok=True)
+
+
+def holds_run(run_dir: str | os.PathLike) -> bool:
+    """True when ``run_dir`` holds a trained run (a checkpoint or a result record)."""
+    return any((Path(run_dir) / name).exists() for name in RUN_MARKERS)
+
+
+def _flatten(data: Any, prefix: tuple = ()) -> dict:
+    if isinstance(data, dict):
+        out = {}
+        for k, v in data.items():
+            out.update(_flatten(v, prefix + (k,)))
+        return out or {prefix: {}}
+    return {prefix: data}
+
+
+def config_changes(saved: dict, new: dict) -> list[str]:
+    """Differences between two resolved configs that a resume may not make, as
+    ``"rl.gamma: 0.9 -> 0.99"`` lines (empty: the resume is allowed)."""
+    a, b = _flatten(saved), _flatten(new)
+    changes = []
+    for key in sorted(set(a) | set(b), key=str):
+        old, cur = a.get(key, "<absent>"), b.get(key, "<absent>")
+        if old == cur:
+            continue
+        rule = RESUMABLE.get(key)
+        if rule == "any":
+            continue
+        if rule == "larger" and isinstance(old, int) and isinstance(cur, int) and cur >= old:
+            continue
+        note = " (a resume may only raise it)" if rule == "larger" else ""
+        changes.append(f"{'.'.join(map(str, key))}: {old!r} -> {cur!r}{note}")
+    return changes
+
+
+def check_run_folder(run_dir: str | os.PathLike, resolved: dict, *, resume: bool,
+                     overwrite: bool) -> None:
+    """Refuse what would lose or falsify a record (module docstring); reads only.
+
+    Args:
+        run_dir: the run folder. resolved: the new resolved config as plain data.
+        resume: continue the run (needs its checkpoint and an unchanged config).
+        overwrite: replace an existing run.
+    Raises:
+        RunFolderError: naming the folder, the conflicting fields or the flag to pass.
+    """
+    run_dir = Path(run_dir)
+    if resume and overwrite:
+        raise RunFolderError("--resume and --overwrite exclude each other: resume continues the "
+                             "run, overwrite replaces it")
+    if resume:
+        if not (run_dir / "checkpoint.pt").is_file():
+            raise RunFolderError(f"--resume: no checkpoint to resume from in {run_dir}")
+        saved_path = run_dir / "config.yaml"
+        if not saved_path.is_file():
+            raise RunFolderError(f"--resume: {saved_path} is missing, so the run's settings are "
+                                 f"unknown; start a new run with --overwrite")
+        try:
+            saved = yaml.safe_load(saved_path.read_text())
+        except yaml.YAMLError as exc:
+            raise RunFolderError(f"--resume: {saved_path} is not valid YAML ({exc})") from None
+        changes = config_changes(saved if isinstance(saved, dict) else {}, resolved)
+        if changes:
+            raise RunFolderError(
+                f"--resume: the config differs from the run's saved {saved_path} (a resume may "
+                f"only raise rl.frames): " + "; ".join(changes)
+                + ". Start a new run (another rl.seed or experiment) or pass --overwrite")
+        return
+    if holds_run(run_dir) and not overwrite:
+        raise RunFolderError(f"run folder {run_dir} already holds a run (checkpoint or result); "
+                             f"pass --resume to continue it or --overwrite to replace it")
+
+
+def clear_run_folder(run_dir: str | os.PathLike) -> None:
+    """Delete the run folder's contents (``--overwrite``, after every check passed)."""
+    run_dir = Path(run_dir)
+    if run_dir.is_dir():
+        shutil.rmtree(run_dir)
