@@ -32,6 +32,7 @@ def _batch(n=64, d=3, m=2, seed=1):
 
 
 def _torchrl_loss(agent, gamma):
+    """TorchRL's SACLoss on the agent's actor (shared), critics and *target* critics (copied)."""
     actor = ProbabilisticActor(
         TensorDictModule(agent.actor, in_keys=["observation"], out_keys=["loc", "scale"]),
         in_keys=["loc", "scale"], distribution_class=TanhNormal,
@@ -40,14 +41,89 @@ def _torchrl_loss(agent, gamma):
     loss = SACLoss(actor, q, num_qvalue_nets=agent.critics.num, loss_function="l2",
                    alpha_init=float(agent.alpha), target_entropy=agent.target_entropy)
     loss.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
-    for params in (loss.qvalue_network_params, loss.target_qvalue_network_params):
-        for k in range(agent.critics.num):
-            member = agent.critics.member(k)
+    for params, critics in ((loss.qvalue_network_params, agent.critics),
+                            (loss.target_qvalue_network_params, agent.target_critics)):
+        for k in range(critics.num):
+            member = critics.member(k)
             for name, p in params.flatten_keys(".").items():
                 idx = int(name.split(".")[-2])
                 src = getattr(member[idx], name.split(".")[-1])
                 p.data[k].copy_(src.detach())
     return loss
+
+
+def _td(b):
+    n = b["observation"].shape[0]
+    td = TensorDict(observation=b["observation"], action=b["action"], batch_size=[n])
+    td["next"] = TensorDict(observation=b["next_observation"], reward=b["reward"][:, None],
+                            terminated=b["terminated"][:, None], done=b["terminated"][:, None],
+                            batch_size=[n])
+    return td
+
+
+def _moved_agent(gamma, **kw):
+    """An agent whose target critics differ from its critics (as after some updates)."""
+    torch.manual_seed(0)
+    agent = SACAgent(3, 2, SACSettings(hidden=[32, 32], alpha_init=0.3, **kw), gamma)
+    g = torch.Generator().manual_seed(7)
+    with torch.no_grad():
+        for p in agent.target_critics.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=g))
+    return agent
+
+
+def test_fused_loss_equals_torchrl_sacloss_after_targets_moved():
+    gamma = 0.9
+    agent = _moved_agent(gamma)
+    b = _batch()
+    loss = _torchrl_loss(agent, gamma)
+    torch.manual_seed(123)
+    ref = loss(_td(b))
+    torch.manual_seed(123)
+    ours = agent.losses(b)
+    for key in ("loss_qvalue", "loss_actor", "loss_alpha", "alpha", "entropy"):
+        torch.testing.assert_close(ours[key], ref[key], rtol=1e-4, atol=1e-5)
+    # the targets matter: bootstrapping from the online critics gives a different critic loss
+    online = SACAgent(3, 2, SACSettings(hidden=[32, 32], alpha_init=0.3), gamma)
+    online.load_state_dict(agent.state_dict())
+    online.target_critics.load_state_dict(agent.critics.state_dict())
+    torch.manual_seed(123)
+    assert not torch.allclose(online.losses(b)["loss_qvalue"], ref["loss_qvalue"], rtol=1e-2)
+
+
+def test_update_gradients_equal_torchrl_losses_backpropagated_separately():
+    """The gradients one fused ``update()`` applies, parameter by parameter, against TorchRL's
+    three losses each backpropagated on its own (actor <- loss_actor, critics <- loss_qvalue,
+    log α <- loss_alpha)."""
+    gamma = 0.9
+    agent = _moved_agent(gamma)
+    b = _batch()
+    loss = _torchrl_loss(agent, gamma)
+    torch.manual_seed(123)
+    ref = loss(_td(b))
+    actor_params = list(agent.actor.parameters())
+    g_actor = torch.autograd.grad(ref["loss_actor"], actor_params, retain_graph=True)
+    q_params = dict(loss.qvalue_network_params.flatten_keys(".").items())
+    g_q = dict(zip(q_params, torch.autograd.grad(ref["loss_qvalue"], list(q_params.values()),
+                                                 retain_graph=True)))
+    (g_alpha,) = torch.autograd.grad(ref["loss_alpha"], [loss.log_alpha])
+    torch.manual_seed(123)
+    agent.update(b)
+    for p, g in zip(actor_params, g_actor):
+        torch.testing.assert_close(p.grad, g, rtol=1e-4, atol=1e-6)
+    checked = 0
+    for name, g in g_q.items():
+        layer, kind = int(name.split(".")[-2]) // 2, name.split(".")[-1]
+        if kind == "weight":  # ours (K, in, out), TorchRL's (K, out, in)
+            torch.testing.assert_close(agent.critics.weights[layer].grad, g.transpose(1, 2),
+                                       rtol=1e-4, atol=1e-6)
+        else:  # ours (K, 1, out)
+            torch.testing.assert_close(agent.critics.biases[layer].grad[:, 0], g,
+                                       rtol=1e-4, atol=1e-6)
+        checked += 1
+    assert checked == 2 * 3  # three layers, weight and bias
+    torch.testing.assert_close(agent.log_alpha.grad, g_alpha.reshape(()), rtol=1e-4, atol=1e-6)
+    assert float(g_alpha.abs()) > 0 and all(float(g.abs().sum()) > 0 for g in g_actor)
 
 
 def test_fused_loss_equals_torchrl_sacloss():
