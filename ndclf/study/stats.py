@@ -2,13 +2,15 @@
 
 Score arrays follow rliable's convention: ``(runs,)`` or ``(runs, T)`` here, one task per study
 row (rliable's task axis is added internally). Every interval is a stratified bootstrap 95%
-percentile interval over runs (seeds) with a fixed ``numpy.random.RandomState(seed)``, so the same
-scores give the same interval. What rliable lacks is written here: steps-to-criterion,
+percentile interval over runs (seeds), drawn with NumPy's global generator seeded with ``seed``
+for the call and restored afterwards (rliable 1.2 draws its indices from ``np.random`` and
+ignores its ``random_state``), so the same scores give the same interval. What rliable lacks is written here: steps-to-criterion,
 step-function resampling of curves onto a common axis, and censoring at the budget.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from typing import Optional, Sequence
 
 import numpy as np
@@ -19,6 +21,17 @@ CI_SIZE = 0.95
 def _rly():
     from rliable import library, metrics
     return library, metrics
+
+
+@contextmanager
+def _seeded(seed: int):
+    """NumPy's global generator seeded with ``seed`` inside the block, restored after it."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
 
 
 def iqm(scores: Sequence[float]) -> float:
@@ -38,9 +51,10 @@ def iqm_interval(scores: Sequence[float], reps: int = 2000, seed: int = 0
     x = np.asarray(scores, dtype=float).reshape(-1, 1)
     if x.size == 0:
         raise ValueError("iqm_interval of an empty sample")
-    point, ci = library.get_interval_estimates(
-        {"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps,
-        confidence_interval_size=CI_SIZE, random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(
+            {"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps,
+            confidence_interval_size=CI_SIZE)
     return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
 
 
@@ -57,9 +71,10 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float], reps: int
     b = sign * np.asarray(y, dtype=float).reshape(-1, 1)
     if a.size == 0 or b.size == 0:
         raise ValueError("probability_of_improvement needs runs on both sides")
-    point, ci = library.get_interval_estimates(
-        {"p": [a, b]}, lambda s, t: np.array([metrics.probability_of_improvement(s, t)]),
-        reps=reps, confidence_interval_size=CI_SIZE, random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(
+            {"p": [a, b]}, lambda s, t: np.array([metrics.probability_of_improvement(s, t)]),
+            reps=reps, confidence_interval_size=CI_SIZE)
     return float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0])
 
 
@@ -76,20 +91,21 @@ def curve_interval(curves: np.ndarray, reps: int = 2000, seed: int = 0
     def func(a):
         return np.array([metrics.aggregate_iqm(a[..., t]) for t in range(a.shape[-1])])
 
-    point, ci = library.get_interval_estimates(
-        {"c": s}, func, reps=reps, confidence_interval_size=CI_SIZE,
-        random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(
+            {"c": s}, func, reps=reps, confidence_interval_size=CI_SIZE)
     return point["c"], ci["c"][0], ci["c"][1]
 
 
 def performance_profile(scores: dict[str, Sequence[float]], taus: Sequence[float],
-                        reps: int = 2000) -> tuple[dict, dict]:
+                        reps: int = 2000, seed: int = 0) -> tuple[dict, dict]:
     """Score distributions (fraction of runs with score > τ, for each τ in ``taus``) per key and
     their 95% bootstrap bands: ``({key: (len(taus),)}, {key: (2, len(taus))})`` (rliable's
     ``create_performance_profile``)."""
     library, _ = _rly()
     d = {k: np.asarray(v, dtype=float).reshape(-1, 1) for k, v in scores.items()}
-    return library.create_performance_profile(d, np.asarray(taus, dtype=float), reps=reps)
+    with _seeded(seed):
+        return library.create_performance_profile(d, np.asarray(taus, dtype=float), reps=reps)
 
 
 def first_reaching(evals: Sequence[dict], metric: str, threshold: float,

@@ -1,0 +1,233 @@
+"""A tiny Dubins study (2 variants × 2 seeds, 160 frames) end to end: files, plots, summary
+schema, both backends, skip-finished and kill-and-rerun; summary rows from constructed runs."""
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ndclf.config import ConfigError, load_config
+from ndclf.study import results as res
+from ndclf.study.runner import execute, plan_study, summarize
+from ndclf.study.settings import CriterionSettings, VariantSettings
+
+REPO = Path(__file__).resolve().parents[2]
+ROW_KEYS = {"system", "algo", "shaping", "combine", "gamma", "beta", "seeds", "budget_steps",
+            "steps_to_criterion", "final_success_rate", "final_return"}
+PNG = b"\x89PNG\r\n\x1a\n"
+VARIANTS = ("none-g0.99", "dclf-g0.9")
+
+
+def _config(root: Path, threshold=0.0) -> Path:
+    data = {
+        "experiment": "tiny", "system": "dubins",
+        "checkpoint_dir": str(REPO / "checkpoints" / "dubins"),
+        "output_dir": str(root / "outputs"),
+        "rl": {"algo": "sac", "shaping": "dclf", "beta": 5.0, "frames": 160, "num_envs": 4,
+               "eval_every": 80, "eval_episodes": 4, "checkpoint_every": 80,
+               "log_dir": str(root / "runs"), "env": {"max_steps": 40},
+               "sac": {"hidden": [16], "batch_size": 16, "buffer_size": 500,
+                       "frames_per_batch": 40, "init_random_frames": 40}},
+        "study": {"seeds": 2, "bootstrap_reps": 100, "results_dir": str(root / "res" / "dubins"),
+                  "criterion": {"metric": "success_rate", "threshold": threshold},
+                  "variants": [
+                      {"name": VARIANTS[0], "overrides": {"rl.shaping": "none",
+                                                          "rl.gamma": 0.99}},
+                      {"name": VARIANTS[1], "overrides": {"rl.shaping": "dclf", "rl.gamma": 0.9},
+                       "baseline": VARIANTS[0], "claim": "< 12e3 steps"}]}}
+    path = root / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _curves(results_dir: Path) -> dict:
+    """(variant, seed) -> evaluation records without wall time."""
+    out = {}
+    for v in VARIANTS:
+        for s in (0, 1):
+            rec = res.read_run(results_dir, v, s)
+            if rec is not None:
+                out[(v, s)] = [{k: x for k, x in e.items() if k != "wall_time"}
+                               for e in rec["result"]["evals"]]
+    return out
+
+
+def _check_outputs(results_dir: Path):
+    for v in VARIANTS:
+        for s in (0, 1):
+            csv_path, json_path = res.run_paths(results_dir, v, s)
+            header = csv_path.read_text().splitlines()[0].split(",")
+            assert header[:4] == ["frames", "sim_seconds", "episodes", "wall_time"]
+            assert {"success_rate", "mean_return", "final_distance"} <= set(header)
+            rec = json.loads(json_path.read_text())
+            assert rec["config"]["rl"]["seed"] == s and rec["result"]["finished"]
+            assert [e["frames"] for e in rec["result"]["evals"]] == [80, 160]
+            assert rec["result"]["evals"][-1]["sim_seconds"] == pytest.approx(160 * 0.01)
+    for name in ("curves_frames.png", "curves_episodes.png", "curves_sim_seconds.png",
+                 "profile.png"):
+        assert (results_dir / name).read_bytes()[:8] == PNG
+    rows = json.loads((results_dir / "summary.json").read_text())
+    assert [r["variant"] for r in rows] == list(VARIANTS)
+    for r in rows:
+        assert ROW_KEYS <= set(r)
+        assert r["system"] == "dubins" and r["algo"] == "sac" and r["seeds"] == 2
+        assert r["budget_steps"] == 160 and len(r["steps_to_criterion"]) == 2
+        assert len(r["final_success_rate"]) == 2 and len(r["final_return"]) == 2
+    assert rows[0]["shaping"] == "none" and rows[0]["combine"] is None and rows[0]["beta"] is None
+    assert rows[1]["shaping"] == "dclf" and rows[1]["combine"] == "sum"
+    assert rows[1]["beta"] == 5.0 and rows[1]["gamma"] == 0.9 and rows[0]["gamma"] == 0.99
+    # threshold 0: met at the first evaluation by every seed
+    assert rows[0]["steps_to_criterion"] == [80, 80] and rows[0]["never_met"] == 0
+    assert "vs_baseline" in rows[1]["stats"] and "vs_baseline" not in rows[0]["stats"]
+    assert json.loads((results_dir.parent / "summary.json").read_text()) == rows
+    table = (results_dir / "table.md").read_text()
+    assert table.count("\n| dubins | SAC |") == 2 and "< 12e3 steps" in table
+    return rows
+
+
+@pytest.fixture(scope="module")
+def local_study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("local")
+    cfg = _config(root)
+    plan = plan_study(str(cfg))
+    assert len(plan.pending) == 4 and not plan.finished
+    assert execute(plan, workers=2, progress=False) == []
+    rows = summarize(plan)
+    return root, cfg, rows
+
+
+def test_local_study_writes_every_file_and_the_summary_schema(local_study):
+    root, cfg, rows = local_study
+    assert _check_outputs(root / "res" / "dubins") == rows
+    # run folders: the layout of `ndclf train`, one level down per variant
+    assert (root / "runs" / "study" / VARIANTS[1] / "tiny" / "sac-dclf-seed1" /
+            "checkpoint.pt").is_file()
+    # a second invocation finds everything finished and rewrites the same rows
+    again = plan_study(str(cfg))
+    assert not again.pending and len(again.finished) == 4
+    assert execute(again, progress=False) == []
+    assert summarize(again, plots=False) == rows
+
+
+def test_killed_study_resumes_and_ends_with_the_same_rows(local_study, tmp_path):
+    from ndclf.commands.train import prepare
+    from ndclf.neural import load_dclf
+    from ndclf.rl.train import run_dir_for, train
+
+    ref_root, _, ref_rows = local_study
+    cfg_path = _config(tmp_path)
+    # a study stopped part-way: one run finished and recorded ...
+    first = plan_study(str(cfg_path), variant_names=[VARIANTS[0]])
+    first.pending = first.pending[:1]
+    assert execute(first, workers=1, progress=False) == []
+    # ... and one run killed mid-way, after its checkpoint at 80 frames
+    spec = next(s for s in plan_study(str(cfg_path)).pending
+                if s.variant == VARIANTS[1] and s.seed == 0)
+    run_cfg = load_config(spec.config_path, list(spec.overrides))
+    prepare(run_cfg)
+    W = load_dclf(run_cfg.checkpoint_path)
+    ckpt = run_dir_for(run_cfg) / "checkpoint.pt"
+
+    def killed(x):
+        if ckpt.is_file():  # killed in the batch after the 80-frame checkpoint
+            raise KeyboardInterrupt("killed")
+        return W(x)
+
+    with pytest.raises(KeyboardInterrupt):
+        train(run_cfg, potential=killed)
+    rerun = plan_study(str(cfg_path))
+    assert len(rerun.finished) == 1 and len(rerun.pending) == 3
+    assert execute(rerun, workers=2, progress=False) == []
+    rows = summarize(rerun, plots=False)
+    rec = res.read_run(tmp_path / "res" / "dubins", VARIANTS[1], 0)
+    assert rec["resumed"] is True
+    ident = lambda r: {k: r[k] for k in ROW_KEYS | {"variant", "seed_ids"}  # noqa: E731
+                       if k not in ("steps_to_criterion", "final_success_rate", "final_return")}
+    assert [ident(r) for r in rows] == [ident(r) for r in ref_rows]
+    # runs that were not interrupted are bit-identical to the uninterrupted study's (same seed,
+    # same result); the resumed one keeps its evaluation from before the kill
+    new, ref = _curves(tmp_path / "res" / "dubins"), _curves(ref_root / "res" / "dubins")
+    for key in ref:
+        if key == (VARIANTS[1], 0):
+            assert new[key][0] == ref[key][0] and new[key][-1]["frames"] == 160
+        else:
+            assert new[key] == ref[key], key
+
+
+def test_ray_backend_runs_the_same_study(local_study, tmp_path):
+    pytest.importorskip("ray")
+    ref_root, _, ref_rows = local_study
+    plan = plan_study(str(_config(tmp_path)), ["study.backend=ray"])
+    assert execute(plan, workers=2, progress=False) == []
+    rows = _check_outputs_after(plan)
+    assert _curves(tmp_path / "res" / "dubins") == _curves(ref_root / "res" / "dubins")
+    assert len(rows) == len(ref_rows)
+
+
+def _check_outputs_after(plan):
+    summarize(plan)
+    return _check_outputs(plan.results_dir)
+
+
+def test_bad_study_input_fails_before_any_file_is_written(tmp_path):
+    cfg = _config(tmp_path)
+    with pytest.raises(ConfigError, match="no variant 'nope'"):
+        plan_study(str(cfg), variant_names=["nope"])
+    with pytest.raises(ConfigError, match="study.seeds"):
+        plan_study(str(cfg), ["study.seeds=0"])
+    with pytest.raises(ConfigError, match="dclf-g0.9.*rl.gamma"):
+        plan_study(str(cfg), ["study.variants[1]=x"]) if False else \
+            plan_study(str(_bad_variant(tmp_path)))
+    assert not (tmp_path / "res").exists() and not (tmp_path / "runs").exists()
+
+
+def _bad_variant(root: Path) -> Path:
+    path = _config(root)
+    data = yaml.safe_load(path.read_text())
+    data["study"]["variants"][1]["overrides"]["rl.gamma"] = 7.0
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_recorded_run_with_other_settings_is_refused(local_study, tmp_path):
+    root, cfg, _ = local_study
+    with pytest.raises(ConfigError, match="rl.frames"):
+        plan_study(str(cfg), ["rl.frames=200"])
+
+
+def _record(seed, success, frames=(100, 200, 300), shaping="dclf"):
+    evals = [{"frames": f, "sim_seconds": f * 0.01, "episodes": f // 50, "wall_time": 1.0,
+              "success_rate": s, "mean_return": -10 + 10 * s} for f, s in zip(frames, success)]
+    return {"variant": "v", "seed": seed, "system": "dubins",
+            "config": {"rl": {"algo": "sac", "shaping": shaping, "gamma": 0.9, "beta": 50.0}},
+            "result": {"finished": True, "total_frames": 300, "dt": 0.01, "wall_time": 12.0,
+                       "evals": evals}}
+
+
+def test_variant_row_steps_to_criterion_with_seeds_that_never_meet_it():
+    crit = CriterionSettings(metric="success_rate", threshold=0.9)
+    recs = [_record(2, [0.1, 0.9, 1.0]), _record(0, [0.95, 1.0, 1.0]),
+            _record(1, [0.0, 0.5, 0.8])]
+    row = res.variant_row("dubins", VariantSettings(name="v"), recs, crit, reps=100)
+    assert row["seed_ids"] == [0, 1, 2]
+    assert row["steps_to_criterion"] == [100, None, 200]
+    assert row["sim_seconds_to_criterion"] == pytest.approx([1.0, None, 2.0])
+    assert row["episodes_to_criterion"] == [2, None, 4]
+    assert row["never_met"] == 1 and row["final_success_rate"] == [1.0, 0.8, 1.0]
+    st = row["stats"]["steps_to_criterion_iqm"]
+    # censored at the 300-step budget: IQM of (100, 300, 200) with 3 runs = scipy trim_mean
+    # at 25% of 3 = 0 cut each side: the mean, 200
+    assert st["point"] == pytest.approx(200.0) and st["censored_at_budget"] is True
+    base = res.variant_row("dubins", VariantSettings(name="b"),
+                           [_record(s, [0.0, 0.0, 0.1], shaping="none") for s in range(3)],
+                           crit, reps=100)
+    assert base["never_met"] == 3 and base["beta"] is None and base["combine"] is None
+    row["baseline"] = "b"
+    rows = [base, row]
+    res.add_comparisons(rows, reps=100)
+    vs = row["stats"]["vs_baseline"]
+    assert vs["prob_improvement_final_metric"]["point"] == pytest.approx(1.0)
+    # steps: 100 and 200 beat the baseline's 300 (censored); 300 ties: (1 + 1 + 0.5) / 3
+    assert vs["prob_fewer_steps_to_criterion"]["point"] == pytest.approx(2.5 / 3)
+    assert "vs_baseline" not in base["stats"]

@@ -1,0 +1,69 @@
+"""Study statistics against closed forms: IQM, bootstrap intervals, probability of improvement,
+performance profiles, steps-to-criterion, step resampling."""
+
+import numpy as np
+import pytest
+
+from ndclf.study import stats
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    assert stats.iqm([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)          # (3+4+5+6)/4
+    assert stats.iqm([100, 0, 10, 10, 0, 10, 100, 10]) == pytest.approx(10.0)  # outliers cut
+    assert stats.iqm([3.0] * 5) == pytest.approx(3.0)
+    with pytest.raises(ValueError):
+        stats.iqm([])
+
+
+def test_iqm_interval_contains_the_true_value_and_collapses_on_a_constant():
+    rng = np.random.RandomState(1)
+    x = 5.0 + rng.standard_normal(40)  # symmetric: the population IQM is the mean, 5
+    p, lo, hi = stats.iqm_interval(x, reps=500)
+    assert p == pytest.approx(stats.iqm(x))
+    assert lo < 5.0 < hi and lo < p < hi
+    assert hi - lo < 1.5  # ~ 4 standard errors of a 40-sample IQM
+    assert stats.iqm_interval([2.0] * 6, reps=100) == pytest.approx((2.0, 2.0, 2.0))
+    assert stats.iqm_interval(x, reps=500) == stats.iqm_interval(x, reps=500)  # seeded
+
+
+def test_probability_of_improvement_closed_forms():
+    x, y = [5.0, 6.0, 7.0], [1.0, 2.0, 3.0]
+    assert stats.probability_of_improvement(x, y, reps=200) == pytest.approx((1.0, 1.0, 1.0))
+    assert stats.probability_of_improvement(y, x, reps=200)[0] == pytest.approx(0.0)
+    assert stats.probability_of_improvement(x, x, reps=200)[0] == pytest.approx(0.5)
+    # lower is better (steps): fewer steps dominate
+    assert stats.probability_of_improvement(y, x, reps=200,
+                                            higher_is_better=False)[0] == pytest.approx(1.0)
+    # one of 4 pairs won, one tied: (1 + 0.5) / 4
+    assert stats.probability_of_improvement([1.0, 2.0], [2.0, 3.0],
+                                            reps=200)[0] == pytest.approx(0.125)
+
+
+def test_first_reaching_censoring_and_step_resampling():
+    evals = [{"frames": 100, "episodes": 2, "success_rate": 0.2},
+             {"frames": 200, "episodes": 5, "success_rate": 0.9},
+             {"frames": 300, "episodes": 9, "success_rate": 1.0}]
+    assert stats.first_reaching(evals, "success_rate", 0.9) == 200
+    assert stats.first_reaching(evals, "success_rate", 0.9, "episodes") == 5
+    assert stats.first_reaching(evals, "success_rate", 0.95) == 300
+    assert stats.first_reaching(evals, "success_rate", 1.01) is None
+    assert stats.censored([10, None, 30], 99) == [10.0, 99.0, 30.0]
+    out = stats.step_resample([[1, 3], [2, 4]], [[10, 30], [20, 40]], [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(out, [[np.nan, 10, 10, 30, 30], [np.nan, np.nan, 20, 20, 40]])
+    np.testing.assert_allclose(stats.common_grid([[1, 5], [2, 4]], points=3), [2, 3, 4])
+
+
+def test_curve_interval_and_performance_profile():
+    c = np.array([[0.0, 1.0, 2.0]] * 4)
+    p, lo, hi = stats.curve_interval(c, reps=100)
+    np.testing.assert_allclose(p, [0, 1, 2])
+    np.testing.assert_allclose(lo, p)
+    np.testing.assert_allclose(hi, p)
+    c2 = np.array([[0.0, 0.0], [1.0, 4.0], [2.0, 8.0], [3.0, 12.0]])
+    p, lo, hi = stats.curve_interval(c2, reps=300)
+    np.testing.assert_allclose(p, [1.5, 6.0])  # IQM of 4 = mean of the middle two
+    assert np.all(lo <= p) and np.all(p <= hi)
+    prof, ci = stats.performance_profile({"a": [0.0, 0.5, 1.0, 1.0]}, [-1.0, 0.25, 0.75, 1.0],
+                                         reps=100)
+    np.testing.assert_allclose(prof["a"], [1.0, 0.75, 0.5, 0.0])  # fraction with score > τ
+    assert ci["a"].shape == (2, 4)
