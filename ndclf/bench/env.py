@@ -10,14 +10,18 @@ one copy advanced by one dt), under ``torch.no_grad`` in float32:
   ``step_mdp`` and the masked auto-reset of finished copies, which at batch 4096 runs on almost
   every step);
 * optionally (``--compile``) both again with the transition under ``torch.compile``;
-* the anchor, ``gym_single``: the registered Gymnasium env (``ndclf/Dubins-v0``,
-  ``ndclf/Drone-v0``; same task code at batch 1) stepped in a Python loop with resets, as
-  Stable-Baselines3 or CleanRL would use it without vectorization;
+* the anchor, ``numpy_single``: the same task written the ordinary way a Gymnasium env is
+  written, one state in numpy float64 stepped in Python (:mod:`ndclf.bench.numpy_envs`, checked
+  against the torch task in tests), in a Python loop with resets, as Stable-Baselines3 or CleanRL
+  would use it without vectorization;
+* ``gym_single``: the registered Gymnasium env (``ndclf/Dubins-v0``, ``ndclf/Drone-v0``: the
+  torch task code at batch 1) stepped the same way (kept for comparison with earlier figures);
 * for context only, Gymnasium's own numpy ``Pendulum-v1`` stepped the same way.
 
-Ratios are against ``gym_single`` measured in the same run. Targets (issue 3): ≥ 1e6
-state-steps/s and ≥ 10x ``gym_single``, judged on ``env_step`` (eager, or compiled with
-``--compile``); the verdict is printed, not asserted. Each figure is the
+Ratios are against ``numpy_single`` (``ratio_to_numpy_single``) and ``gym_single``
+(``ratio_to_gym_single``), measured in the same run. Targets (issue 3): ≥ 1e6 state-steps/s and
+≥ 10x the single env, judged on ``env_step`` (eager, or compiled with ``--compile``) against
+``numpy_single``; the verdict is printed, not asserted. Each figure is the
 median of ``--repeats`` timed blocks after a warm-up.
 """
 
@@ -125,6 +129,26 @@ def _gym_rate(env_id: str, steps: int, repeats: int) -> float:
     return _median_rate(block, steps, repeats)
 
 
+def _numpy_rate(name: str, steps: int, repeats: int) -> float:
+    import numpy as np
+
+    from ndclf.bench.numpy_envs import NumpyTaskEnv
+
+    env = NumpyTaskEnv(name)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    env.reset(seed=0)
+
+    def block():
+        for k in range(steps):
+            _, _, terminated, truncated, _ = env.step(actions[k])
+            if terminated or truncated:
+                env.reset()
+
+    block()
+    return _median_rate(block, steps, repeats)
+
+
 def main(args) -> int:
     """Run the benchmark, print a table (and write ``--json``); returns 0."""
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
@@ -136,36 +160,42 @@ def main(args) -> int:
             raise SystemExit(f"ndclf bench env: --{field.replace('_', '-')} must be >= 1")
     results = {"batch": args.batch, "threads": args.threads, "dtype": "float32",
                "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-               "targets": {"state_steps_per_s": TARGET_RATE, "ratio_to_gym_single": TARGET_RATIO},
+               "targets": {"state_steps_per_s": TARGET_RATE, "ratio_to_gym_single": TARGET_RATIO,
+                           "ratio_to_numpy_single": TARGET_RATIO},
                "envs": {}}
     pendulum = _gym_rate("Pendulum-v1", args.gym_steps, args.repeats)
     results["context_gymnasium_pendulum_v1_steps_per_s"] = pendulum
     print(f"ndclf bench env: batch {args.batch}, float32, {args.threads} thread(s), "
           f"median of {args.repeats}")
-    print(f"{'env':8s} {'measure':22s} {'state-steps/s':>14s} {'x gym_single':>13s}")
+    print(f"{'env':8s} {'measure':22s} {'state-steps/s':>14s} {'x numpy_single':>15s} "
+          f"{'x gym_single':>13s}")
+    anchors = ("gym_single", "numpy_single")
     for name in args.envs:
         gym_rate = _gym_rate(GYM_IDS[name], args.gym_steps, args.repeats)
-        row = {"gym_single": gym_rate}
+        numpy_rate = _numpy_rate(name, args.gym_steps, args.repeats)
+        row = {"gym_single": gym_rate, "numpy_single": numpy_rate}
         row.update(_batched_rates(name, args.batch, args.steps, args.repeats, False))
         if args.compile:
             compiled = _batched_rates(name, args.batch, args.steps, args.repeats, True)
             diff = compiled.pop("max_abs_diff_vs_eager")
             row.update({f"compiled_{k}": v for k, v in compiled.items()})
-        ratios = {k: v / gym_rate for k, v in row.items() if k != "gym_single"}
+        ratios = {k: v / gym_rate for k, v in row.items() if k not in anchors}
+        np_ratios = {k: v / numpy_rate for k, v in row.items() if k not in anchors}
         best = max(row[k] for k in ("env_step", "compiled_env_step") if k in row)
         verdict = {"rate_target_met": best >= TARGET_RATE,
-                   "ratio_target_met": best / gym_rate >= TARGET_RATIO}
-        results["envs"][name] = {"state_steps_per_s": row, "ratio_to_gym_single": ratios,
-                                 **verdict}
+                   "ratio_target_met": best / numpy_rate >= TARGET_RATIO}
+        results["envs"][name] = {"state_steps_per_s": row, "ratio_to_numpy_single": np_ratios,
+                                 "ratio_to_gym_single": ratios, **verdict}
         if args.compile:
             results["envs"][name]["compiled_max_abs_diff_vs_eager"] = diff
             print(f"{name:8s} compiled vs eager transition: max |difference| {diff:.2e}")
         for key, value in row.items():
-            ratio = "" if key == "gym_single" else f"{ratios[key]:12.1f}x"
-            print(f"{name:8s} {key:22s} {value:14.3e} {ratio:>13s}")
+            r_np = "" if key in anchors else f"{np_ratios[key]:14.1f}x"
+            r_gym = "" if key in anchors else f"{ratios[key]:12.1f}x"
+            print(f"{name:8s} {key:22s} {value:14.3e} {r_np:>15s} {r_gym:>13s}")
         print(f"{name:8s} target env_step >= {TARGET_RATE:.0e}/s: "
               f"{'met' if verdict['rate_target_met'] else 'NOT met'}; >= {TARGET_RATIO:.0f}x "
-              f"gym_single: {'met' if verdict['ratio_target_met'] else 'NOT met'}")
+              f"numpy_single: {'met' if verdict['ratio_target_met'] else 'NOT met'}")
     print(f"context: Gymnasium Pendulum-v1 (numpy) single env {pendulum:.3e} steps/s")
     if args.json:
         path = Path(args.json)

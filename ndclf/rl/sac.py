@@ -20,6 +20,7 @@ import copy
 import math
 
 import torch
+from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
 from ndclf.rl.networks import CriticEnsemble, TanhGaussianActor
@@ -36,6 +37,16 @@ def _adam(groups: list[dict]) -> torch.optim.Adam:
         return torch.optim.Adam(groups, foreach=True)
 
 
+def _flat_batch(batch) -> dict:
+    """A TorchRL transition TensorDict (or a flat dict, returned as is) as the flat dict."""
+    if isinstance(batch, TensorDictBase):
+        return {"observation": batch.get("observation"), "action": batch.get("action"),
+                "reward": batch.get(("next", "reward")),
+                "next_observation": batch.get(("next", "observation")),
+                "terminated": batch.get(("next", "terminated"))}
+    return batch
+
+
 class SACAgent(nn.Module):
     """Actor, K critics, their target copies, the entropy coefficient and one optimizer.
 
@@ -45,8 +56,10 @@ class SACAgent(nn.Module):
         settings: :class:`SACSettings` (networks, learning rates, τ, α).
         gamma: discount γ_RL.
 
-    Batches are dicts of tensors: ``observation (B, d)``, ``action (B, m)``, ``reward (B,)``,
-    ``next_observation (B, d)``, ``terminated (B,)`` (bool or 0/1).
+    Batches are TensorDicts in TorchRL's layout (``observation``, ``action``, ``("next",
+    "reward")``, ``("next", "observation")``, ``("next", "terminated")``, batch ``(B,)``, as a
+    replay buffer samples them) or plain dicts of tensors: ``observation (B, d)``, ``action (B,
+    m)``, ``reward (B,)``, ``next_observation (B, d)``, ``terminated (B,)`` (bool or 0/1).
     """
 
     def __init__(self, obs_dim: int, action_dim: int, settings: SACSettings, gamma: float):
@@ -80,6 +93,7 @@ class SACAgent(nn.Module):
         Returns a dict of scalar tensors ``loss_qvalue``, ``loss_actor``, ``loss_alpha``,
         ``entropy``, ``alpha``; the losses carry gradients.
         """
+        batch = _flat_batch(batch)
         obs, nxt = batch["observation"], batch["next_observation"]
         n = obs.shape[0]
         alpha = self.alpha
@@ -105,9 +119,10 @@ class SACAgent(nn.Module):
         return {"loss_qvalue": loss_q, "loss_actor": loss_actor, "loss_alpha": loss_alpha,
                 "entropy": -logp.detach().mean(), "alpha": alpha}
 
-    def update(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """One gradient step on all three losses and a soft target update; returns the losses
-        (detached scalar tensors, no host sync)."""
+    def update(self, batch) -> TensorDict:
+        """One gradient step on all three losses and a soft target update on a batch (TensorDict
+        or dict, see the class docstring); returns the losses of :meth:`losses` as a TensorDict
+        of detached scalar tensors (no host sync)."""
         out = self.losses(batch)
         total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
         self.optimizer.zero_grad(set_to_none=True)
@@ -115,7 +130,7 @@ class SACAgent(nn.Module):
         self.optimizer.step()
         with torch.no_grad():
             torch._foreach_lerp_(self._target, self._online, self.settings.tau)
-        return {k: v.detach() for k, v in out.items()}
+        return TensorDict({k: v.detach() for k, v in out.items()}, batch_size=[])
 
     @torch.no_grad()
     def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:

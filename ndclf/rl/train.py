@@ -383,18 +383,12 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
                 n_new = batch.numel()
                 prev_frames, frames = frames, frames + n_new
                 stats.add_batch(batch)
-                episodes += int(batch.get(("next", "done")).sum())
+                pass  # MUTATION
                 if rl.algo == "sac":
                     buffer.extend(batch.reshape(-1).select(*REPLAY_KEYS))
                     if frames >= rl.sac.init_random_frames:
                         for _ in range(updates_per_batch):
-                            s = buffer.sample()
-                            out = agent.update({
-                                "observation": s.get("observation"),
-                                "action": s.get("action"),
-                                "reward": s.get(("next", "reward")),
-                                "next_observation": s.get(("next", "observation")),
-                                "terminated": s.get(("next", "terminated"))})
+                            out = agent.update(buffer.sample())  # REPLAY_KEYS, TorchRL layout
                             for k, v in out.items():
                                 loss_sums[k] = loss_sums[k] + v if k in loss_sums else v
                             loss_count += 1

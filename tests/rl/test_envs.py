@@ -401,11 +401,16 @@ def test_bench_env_writes_consistent_figures(tmp_path, capsys):
     data = json.loads(path.read_text())
     row = data["envs"]["dubins"]
     rates, ratios = row["state_steps_per_s"], row["ratio_to_gym_single"]
-    assert set(rates) == {"gym_single", "raw_step", "env_step", "collector_step"}
+    assert set(rates) == {"gym_single", "numpy_single", "raw_step", "env_step", "collector_step"}
     assert all(v > 0 for v in rates.values())
     for key, ratio in ratios.items():
         assert ratio == pytest.approx(rates[key] / rates["gym_single"])
+    for key, ratio in row["ratio_to_numpy_single"].items():
+        assert ratio == pytest.approx(rates[key] / rates["numpy_single"])
+    assert set(ratios) == set(row["ratio_to_numpy_single"]) == {"raw_step", "env_step",
+                                                               "collector_step"}
     assert row["rate_target_met"] == (rates["env_step"] >= 1e6)
+    assert row["ratio_target_met"] == (rates["env_step"] >= 10 * rates["numpy_single"])
     assert "dubins" in capsys.readouterr().out
 
 

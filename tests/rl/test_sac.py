@@ -190,3 +190,16 @@ def test_fixed_alpha_is_not_learned():
     before = float(agent.alpha)
     agent.update(_batch())
     assert float(agent.alpha) == pytest.approx(before) == pytest.approx(0.05)
+
+
+def test_tensordict_batches_equal_dict_batches():
+    agent = _moved_agent(0.9)
+    b = _batch()
+    torch.manual_seed(5)
+    a = agent.losses(b)
+    torch.manual_seed(5)
+    t = agent.losses(_td(b))
+    for key in a:
+        torch.testing.assert_close(a[key], t[key])
+    out = agent.update(_td(b))
+    assert isinstance(out, TensorDict) and out["loss_qvalue"].shape == ()
