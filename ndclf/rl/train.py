@@ -383,7 +383,7 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
                 n_new = batch.numel()
                 prev_frames, frames = frames, frames + n_new
                 stats.add_batch(batch)
-                pass  # MUTATION
+                episodes += int(batch.get(("next", "done")).sum())
                 if rl.algo == "sac":
                     buffer.extend(batch.reshape(-1).select(*REPLAY_KEYS))
                     if frames >= rl.sac.init_random_frames:
