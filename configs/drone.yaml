@@ -31,3 +31,24 @@ rl:
     policy_lr: 3.0e-4
     value_lr: 3.0e-4
     minibatch_size: 128
+study:                            # `ndclf study configs/drone.yaml` (issue 9 protocol)
+  # Crosswise discounts: paper 0.85 shaped, 0.97 SAC / 0.95 PPO baselines, each side also at the
+  # other's discount. Axis of the paper's claim: seconds of data (frames × dt, dt = 0.01 s).
+  seeds: 5
+  criterion: {metric: success_rate, threshold: 0.9}
+  overrides: ["rl.eval_every=5000"]
+  variants:
+    - {name: sac-none-g0.97, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
+       claim: "3.6e3 s of data"}
+    - {name: sac-none-g0.85, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.85}}
+    - {name: sac-dclf-g0.85, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.85},
+       baseline: sac-none-g0.85, claim: "1.5e3 s of data"}
+    - {name: sac-dclf-g0.97, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.97},
+       baseline: sac-none-g0.97}
+    - {name: ppo-none-g0.95, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95},
+       claim: "4.2e3 s of data"}
+    - {name: ppo-none-g0.85, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.85}}
+    - {name: ppo-dclf-g0.85, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85},
+       baseline: ppo-none-g0.85, claim: "1.5e3 s of data"}
+    - {name: ppo-dclf-g0.95, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.95},
+       baseline: ppo-none-g0.95}

@@ -32,3 +32,22 @@ rl:
     batch_size: 256
     actor_lr: 3.0e-4
     critic_lr: 3.0e-4
+study:                            # `ndclf study configs/dubins.yaml` (issue 9 protocol)
+  # Crosswise discounts: the paper's pair (0.9 shaped, 0.99 baseline) and each side at the other's
+  # discount, so the effect of shaping and that of the discount are separated. `baseline` names
+  # the variant a shaped one is compared with (same discount). Headline pair: --seeds 10.
+  seeds: 5
+  criterion: {metric: success_rate, threshold: 0.9}
+  overrides: ["rl.eval_every=1000"]
+  variants:
+    - {name: sac-none-g0.99, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
+       claim: "3e4 steps"}
+    - {name: sac-none-g0.9, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.9}}
+    - {name: sac-dclf-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9},
+       baseline: sac-none-g0.9, claim: "< 12e3 steps"}
+    - {name: sac-dclf-g0.99, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.99},
+       baseline: sac-none-g0.99}
+    - {name: sac-dclf_grid-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf_grid, rl.gamma: 0.9},
+       baseline: sac-none-g0.9}
+    - {name: sac-clvf-g0.9, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9},
+       baseline: sac-none-g0.9}
