@@ -36,3 +36,25 @@ rl:
     policy_lr: 2.0e-5
     value_lr: 3.0e-4
     minibatch_size: 128
+study:                            # `ndclf study configs/lunar_lander.yaml` (issue 9 protocol)
+  # Criterion: the env's own "solved" level, mean return >= 200 on the deterministic evaluation;
+  # the landing rate (success_rate) is reported beside it. Crosswise discounts: paper 0.85
+  # shaped, 0.98 baselines, each side also at the other's. Axis of the paper's claim: episodes.
+  seeds: 5
+  criterion: {metric: mean_return, threshold: 200.0, report: [success_rate, mean_return]}
+  overrides: ["rl.eval_every=10000", "rl.eval_episodes=10"]
+  variants:
+    - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
+       claim: "~3000 episodes"}
+    - {name: sac-none-g0.85, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.85}}
+    - {name: sac-dclf-g0.85, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.85},
+       baseline: sac-none-g0.85, claim: "~700 episodes"}
+    - {name: sac-dclf-g0.98, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.98},
+       baseline: sac-none-g0.98}
+    - {name: ppo-none-g0.98, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.98},
+       claim: "~3000 episodes"}
+    - {name: ppo-none-g0.85, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.85}}
+    - {name: ppo-dclf-g0.85, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85},
+       baseline: ppo-none-g0.85, claim: "~900 episodes"}
+    - {name: ppo-dclf-g0.98, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98},
+       baseline: ppo-none-g0.98}
