@@ -6,7 +6,11 @@ subsystems:
   # 31^4 first-order upwind + TVD-RK2: each 4D solve converges in ~1-3 min on one CPU core
   # (31^4 weno5/RK3 would take hours); odd counts keep the goal (origin) on a node.
   - {name: x_vx_theta_omega, shape: [31, 31, 31, 31]}
-  - {name: y_vy_theta_omega, shape: [31, 31, 31, 31]}
+  # y's box is [-1, 11] m, where 31 nodes miss y = 0 (spacing 0.4 from -1): this grid is shifted
+  # to [-1.2, 10.8] so that the goal (0, 0, 0, 0) is a node and the network is anchored there
+  # (W(goal) = 0; off-grid states are clamped to the box edge).
+  - {name: y_vy_theta_omega, shape: [31, 31, 31, 31],
+     lo: [-1.2, -8.0, -1.0, -2.0], hi: [10.8, 4.0, 1.0, 2.0]}
 solver:
   gamma: 0.1
   scheme: first

@@ -73,3 +73,20 @@ def test_shipped_networks_reproduce_metrics_against_the_grid(system_name):
         checked += 1
     if not checked:
         pytest.skip(f"no grid of {system_name} present with the recorded hash")
+
+
+HOLDABLE = ("drone", "lunar_lander")  # systems that can stay at the goal (the Dubins car cannot)
+
+
+@pytest.mark.parametrize("system_name", HOLDABLE)
+def test_shipped_W_is_zero_at_the_goal(system_name):
+    W = load_dclf(CHECKPOINTS / system_name)
+    goal = get_system(system_name).goal.to(torch.float32).reshape(1, -1)
+    for combine in ("sum", "max"):
+        values = W.with_combine(combine).subsystem_values(goal)
+        assert float(values.max()) < 1e-6, (combine, values.tolist())
+    # and it grows away from the goal in every state direction
+    for i in range(goal.shape[1]):
+        x = goal.clone()
+        x[0, i] += 0.1
+        assert float(W(x)) > 1e3 * float(W(goal)) + 1e-6, i
