@@ -63,7 +63,11 @@ def _check_outputs(results_dir: Path):
             rec = json.loads(json_path.read_text())
             assert rec["config"]["rl"]["seed"] == s and rec["result"]["finished"]
             assert [e["frames"] for e in rec["result"]["evals"]] == [80, 160]
-            assert rec["result"]["evals"][-1]["sim_seconds"] == pytest.approx(160 * 0.01)
+            last = rec["result"]["evals"][-1]
+            assert last["sim_seconds"] == pytest.approx(160 * 0.01)  # frames × dt
+            # 4 envs × 40 steps: every env ends at least one episode (the 40-step time limit)
+            assert last["episodes"] >= 4 and rec["result"]["episodes"] == last["episodes"]
+            assert 0 < rec["result"]["evals"][0]["wall_time"] < last["wall_time"]
     for name in ("curves_frames.png", "curves_episodes.png", "curves_sim_seconds.png",
                  "profile.png"):
         assert (results_dir / name).read_bytes()[:8] == PNG
@@ -117,10 +121,13 @@ def test_killed_study_resumes_and_ends_with_the_same_rows(local_study, tmp_path)
 
     ref_root, _, ref_rows = local_study
     cfg_path = _config(tmp_path)
-    # a study stopped part-way: one run finished and recorded ...
-    first = plan_study(str(cfg_path), variant_names=[VARIANTS[0]])
-    first.pending = first.pending[:1]
-    assert execute(first, workers=1, progress=False) == []
+    # a study stopped part-way: one run finished and recorded (as a fresh clone has it: the
+    # record in the results folder, no run folder) ...
+    for src in res.run_paths(ref_root / "res" / "dubins", VARIANTS[0], 0):
+        dst = tmp_path / "res" / "dubins" / src.relative_to(ref_root / "res" / "dubins")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        text = src.read_text().replace(str(ref_root), str(tmp_path))
+        dst.write_text(text)
     # ... and one run killed mid-way, after its checkpoint at 80 frames
     spec = next(s for s in plan_study(str(cfg_path)).pending
                 if s.variant == VARIANTS[1] and s.seed == 0)
