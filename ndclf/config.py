@@ -193,6 +193,9 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
             raise ConfigError(f"override {item!r}: value is not valid YAML ({exc})") from exc
         node = data
         for k in keys[:-1]:
+            if k in node and node[k] is None:
+                raise ConfigError(f"override {item!r}: section {k!r} is empty (null) in the "
+                                  f"config; give it a mapping, or leave the key out")
             nxt = node.get(k)
             if nxt is None:
                 nxt = node[k] = {}
