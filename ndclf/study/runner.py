@@ -110,7 +110,10 @@ def run_one(spec: RunSpec) -> dict:
     cfg = load_config(spec.config_path, list(spec.overrides))
     run_dir = run_dir_for(cfg)
     resume = _can_resume(cfg, run_dir)
-    prepare(cfg, resume)
+    # a run killed before its first checkpoint has nothing to resume: start it afresh; one with
+    # a checkpoint of other settings is left alone (``ndclf train`` refuses, naming the folder)
+    fresh = not resume and not (run_dir / "checkpoint.pt").is_file()
+    prepare(cfg, resume, overwrite=fresh and run_dir.exists())
     train(cfg, resume=resume)
     result = read_result(run_dir)
     if result is None or not result.get("finished"):
