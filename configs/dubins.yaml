@@ -51,3 +51,14 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        baseline: sac-none-g0.9}
     - {name: sac-clvf-g0.9, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    # Tuning sweeps, 3 seeds each (`--variants ... --seeds 3`), equal budgets: the shaped run's β over
+    # two decades (2 ... 200; β = 50 is sac-dclf-g0.9 above) and the baseline's discount x entropy
+    # coefficient (learned α or a fixed 0.05) on a grid of the same size (4 settings each).
+    - {name: sac-dclf-g0.9-b2, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9, rl.beta: 2.0},
+       baseline: sac-none-g0.9}
+    - {name: sac-dclf-g0.9-b10, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9, rl.beta: 10.0},
+       baseline: sac-none-g0.9}
+    - {name: sac-dclf-g0.9-b200, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9, rl.beta: 200.0},
+       baseline: sac-none-g0.9}
+    - {name: sac-none-g0.9-a0.05, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.9, rl.sac.alpha: 0.05}}
+    - {name: sac-none-g0.99-a0.05, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99, rl.sac.alpha: 0.05}}

@@ -203,6 +203,8 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 continue
             gpus = 1.0 if str(run_cfg.rl.device).startswith("cuda") else 0.0
             plan.pending.append(RunSpec(path, tuple(ov), v.name, seed, cwd, gpus))
+    # seed-major order: a study stopped part-way has covered every variant on its first seeds
+    plan.pending.sort(key=lambda spec: spec.seed)
     return plan
 
 
