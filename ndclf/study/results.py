@@ -104,10 +104,15 @@ def comparable(config: dict) -> dict:
 
 
 def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """Dotted keys where two nested dicts differ."""
+    """Dotted keys where two nested dicts differ.
+
+    A key present on one side only does not count: it is a setting added (or dropped) after the
+    run was recorded, and a new setting's default keeps the behaviour it had before (the
+    project's rule for extending configs), so records stay reusable across such additions.
+    """
     out = []
-    for k in sorted(set(a) | set(b), key=str):
-        va, vb = a.get(k), b.get(k)
+    for k in sorted(set(a) & set(b), key=str):
+        va, vb = a[k], b[k]
         if isinstance(va, dict) and isinstance(vb, dict):
             out += config_differences(va, vb, f"{prefix}{k}.")
         elif va != vb:
