@@ -19,6 +19,7 @@ COMMANDS = {
     "study": "Run a config's study (variants x seeds, resumable, local or Ray) and its statistics.",
     "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, evaluate.",
     "identify": "Identify a model's parameters from rollouts of the real environment.",
+    "control": "Run the DCLF (or a grid value) as a CLF-QP/greedy controller on the RL envs; no learning.",
 }
 BENCHES = {
     "grid": "Grid solver against hj_reachability: point-updates/s, ratio, max difference.",

@@ -3,7 +3,10 @@
 Loads the fitted DCLF from ``checkpoint_path`` and, when the solved grids are present, the
 grid-backed W too; samples full states uniformly in the subsystem boxes and reports, for the sum
 W = Σᵢ Vᵢ and the max W = maxᵢ Vᵢ, the fraction with min_u ∇W·f(x, u) + γW <= tol (see
-:mod:`ndclf.neural.check`). Prints a table and writes ``<checkpoint_path>/check.json``.
+:mod:`ndclf.neural.check`), and for each the certified level c of :mod:`ndclf.control.certify`
+(the largest sublevel set {W < c} on which the subsystems' admissible control sets intersect,
+at the same samples) with the fraction of the sampled box it covers. Prints a table and writes
+``<checkpoint_path>/check.json``.
 """
 
 from __future__ import annotations
@@ -25,15 +28,36 @@ def add_arguments(parser) -> None:
                         help="skip the grid-backed W even if the grids exist")
 
 
+def exemption(cfg, system):
+    """States exempt from the certificate, and a sentence saying which.
+
+    A system that cannot stop at its goal (a ``full_grid`` with a ``target_offset``: the Dubins
+    car's SCIS circle of radius m) exempts the states whose position is within m of the goal,
+    where its CLVF target is 0 too; every other system exempts nothing.
+    """
+    offset = (cfg.full_grid.solver or {}).get("target_offset", 0.0) if cfg.full_grid else 0.0
+    if not offset:
+        return None, "none"
+    pos = [i for i, name in enumerate(system.state_names) if not system.periodic[i]]
+
+    def exempt(x):
+        return (x[:, pos] - system.goal[pos].to(x)).norm(dim=-1) <= offset
+    return exempt, f"states with |{', '.join(system.state_names[i] for i in pos)}| <= {offset:.6g} (SCIS level)"
+
+
 def format_table(report: dict) -> str:
     """One line per (backend, combination)."""
-    lines = [f"{'W':<14}{'holds':>8}{'subsys hold':>13}{'holds | subsys':>16}{'median rho':>13}"]
+    lines = [f"{'W':<14}{'holds':>8}{'subsys hold':>13}{'holds | subsys':>16}{'median rho':>13}"
+             f"{'cert. level':>13}{'cert. frac':>12}"]
     for backend, res in report["results"].items():
         for combine, r in res.items():
+            cert = r.get("certified", {})
             lines.append(f"{backend + '/' + combine:<14}{r['fraction']:>8.4f}"
                          f"{r.get('subsystems_hold', float('nan')):>13.4f}"
                          f"{r.get('fraction_where_subsystems_hold', float('nan')):>16.4f}"
-                         f"{r['residual_quantiles'][1]:>13.4g}")
+                         f"{r['residual_quantiles'][1]:>13.4g}"
+                         f"{cert.get('level', float('nan')):>13.4g}"
+                         f"{cert.get('covered_fraction', float('nan')):>12.4f}")
     return "\n".join(lines)
 
 
@@ -42,7 +66,8 @@ def main(args) -> int:
     import torch
 
     from ndclf.config import load_config
-    from ndclf.neural.check import check_dclf
+    from ndclf.control import certified_level
+    from ndclf.neural.check import check_dclf, sample_full_states
     from ndclf.neural.checkpoint import json_safe, write_text
     from ndclf.neural.dclf import load_dclf, load_grid_dclf, read_metadata
     from ndclf.systems import get_system
@@ -66,8 +91,21 @@ def main(args) -> int:
     if not args.no_grids and all(p.is_file() for p in grids):
         results["grid"] = check_dclf(load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir), system,
                                      entries, args.samples, args.seed, tol)
+    exempt, exempt_note = exemption(cfg, system)
+    boxes = [(e["states"], e["architecture"]["lo"], e["architecture"]["hi"]) for e in entries]
+    states = sample_full_states(system, boxes, args.samples, torch.Generator().manual_seed(args.seed))
+    gamma = min(float(e["gamma"]) for e in entries)
+    tols = [tol * float(e["architecture"]["scale"]) for e in entries]
+    backends = {"network": load_dclf(cfg.checkpoint_path)}
+    if "grid" in results:
+        backends["grid"] = load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir)
+    for backend, W in backends.items():
+        for combine in ("sum", "max"):
+            results[backend][combine]["certified"] = certified_level(
+                W.with_combine(combine), system, states.double(), gamma=gamma, tol=tols,
+                exempt=exempt)
     report = {"system": cfg.system, "samples": args.samples, "seed": args.seed,
-              "decrease_tol": tol, "results": results}
+              "decrease_tol": tol, "exempt": exempt_note, "results": results}
     write_text(Path(cfg.checkpoint_path) / "check.json", json.dumps(json_safe(report), indent=1))
     print(f"{cfg.system}: decrease check on {args.samples} full states "
           f"(rho = min_u grad W . f + gamma W <= tol)")

@@ -18,7 +18,8 @@ from typing import Literal, Optional, Union
 from ndclf.validation import check_choice, check_flag, check_integer, check_number, check_widths
 
 ALGOS = ("sac", "ppo")
-SHAPINGS = ("none", "dclf", "dclf_grid", "clvf")
+SHAPINGS = ("none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full")
+COMBINES = ("sum", "max")
 SHAPING_MODES = ("difference", "potential")
 
 
@@ -167,8 +168,18 @@ class RLSettings:
     Attributes:
         algo: ``"sac"`` or ``"ppo"``.
         shaping: ``"none"`` (env reward), ``"dclf"`` (neural DCLF from the checkpoint folder),
-            ``"dclf_grid"`` (DCLF interpolated from the solved subsystem grids) or ``"clvf"``
-            (full-dimensional grid CLVF at ``<grid_dir>/full.pt``).
+            ``"dclf_grid"`` (DCLF interpolated from the solved subsystem grids), ``"clvf"``
+            (full-dimensional grid CLVF at ``<grid_dir>/full.pt``),
+            ``"dclf_certified"``: the neural DCLF restricted to its certified sublevel set
+            {W < c} (c from ``<checkpoint_path>/check.json``, written by ``ndclf check``): W is
+            clipped at c, so outside the set the potential is the constant c and the shaping
+            term is 0; ``"reach"``: W = combination of the subsystems' minimum times to reach
+            the goal set, ``<grid_dir>/reach_<subsystem>.pt`` (``ndclf control CONFIG
+            --solve-reach``; maxᵢTᵢ is a lower bound of the full time), i.e. the potential −T;
+            ``"reach_full"``: the full-system time to reach ``<grid_dir>/reach_full.pt``.
+        combine: how subsystem values combine into W: ``"sum"`` or ``"max"`` (None: the
+            combination recorded at fit time for the DCLF kinds, ``"max"`` for ``"reach"``);
+            lets a study vary it without refitting.
         beta: weight β of the shaping term (units of reward per unit of W).
         shaping_mode: ``"difference"``: r − β(W(x') − W(x)); ``"potential"``:
             r − β(γ·W(x') − W(x)) (potential-based, preserves the optimal policy).
@@ -192,7 +203,9 @@ class RLSettings:
     """
 
     algo: Literal["sac", "ppo"] = "sac"
-    shaping: Literal["none", "dclf", "dclf_grid", "clvf"] = "none"
+    shaping: Literal["none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach",
+                     "reach_full"] = "none"
+    combine: Optional[Literal["sum", "max"]] = None
     beta: float = 1.0
     shaping_mode: Literal["difference", "potential"] = "difference"
     clip: Optional[float] = None
@@ -216,6 +229,8 @@ class RLSettings:
         """Check every field; raise ValueError naming the field and the allowed values."""
         check_choice(self, "algo", ALGOS)
         check_choice(self, "shaping", SHAPINGS)
+        if self.combine is not None:
+            check_choice(self, "combine", COMBINES)
         check_number(self, "beta", 0.0)
         if not math.isfinite(self.beta):
             raise ValueError(f"beta must be finite, got {self.beta!r}")

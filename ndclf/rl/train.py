@@ -100,49 +100,87 @@ def shaping_source(cfg) -> Optional[Path]:
     shaping = cfg.rl.shaping
     if shaping == "none":
         return None
-    if shaping in ("dclf", "dclf_grid"):
+    if shaping in ("dclf", "dclf_grid", "dclf_certified"):
         return Path(cfg.checkpoint_path) / "dclf.json"
     if shaping == "clvf":
         return Path(cfg.grid_dir) / "full.pt"
-    raise ValueError(f"rl.shaping must be one of 'none', 'dclf', 'dclf_grid', 'clvf'; "
-                     f"got {shaping!r}")
+    if shaping == "reach":
+        return Path(cfg.checkpoint_path) / "dclf.json"  # names the subsystems and their states
+    if shaping == "reach_full":
+        return Path(cfg.grid_dir) / "reach_full.pt"
+    raise ValueError(f"rl.shaping must be one of 'none', 'dclf', 'dclf_grid', 'clvf', "
+                     f"'dclf_certified', 'reach', 'reach_full'; got {shaping!r}")
+
+
+def _certified_level(cfg) -> float:
+    """c of ``rl.shaping: dclf_certified`` from ``<checkpoint_path>/check.json``."""
+    path = Path(cfg.checkpoint_path) / "check.json"
+    combine = cfg.rl.combine or json.loads(shaping_source(cfg).read_text()).get("combine", "sum")
+    try:
+        level = json.loads(path.read_text())["results"]["network"][combine]["certified"]["level"]
+    except (FileNotFoundError, KeyError, TypeError, json.JSONDecodeError):
+        raise ShapingSourceError(f"rl.shaping='dclf_certified' needs the certified level of the "
+                                 f"{combine!r} combination in {path}: run `ndclf check CONFIG`, "
+                                 f"or set rl.shaping=dclf") from None
+    return math.inf if level is None else float(level)
 
 
 def check_shaping_source(cfg) -> None:
     """Raise :class:`ShapingSourceError` if the files ``rl.shaping`` needs are missing."""
     path = shaping_source(cfg)
     if path is None or path.is_file():
-        if cfg.rl.shaping == "dclf_grid":
+        kind = {"dclf_grid": ("", "run `ndclf solve CONFIG`"),
+                "reach": ("reach_", "run `ndclf control CONFIG --solve-reach`")}.get(cfg.rl.shaping)
+        if kind is not None:
             meta = json.loads(path.read_text())
             gdir = Path(cfg.grid_dir)
-            missing = [str(gdir / f"{e['name']}.pt") for e in meta.get("subsystems", [])
-                       if not (gdir / f"{e['name']}.pt").is_file()]
+            missing = [str(gdir / f"{kind[0]}{e['name']}.pt") for e in meta.get("subsystems", [])
+                       if not (gdir / f"{kind[0]}{e['name']}.pt").is_file()]
             if missing:
                 raise ShapingSourceError(
-                    f"rl.shaping='dclf_grid' needs the solved subsystem grids; missing: "
-                    f"{', '.join(missing)} (run `ndclf solve CONFIG`)")
+                    f"rl.shaping={cfg.rl.shaping!r} needs the solved subsystem grids; missing: "
+                    f"{', '.join(missing)} ({kind[1]})")
+        if cfg.rl.shaping == "dclf_certified":
+            _certified_level(cfg)
         return
     fix = {"dclf": "run `ndclf fit CONFIG` (after `ndclf solve CONFIG`)",
            "dclf_grid": "run `ndclf solve CONFIG` and `ndclf fit CONFIG`",
+           "dclf_certified": "run `ndclf fit CONFIG` and `ndclf check CONFIG`",
+           "reach": "run `ndclf fit CONFIG` and `ndclf control CONFIG --solve-reach`",
+           "reach_full": "add a `full_grid:` section and run `ndclf control CONFIG --solve-reach`",
            "clvf": "add a `full_grid:` section and run `ndclf solve CONFIG`"}[cfg.rl.shaping]
     raise ShapingSourceError(f"rl.shaping={cfg.rl.shaping!r} needs {path}, which does not "
                              f"exist: {fix}, or set rl.shaping=none")
 
 
 def load_potential(cfg) -> Optional[Callable[[Tensor], Tensor]]:
-    """W for ``cfg.rl.shaping`` (None for ``"none"``); neural/grid layers imported lazily."""
+    """W for ``cfg.rl.shaping`` (None for ``"none"``), combined by ``rl.combine`` where it
+    applies; neural/grid/control layers imported lazily."""
     check_shaping_source(cfg)
-    shaping = cfg.rl.shaping
+    shaping, combine = cfg.rl.shaping, cfg.rl.combine
     if shaping == "none":
         return None
     if shaping == "dclf":
         from ndclf.neural import load_dclf
-        return load_dclf(cfg.checkpoint_path)
+        return load_dclf(cfg.checkpoint_path, combine=combine)
     if shaping == "dclf_grid":
         from ndclf.neural import load_grid_dclf
-        return load_grid_dclf(cfg.checkpoint_path, grid_dir=cfg.grid_dir)
+        return load_grid_dclf(cfg.checkpoint_path, grid_dir=cfg.grid_dir, combine=combine)
+    if shaping == "dclf_certified":
+        from ndclf.control import CertifiedW
+        from ndclf.neural import load_dclf
+        W = load_dclf(cfg.checkpoint_path, combine=combine)
+        return CertifiedW(W, _certified_level(cfg))
+    if shaping == "reach":
+        from ndclf.grid_solver.value_grid import ValueGrid
+        from ndclf.neural.dclf import GridDCLF, read_metadata
+        meta = read_metadata(cfg.checkpoint_path)
+        grids = [ValueGrid.load(Path(cfg.grid_dir) / f"reach_{e['name']}.pt") for e in meta["subsystems"]]
+        return GridDCLF(grids, [e["states"] for e in meta["subsystems"]], meta["state_dim"],
+                        combine=combine or "max", names=[e["name"] for e in meta["subsystems"]])
     from ndclf.grid_solver.value_grid import ValueGrid
-    return ValueGrid.load(Path(cfg.grid_dir) / "full.pt")
+    name = "reach_full.pt" if shaping == "reach_full" else "full.pt"
+    return ValueGrid.load(Path(cfg.grid_dir) / name)
 
 
 def seed_everything(seed: int) -> None:

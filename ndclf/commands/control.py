@@ -1,0 +1,298 @@
+"""``ndclf control CONFIG``: the DCLF (or a grid value) as a controller, no learning.
+
+For each W variant the command runs the CLF-QP or the greedy controller of :mod:`ndclf.control`
+from the task's start distribution on the RL envs (``ndclf.rl.envs.make_env`` with ``rl.env``)
+and scores it with the RL evaluation (``ndclf.rl.evaluation.evaluate``, same seed as an RL
+run's evaluation). A second rollout with the same seed (deterministic controller, same starts)
+measures what the evaluation does not: the mean time to goal over the successful episodes and
+the fraction of steps with Ẇ = ∇W·(f + Gu) ≤ −γW + tol.
+
+W variants (those whose files are missing are skipped with a note):
+``sum``/``max`` (the fitted networks, combined), ``grid_sum``/``grid_max`` (the solved subsystem
+grids), ``full`` (the full-dimensional CLVF ``<grid_dir>/full.pt``), ``reach`` (maxᵢ of the
+subsystems' minimum times to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_full``
+(``<grid_dir>/reach_full.pt``). Each decomposed row also gives the certified level c of its
+combination (from ``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
+
+``--solve-reach`` first solves the reach-time grids (Dubins: the goal ball ‖p‖ ≤ goal_radius;
+a subsystem's target is its projection |xᵢ| ≤ goal_radius).
+
+Writes ``results/<system>/control.json`` (a list, one object per variant) and
+``results/<system>/control.csv``; ``--json PATH`` writes the list there too.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
+CONTROLLERS = ("qp", "greedy")
+FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
+          "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
+          "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds")
+
+
+def add_arguments(parser) -> None:
+    """Arguments of ``ndclf control``."""
+    parser.add_argument("config", help="experiment YAML file (e.g. configs/dubins.yaml)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a config value (repeatable)")
+    parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
+                        help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
+    parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
+                        help=f"W variant (repeatable; default all available): {', '.join(VARIANTS)}")
+    parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
+    parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
+    parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")
+    parser.add_argument("--solve-reach", action="store_true",
+                        help="solve the reach-time grids first (Dubins)")
+    parser.add_argument("--json", default=None, metavar="PATH", help="also write the JSON here")
+    parser.add_argument("--out-dir", default="results", help="results root (default results)")
+
+
+# ---------------------------------------------------------------------------- reach grids
+def solve_reach_grids(cfg, system) -> list[Path]:
+    """Solve and save the reach-time grids of the config (Dubins only): returns the paths."""
+    from ndclf.commands.solve import grid_for
+    from ndclf.grid_solver import solve_reach_time
+    from ndclf.rl.envs import make_env_settings
+
+    if cfg.system != "dubins":
+        raise ValueError(f"--solve-reach: reach targets are defined for the Dubins task only, not "
+                         f"{cfg.system!r}")
+    r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
+    out = []
+    jobs = []
+    for spec in cfg.subsystems:
+        sub = system.subsystem(spec.name)
+        pos = [i for i, p in enumerate(sub.periodic) if not p]
+        jobs.append((f"reach_{spec.name}", sub, spec,
+                     lambda z, pos=pos: z[:, pos].abs().amax(-1) - r))
+    if cfg.full_grid is not None:
+        pos = [i for i, p in enumerate(system.periodic) if not p]
+        jobs.append(("reach_full", system, cfg.full_grid,
+                     lambda x, pos=pos: x[:, pos].norm(dim=-1) - r))
+    cfg.grid_dir.mkdir(parents=True, exist_ok=True)
+    for name, sys_, spec, target in jobs:
+        settings = cfg.solver_for(spec).replace(target_offset=0.0, progress=False, compile=False)
+        vg = solve_reach_time(sys_, grid_for(sys_, spec), target=target, horizon=30.0,
+                              settings=settings)
+        path = cfg.grid_dir / f"{name}.pt"
+        vg.save(path)
+        print(f"{name}: {vg.grid.shape} converged={vg.converged} iterations={vg.iterations} "
+              f"unreached={vg.extras['unreached_fraction']:.4f} {vg.wall_time:.1f}s -> {path}")
+        out.append(path)
+    return out
+
+
+# ---------------------------------------------------------------------------- W variants
+def load_variant(cfg, variant: str):
+    """``(W, gamma, combine)`` for a variant, or raise FileNotFoundError naming the file."""
+    from ndclf.grid_solver import ValueGrid
+    from ndclf.neural.dclf import GridDCLF, load_dclf, load_grid_dclf, read_metadata
+
+    if variant in ("sum", "max"):
+        W = load_dclf(cfg.checkpoint_path, combine=variant)
+        return W, min(float(e["gamma"]) for e in W.metadata["subsystems"]), variant
+    meta = read_metadata(cfg.checkpoint_path)
+    gamma = min(float(e["gamma"]) for e in meta["subsystems"])
+    if variant in ("grid_sum", "grid_max"):
+        combine = variant.split("_")[1]
+        return load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir, combine=combine), gamma, combine
+    if variant in ("full", "reach_full"):
+        path = cfg.grid_dir / ("full.pt" if variant == "full" else "reach_full.pt")
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist")
+        vg = ValueGrid.load(path)
+        return vg, (vg.gamma if variant == "full" else gamma), None
+    if variant == "reach":
+        paths = [cfg.grid_dir / f"reach_{e['name']}.pt" for e in meta["subsystems"]]
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise FileNotFoundError(f"{', '.join(missing)} do not exist (--solve-reach)")
+        W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
+                     meta["state_dim"], combine="max")
+        return W, gamma, "max"
+    raise ValueError(f"--W: unknown variant {variant!r}; allowed: {', '.join(VARIANTS)}")
+
+
+def certified_of(cfg, variant: str, combine):
+    """The certified level of ``variant`` recorded by ``ndclf check`` (None if not recorded)."""
+    if combine is None or variant.startswith("reach"):
+        return None
+    path = Path(cfg.checkpoint_path) / "check.json"
+    backend = "grid" if variant.startswith("grid") else "network"
+    try:
+        level = json.loads(path.read_text())["results"][backend][combine]["certified"]["level"]
+    except (FileNotFoundError, KeyError, json.JSONDecodeError):
+        return None
+    return math.inf if level is None else float(level)
+
+
+# ---------------------------------------------------------------------------- rollouts
+class StateMap:
+    """Observation → model state and control → env action for one task."""
+
+    def __init__(self, name: str, system):
+        import torch
+
+        from ndclf.rl.envs import control_to_action
+        self.name, self.system = name, system
+        lo, hi = system.control_lo.float(), system.control_hi.float()
+        if name == "lunar_lander":
+            from ndclf.systems import lunar_lander as ll
+            self.state = lambda obs: ll.observation_to_state(obs)
+            self.action = lambda u: ll.control_to_action(u)
+        elif name == "dubins":
+            self.state = lambda obs: torch.stack(
+                [obs[..., 0], obs[..., 1], torch.atan2(obs[..., 2], obs[..., 3])], -1)
+            self.action = lambda u: control_to_action(u, lo, hi)
+        else:
+            self.state = lambda obs: obs
+            self.action = lambda u: control_to_action(u, lo, hi)
+
+
+def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float):
+    """States ``(N, n)`` → controls ``(N, m)``."""
+    from ndclf.control import clf_qp_control, greedy_control
+
+    if kind == "greedy":
+        return lambda x: greedy_control(W, system, x)
+    return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
+                                    slack_weight=slack_weight)
+
+
+def extra_metrics(env, smap, controller, W, gamma: float, dt: float, seed: int,
+                  max_steps: int = 100_000, decrease_tol: float = 1e-3) -> dict:
+    """Time to goal (successful episodes, s) and the decrease fraction, from one rollout that
+    ends each episode as :func:`ndclf.rl.evaluation.evaluate` does."""
+    import torch
+    from torchrl.envs.utils import step_mdp
+
+    env.set_seed(seed)
+    td = env.reset()
+    n = td.batch_size.numel()
+    running = torch.ones(n, dtype=torch.bool)
+    length = torch.zeros(n)
+    success = torch.zeros(n, dtype=torch.bool)
+    dec, steps = 0, 0
+    for _ in range(max_steps):
+        x = smap.state(td.get("observation")).to(torch.float64)
+        u = controller(x)
+        w, g = W.value_and_grad(x)
+        rate = (g.to(x) * smap.system.dynamics(x, u)).sum(-1) + gamma * w.to(x)
+        dec += int((running & (rate <= decrease_tol)).sum())
+        steps += int(running.sum())
+        td.set("action", smap.action(u.float()).clamp(-1, 1))
+        td = env.step(td)
+        nxt = td.get("next")
+        length += running.float()
+        ends = running & nxt.get("done").reshape(-1)
+        success |= ends & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
+        running &= ~ends
+        if not running.any():
+            break
+        td = step_mdp(td)
+    t = float(length[success].mean()) * dt if success.any() else math.nan
+    return {"mean_time_to_goal": t, "decrease_fraction": dec / max(steps, 1),
+            "extra_success_rate": float(success.float().mean())}
+
+
+def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
+    """One row of the results (see :data:`FIELDS`)."""
+    import torch
+
+    from ndclf.control import equilibrium_control
+    from ndclf.rl.envs import make_env, make_env_settings
+    from ndclf.rl.evaluation import evaluate
+    from ndclf.rl.train import EVAL_SEED_OFFSET
+
+    start = time.perf_counter()
+    W, gamma, combine = load_variant(cfg, variant)
+    seed = (cfg.rl.seed if args.seed is None else args.seed) + EVAL_SEED_OFFSET
+    settings = make_env_settings(cfg.system, cfg.rl.env)
+    dt = float(getattr(settings, "dt", 0.02))  # Lunar Lander: Gymnasium's 50 steps per second
+    smap = StateMap(cfg.system, system)
+    u_ref = equilibrium_control(system)
+    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
+    env = make_env(cfg.system, args.episodes, cfg.rl.env, seed=seed)
+    act = lambda obs: smap.action(controller(smap.state(obs).to(torch.float64)).float()).clamp(-1, 1)
+    metrics = evaluate(env, act, seed=seed)
+    extra = extra_metrics(env, smap, controller, W, gamma, dt, seed)
+    level = certified_of(cfg, variant, combine)
+    covered = None
+    if level is not None:
+        env.set_seed(seed)
+        x0 = smap.state(env.reset().get("observation")).to(torch.float64)
+        covered = float((W(x0.float()).double() < level).double().mean())
+    env.close()
+    return {"system": cfg.system, "variant": variant, "controller": controller_kind,
+            "episodes": args.episodes, **metrics, **extra, "certified_level": level,
+            "start_certified_fraction": covered, "gamma": gamma,
+            "seconds": time.perf_counter() - start}
+
+
+def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> None:
+    """``control.json`` (list) and ``control.csv`` in ``folder``, written atomically."""
+    from ndclf.neural.checkpoint import json_safe, write_text
+
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(json_safe(rows), indent=1)
+    write_text(folder / "control.json", text)
+    if extra_json:
+        write_text(Path(extra_json), text)
+    tmp = folder / "control.csv.tmp"
+    with tmp.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k) for k in FIELDS})
+    tmp.replace(folder / "control.csv")
+
+
+def main(args) -> int:
+    """Entry point of ``ndclf control``."""
+    import torch
+
+    from ndclf.config import load_config
+    from ndclf.systems import get_system
+
+    if args.episodes < 1:
+        print("ndclf control: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    if not (args.slack_weight > 0 and math.isfinite(args.slack_weight)):
+        print("ndclf control: --slack-weight must be a finite number > 0", file=sys.stderr)
+        return 2
+    variants = args.variants or list(VARIANTS)
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        print(f"ndclf control: --W: unknown variant(s) {', '.join(unknown)}; allowed: "
+              f"{', '.join(VARIANTS)}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(1)
+    cfg = load_config(args.config, args.overrides)
+    system = get_system(cfg.system)
+    if args.solve_reach:
+        solve_reach_grids(cfg, system)
+    rows = []
+    for variant, kind in [(v, c) for v in variants for c in (args.controller or CONTROLLERS)]:
+        try:
+            row = run_variant(cfg, system, variant, kind, args)
+        except FileNotFoundError as exc:
+            print(f"{variant}: skipped ({exc})")
+            continue
+        rows.append(row)
+        print(f"{cfg.system} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
+              f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
+              f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
+              f"start certified {row['start_certified_fraction']}")
+    if not rows:
+        print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
+        return 1
+    write_results(rows, Path(args.out_dir) / cfg.system, args.json)
+    return 0
