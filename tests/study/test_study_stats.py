@@ -67,3 +67,15 @@ def test_curve_interval_and_performance_profile():
                                          reps=100)
     np.testing.assert_allclose(prof["a"], [1.0, 0.75, 0.5, 0.0])  # fraction with score > τ
     assert ci["a"].shape == (2, 4)
+
+
+def test_config_differences_flags_changed_values_not_added_settings():
+    from ndclf.study.results import config_differences
+    recorded = {"rl": {"gamma": 0.9, "sac": {"alpha": None}}, "system": "dubins"}
+    assert config_differences(recorded, {"rl": {"gamma": 0.99, "sac": {"alpha": None}},
+                                         "system": "dubins"}) == ["rl.gamma"]
+    assert config_differences(recorded, {"rl": {"gamma": 0.9, "sac": {"alpha": 0.05}},
+                                         "system": "dubins"}) == ["rl.sac.alpha"]
+    # a setting added after the run was recorded (default = old behaviour) does not count
+    assert config_differences(recorded, {"rl": {"gamma": 0.9, "combine": "sum",
+                                                "sac": {"alpha": None}}, "system": "dubins"}) == []
