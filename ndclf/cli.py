@@ -26,6 +26,7 @@ BENCHES = {
     "env": "Batched environment throughput against a Gymnasium env stepped in Python.",
     "dclf": "W and grad W evaluation time: neural DCLF against grid interpolation.",
     "rl": "SAC update throughput against Stable-Baselines3; shaping overhead.",
+    "control": "Closed-loop CLF-QP/greedy controller throughput against the env step alone.",
 }
 
 
