@@ -21,7 +21,7 @@ fit:
   hidden: [64, 64]
 rl:
   algo: sac
-  shaping: dclf                   # none | dclf | dclf_grid | clvf
+  shaping: dclf                   # none | dclf | dclf_grid | clvf | dclf_certified | reach | reach_full
   beta: 50.0                      # = cost_scale / dt: ΔW per step then weighs like the paper's
                                   # ΔW against a per-step cost ‖p‖·dt (with beta 1 it is ~3% of r)
   gamma: 0.9                      # paper: 0.99 baseline, 0.9 shaped (override with --set rl.gamma=0.99)
@@ -51,6 +51,15 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        baseline: sac-none-g0.9}
     - {name: sac-clvf-g0.9, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    # Potentials that match the reach task (issue 10): −T with T = max of the subsystems' minimum
+    # times to reach the goal ball (a lower bound of the full T; `ndclf control configs/dubins.yaml
+    # --solve-reach` writes the grids), the full 3D T, and the max-combination of the DCLF.
+    - {name: sac-reach-g0.9, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.9},
+       baseline: sac-none-g0.9}
+    - {name: sac-reach_full-g0.9, overrides: {rl.algo: sac, rl.shaping: reach_full, rl.gamma: 0.9},
+       baseline: sac-none-g0.9}
+    - {name: sac-dclf-max-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf, rl.combine: max,
+       rl.gamma: 0.9}, baseline: sac-none-g0.9}
     # Tuning sweeps, 3 seeds each (`--variants ... --seeds 3`), equal budgets: the shaped run's β over
     # two decades (2 ... 200; β = 50 is sac-dclf-g0.9 above) and the baseline's discount x entropy
     # coefficient (learned α or a fixed 0.05) on a grid of the same size (4 settings each).
