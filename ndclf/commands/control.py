@@ -49,6 +49,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
     parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
     parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")
+    parser.add_argument("--gamma", type=float, default=None,
+                        help="decay rate γ the QP asks for, 1/s (default: the CLVFs' smallest γ)")
     parser.add_argument("--solve-reach", action="store_true",
                         help="solve the reach-time grids first (Dubins)")
     parser.add_argument("--json", default=None, metavar="PATH", help="also write the JSON here")
@@ -145,7 +147,8 @@ class StateMap:
         self.name, self.system = name, system
         lo, hi = system.control_lo.float(), system.control_hi.float()
         if name == "lunar_lander":
-            from ndclf.systems import lunar_lander as ll
+            import importlib
+            ll = importlib.import_module("ndclf.systems.lunar_lander")  # the module, not the factory
             self.state = lambda obs: ll.observation_to_state(obs)
             self.action = lambda u: ll.control_to_action(u)
         elif name == "dubins":
@@ -214,6 +217,8 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
 
     start = time.perf_counter()
     W, gamma, combine = load_variant(cfg, variant)
+    if getattr(args, "gamma", None) is not None:
+        gamma = float(args.gamma)
     seed = (cfg.rl.seed if args.seed is None else args.seed) + EVAL_SEED_OFFSET
     settings = make_env_settings(cfg.system, cfg.rl.env)
     dt = float(getattr(settings, "dt", 0.02))  # Lunar Lander: Gymnasium's 50 steps per second
