@@ -8,8 +8,13 @@ tensors and numbers, loadable with ``torch.load(..., weights_only=True)``) plus 
 * ``frames``: env transitions collected so far; ``updates``: gradient updates so far;
 * ``rng``: torch's CPU generator state, numpy's MT19937 state and Python's ``random`` state,
   all as integer tensors;
-* ``replay`` (SAC): the replay buffer's transitions, oldest first, as a flat dict of tensors
-  (``"next.observation"`` …), up to its capacity.
+* ``replay_buffer`` (SAC): TorchRL's own ``ReplayBuffer.state_dict()`` — the storage at its full
+  capacity (slots past ``_len`` unwritten), the writer's cursor and write count, the sampler's
+  state — restored with ``ReplayBuffer.load_state_dict()``, so the resumed buffer is the same
+  buffer slot for slot and samples the same transitions from the same RNG state;
+* ``replay`` (checkpoints written before ``replay_buffer``; still read on resume): the
+  transitions oldest first as a flat dict of tensors (``"next.observation"`` …), see
+  :func:`replay_state`.
 
 Not stored (documented subset): the envs' mid-episode states (a resumed run starts fresh
 episodes) and the collector's iterator; the frame count is exact.
@@ -70,15 +75,17 @@ def buffer_from_dict(flat: dict[str, torch.Tensor]) -> TensorDict:
 
 
 def replay_state(buffer) -> Optional[dict[str, torch.Tensor]]:
-    """The transitions of a TorchRL ``ReplayBuffer`` (round-robin writer), oldest first, as a
-    flat dict (None when empty). Reloading them with :func:`restore_replay` leaves the writer
-    pointing at the oldest transition, as in the original buffer."""
+    """The transitions of a TorchRL ``ReplayBuffer`` (round-robin writer, nothing deleted), oldest
+    first, as a flat dict (None when empty): the older checkpoint format, kept for readers of it.
+    Reloading them with :func:`restore_replay` gives a buffer with the same transitions in FIFO
+    order, but rotated (oldest in slot 0), so it samples other transitions than the original from
+    the same RNG state; :func:`replay_buffer_state` keeps the slots."""
     n = len(buffer)
     if not n:
         return None
     data = buffer.storage[:n]
     capacity = buffer.storage.max_size
-    cursor = int(buffer._writer._cursor) % capacity  # the next slot to overwrite = the oldest
+    cursor = int(buffer.write_count) % capacity  # round robin: the next slot = the oldest
     if n == capacity and cursor:
         data = torch.cat([data[cursor:], data[:cursor]])
     return buffer_to_dict(data)
@@ -88,6 +95,22 @@ def restore_replay(buffer, flat: Optional[dict[str, torch.Tensor]]) -> None:
     """Refill an empty replay buffer from :func:`replay_state`."""
     if flat:
         buffer.extend(buffer_from_dict(flat))
+
+
+def replay_buffer_state(buffer) -> Optional[dict]:
+    """TorchRL's ``buffer.state_dict()`` (storage, writer, sampler; tensors, numbers and strings,
+    loadable with ``weights_only=True``), or None for an empty buffer."""
+    return buffer.state_dict() if len(buffer) else None
+
+
+def restore_replay_buffer(buffer, checkpoint: dict) -> None:
+    """Refill an empty replay buffer from a checkpoint: its ``replay_buffer`` state through
+    ``buffer.load_state_dict`` (the same buffer slot for slot), else the older ``replay``
+    transitions through :func:`restore_replay`; nothing when the checkpoint holds neither."""
+    if checkpoint.get("replay_buffer") is not None:
+        buffer.load_state_dict(checkpoint["replay_buffer"])
+    else:
+        restore_replay(buffer, checkpoint.get("replay"))
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
@@ -104,14 +127,16 @@ def _atomic_write_text(text: str, path: Path) -> None:
 
 def save_checkpoint(run_dir: str | os.PathLike, *, agent_state: dict, frames: int, updates: int,
                     replay: Optional[dict[str, torch.Tensor]] = None,
-                    extra: Optional[dict] = None) -> Path:
+                    extra: Optional[dict] = None,
+                    replay_buffer: Optional[dict] = None) -> Path:
     """Write ``<run_dir>/checkpoint.pt`` atomically (temp file + ``os.replace``) and its JSON.
 
     Args:
         run_dir: the run folder (created if missing).
         agent_state: the agent's ``training_state()``.
         frames, updates: counters at this point.
-        replay: :func:`buffer_to_dict` of the replay buffer (or None).
+        replay: :func:`replay_state` of the replay buffer (the older format, or None).
+        replay_buffer: :func:`replay_buffer_state` of the replay buffer (or None).
         extra: JSON-able metadata for ``checkpoint.json``.
     Returns:
         the checkpoint path.
@@ -123,9 +148,13 @@ def save_checkpoint(run_dir: str | os.PathLike, *, agent_state: dict, frames: in
                "rng": rng_state()}
     if replay is not None:
         payload["replay"] = replay
+    if replay_buffer is not None:
+        payload["replay_buffer"] = replay_buffer
     _atomic_save(payload, path)
-    meta = {"frames": int(frames), "updates": int(updates),
-            "replay_transitions": 0 if not replay else int(next(iter(replay.values())).shape[0]),
+    stored = 0 if not replay else int(next(iter(replay.values())).shape[0])
+    if replay_buffer is not None:
+        stored = int(replay_buffer["_storage"]["_len"])
+    meta = {"frames": int(frames), "updates": int(updates), "replay_transitions": stored,
             **(extra or {})}
     _atomic_write_text(json.dumps(meta, indent=2), run_dir / METADATA_FILE)
     return path

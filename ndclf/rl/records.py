@@ -7,7 +7,8 @@ end, so a finished run can be known, and its curve read, without TensorBoard or 
 
 * ``frames``: env transitions collected so far (all envs together);
 * ``sim_seconds``: seconds of simulated data, ``frames × dt`` (dt = the env's step in s: Dubins and
-  drone ``rl.env.dt``, 0.01 s by default; Lunar Lander 0.02 s);
+  drone ``rl.env.dt``, 0.01 s by default; Lunar Lander 0.02 s; a Gymnasium env's own ``dt``;
+  empty where the dt is unknown, see :func:`step_seconds`);
 * ``episodes``: training episodes finished so far (all envs together);
 * ``wall_time``: seconds of wall-clock time spent in ``train`` so far (summed over resumes);
 * the metrics of :mod:`ndclf.rl.evaluation` (``success_rate``, ``mean_return``,
@@ -39,7 +40,9 @@ def step_seconds(system: str, env=None) -> float:
     """Seconds of simulated time per env step of ``system`` (NaN where unknown).
 
     Lunar Lander: Gymnasium's 50 FPS, 0.02 s. Otherwise the env's ``settings.dt`` or ``dt``
-    (the wrapped base env of a ``TransformedEnv`` is looked at first).
+    (the wrapped base env of a ``TransformedEnv`` is looked at first), or, for a Gymnasium env
+    wrapped by TorchRL's ``GymEnv``, the Gymnasium env's own ``dt`` (``env.unwrapped.dt``,
+    e.g. Pendulum-v1 0.05 s).
     """
     if system == "lunar_lander":
         from ndclf.systems.lunar_lander import DT
@@ -47,11 +50,21 @@ def step_seconds(system: str, env=None) -> float:
     for obj in (getattr(env, "base_env", None), env):
         if obj is None:
             continue
-        for holder in (getattr(obj, "settings", None), obj):
+        gym_env = getattr(obj, "_env", None)  # TorchRL's GymWrapper keeps the Gymnasium env here
+        gym_env = getattr(gym_env, "unwrapped", gym_env)
+        for holder in (getattr(obj, "settings", None), obj, gym_env):
             dt = getattr(holder, "dt", None)
-            if isinstance(dt, (int, float)) and not isinstance(dt, bool):
+            if isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt):
                 return float(dt)
     return float("nan")
+
+
+def sim_seconds(frames: int, dt: Optional[float]) -> Optional[float]:
+    """``frames × dt`` in s, or None where the step ``dt`` is unknown (None or NaN), so the
+    records say "unknown" (empty CSV cell, JSON null) rather than NaN."""
+    if dt is None or not math.isfinite(dt):
+        return None
+    return frames * dt
 
 
 def _atomic_write(path: Path, text: str) -> None:

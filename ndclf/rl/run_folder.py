@@ -2,7 +2,8 @@
 
 * :func:`run_lock` — a lock file ``<run_dir>.lock`` (beside the folder, holding the owner's pid)
   taken with ``O_CREAT | O_EXCL``; a second ``ndclf train`` on the same folder is refused while the
-  owner lives; a lock left by a dead process is taken over.
+  owner lives; a lock left by a dead process is taken over; ``train`` itself takes it too
+  (re-entrant within one process).
 * :func:`check_run_folder` — a folder that already holds a trained run (``checkpoint.pt`` or
   ``result.json``) is refused unless ``resume`` (continue it) or ``overwrite`` (replace it).
 * :func:`config_changes` — on resume, the resolved config must equal the saved ``config.yaml``
@@ -49,14 +50,28 @@ def _alive(pid: int) -> bool:
     return True
 
 
+#: lock files this process holds -> how many nested ``run_lock`` blocks hold each
+_HELD: dict[Path, int] = {}
+
+
 @contextmanager
 def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
-    """Hold the run folder's lock for the ``with`` block (see module docstring).
+    """Hold the run folder's lock for the ``with`` block (see module docstring). Re-entrant in
+    one process: a nested ``run_lock`` on a folder this process already holds (``ndclf train``
+    locks, then calls ``train``, which locks too) shares the lock, and only the outermost block
+    releases it.
 
     Raises:
         RunFolderError: another live process holds it (names the pid and the lock file).
     """
-    path = lock_path(run_dir)
+    path = lock_path(run_dir).resolve()
+    if _HELD.get(path):
+        _HELD[path] += 1
+        try:
+            yield path
+        finally:
+            _HELD[path] -= 1
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     me = f"{os.getpid()} {socket.gethostname()}\n"
     for _ in range(2):
@@ -77,9 +92,11 @@ def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
         with os.fdopen(fd, "w") as fh:
             fh.write(me)
         break
+    _HELD[path] = 1
     try:
         yield path
     finally:
+        del _HELD[path]
         path.unlink(missing_ok=True)
 
 

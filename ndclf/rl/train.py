@@ -6,12 +6,16 @@
 1. resolves W for ``rl.shaping`` (neural DCLF from ``<checkpoint_path>``, grid DCLF from the
    subsystem grids, or the full-dimensional CLVF ``<grid_dir>/full.pt``) — missing files raise
    :class:`ShapingSourceError` before any work starts;
-2. seeds torch, numpy and Python, builds ``make_env(system, num_envs, rl.env, seed=rl.seed)``
-   wrapped in :class:`~ndclf.rl.shaping.DCLFShaping`, and a separate unshaped eval env with
-   ``eval_episodes`` copies reseeded identically at every evaluation;
-3. collects with TorchRL's ``Collector`` and trains SAC (uniform replay ``LazyTensorStorage``) or
-   PPO; evaluates every ``eval_every`` frames, checkpoints every ``checkpoint_every`` frames,
-   writes TensorBoard scalars to ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``.
+2. takes the run folder's lock, seeds torch, numpy and Python, builds
+   ``make_env(system, num_envs, rl.env, seed=rl.seed)`` with TorchRL's ``RewardSum`` (episode
+   returns of the env's reward) and :class:`~ndclf.rl.shaping.DCLFShaping`, a separate unshaped
+   eval env with ``eval_episodes`` copies reseeded identically at every evaluation, and the
+   agent (:class:`~ndclf.rl.loop.Learner`);
+3. loops like a CleanRL script: collect a batch with TorchRL's ``Collector`` → update (SAC from a
+   uniform replay ``LazyTensorStorage``, or PPO epochs) → log (TensorBoard scalars to
+   ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) → evaluate every ``eval_every`` frames
+   → checkpoint every ``checkpoint_every`` frames; then a last evaluation, checkpoint and the
+   run's records (:mod:`ndclf.rl.records`). The steps are in :mod:`ndclf.rl.loop`.
 
 The frame budget is rounded up to a whole number of collector batches, so a resumed run stops at
 the same frame count as an uninterrupted one.
@@ -38,21 +42,19 @@ from typing import Callable, Optional
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule
-from torch import nn
 
-from ndclf.rl.checkpoint import (has_checkpoint, load_checkpoint, replay_state, restore_replay,
-                                 save_checkpoint, set_rng_state)
-from ndclf.rl.evaluation import evaluate
-from ndclf.rl.records import resume_state, step_seconds, write_run_record
+from ndclf.rl.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint, set_rng_state
+from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
+                           build_train_env, crossed, evaluate_agent, frames_per_batch)
+from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
+from ndclf.rl.run_folder import run_lock
 from ndclf.rl.settings import RLSettings
 
 Tensor = torch.Tensor
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
-REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
-               ("next", "terminated"))
-EVAL_SEED_OFFSET = 1_000_003
+__all__ = ["train", "TrainResult", "preflight", "run_dir_for", "shaping_source",
+           "check_shaping_source", "load_potential", "seed_everything", "default_env_factory",
+           "ShapingSourceError", "REPLAY_KEYS", "EVAL_SEED_OFFSET"]
 
 
 class ShapingSourceError(FileNotFoundError):
@@ -71,7 +73,8 @@ class TrainResult:
             evaluation of the run (those before a resume read back from ``evals.csv``; see
             :mod:`ndclf.rl.records`).
         episodes: training episodes finished in total; wall_time: seconds in ``train`` in total
-            (over resumes); sim_seconds: ``frames × dt`` of the env, s (NaN if dt is unknown).
+            (over resumes); sim_seconds: ``frames × dt`` of the env, s (NaN if dt is unknown;
+            the records then hold None/null, see :func:`ndclf.rl.records.sim_seconds`).
     """
 
     run_dir: Path
@@ -199,106 +202,98 @@ def default_env_factory(cfg) -> EnvFactory:
     return factory
 
 
-def _frames_per_batch(rl: RLSettings) -> int:
-    fpb = rl.sac.frames_per_batch if rl.algo == "sac" else rl.ppo.frames_per_batch
-    if fpb % rl.num_envs:
-        section = f"rl.{rl.algo}.frames_per_batch"
-        raise ValueError(f"{section} ({fpb}) must be a multiple of rl.num_envs ({rl.num_envs})")
-    return fpb
-
-
 def preflight(cfg, env_factory: Optional[EnvFactory] = None, check_source: bool = True) -> None:
     """Every check that can fail before work starts (raises ValueError naming the field, or
     :class:`ShapingSourceError`): RL settings, batch sizes against ``num_envs``, the files W is
     read from (if ``check_source``), and the env settings (by building the training env)."""
     cfg.rl.validate()
-    _frames_per_batch(cfg.rl)
+    frames_per_batch(cfg.rl)
     if check_source:
         check_shaping_source(cfg)
     (env_factory or default_env_factory(cfg))(cfg.rl.num_envs, cfg.rl.seed)
 
 
-class _ExplorePolicy(nn.Module):
-    """observation → stochastic action of an agent (for the collector)."""
+@dataclass
+class _Counters:
+    """Where a run stands: frames (env transitions) and gradient updates so far, training
+    episodes finished, the evaluation records, the last evaluation's metrics, and the clock
+    (``wall_before``: seconds spent before a resume; ``t_start``: ``perf_counter`` at start)."""
 
-    def __init__(self, agent):
-        super().__init__()
-        self.agent = agent
+    frames: int = 0
+    updates: int = 0
+    episodes: int = 0
+    wall_before: float = 0.0
+    t_start: float = field(default_factory=time.perf_counter)
+    evals: list = field(default_factory=list)
+    final_eval: Optional[dict] = None
 
-    def forward(self, obs: Tensor) -> Tensor:
-        return self.agent.act(obs, deterministic=False)
-
-
-class _Stats:
-    """Running sums of per-step statistics between TensorBoard flushes (tensors: no host sync)."""
-
-    def __init__(self, num_envs: int):
-        self.running_return = torch.zeros(num_envs)
-        self.running_length = torch.zeros(num_envs)
-        self.reset()
-
-    def reset(self):
-        self.sums: dict[str, Tensor] = {}
-        self.count = 0
-        self.episode_returns: list[Tensor] = []
-        self.episode_lengths: list[Tensor] = []
-
-    def _add(self, key, value):
-        self.sums[key] = self.sums[key] + value if key in self.sums else value
-
-    def add_batch(self, batch: TensorDictBase) -> None:
-        nxt = batch.get("next")
-        env_r = nxt.get("env_reward") if "env_reward" in nxt.keys() else nxt.get("reward")
-        self._add("train/env_reward", env_r.sum())
-        if "shaping" in nxt.keys():
-            dw = nxt.get("delta_W")
-            self._add("shaping/term", nxt.get("shaping").sum())
-            self._add("shaping/W", nxt.get("W").sum())
-            self._add("shaping/delta_W", dw.sum())
-            self._add("shaping/delta_W_sq", dw.square().sum())
-            self._add("shaping/frac_delta_W_negative", (dw < 0).float().sum())
-        self.count += env_r.numel()
-        # episode returns of the env reward: batch is (num_envs, T)
-        r = env_r.reshape(self.running_return.shape[0], -1)
-        done = nxt.get("done").reshape(r.shape)
-        for t in range(r.shape[1]):
-            self.running_return += r[:, t]
-            self.running_length += 1
-            d = done[:, t]
-            if d.any():
-                self.episode_returns.append(self.running_return[d].clone())
-                self.episode_lengths.append(self.running_length[d].clone())
-                self.running_return[d] = 0.0
-                self.running_length[d] = 0.0
-
-    def scalars(self) -> dict[str, float]:
-        out = {}
-        if self.count:
-            for k, v in self.sums.items():
-                if k != "shaping/delta_W_sq":
-                    out[k] = float(v) / self.count
-            if "shaping/delta_W_sq" in self.sums:
-                var = float(self.sums["shaping/delta_W_sq"]) / self.count - out["shaping/delta_W"] ** 2
-                out["shaping/delta_W_std"] = math.sqrt(max(var, 0.0))
-        if self.episode_returns:
-            out["train/episode_return"] = float(torch.cat(self.episode_returns).mean())
-            out["train/episode_length"] = float(torch.cat(self.episode_lengths).mean())
-        return out
+    def wall_time(self) -> float:
+        """Seconds in ``train`` so far, over resumes."""
+        return self.wall_before + time.perf_counter() - self.t_start
 
 
-def _evaluate_agent(agent, eval_env, rl: RLSettings) -> dict[str, float]:
-    """``rl.eval_episodes`` deterministic episodes, as few batched evaluations as the env allows."""
-    per = eval_env.batch_size.numel() or 1
-    rounds = math.ceil(rl.eval_episodes / per)
-    results = [evaluate(eval_env, lambda o: agent.act(o, deterministic=True),
-                        seed=rl.seed + EVAL_SEED_OFFSET + i) for i in range(rounds)]
-    return {k: float(np.mean([r[k] for r in results])) for k in results[0]}
+def _resume(run_dir: Path, learner: Learner, env, rl: RLSettings) -> _Counters:
+    """Restore agent, replay buffer, RNG and counters from ``<run_dir>/checkpoint.pt`` (and the
+    records beside it); the env starts fresh episodes, reseeded from the run seed and frames."""
+    state = load_checkpoint(run_dir)
+    learner.load(state)
+    set_rng_state(state["rng"])
+    frames = int(state["frames"])
+    evals, episodes, wall_before = resume_state(run_dir, frames)
+    env.set_seed(rl.seed + frames)
+    return _Counters(frames=frames, updates=int(state["updates"]), episodes=episodes,
+                     wall_before=wall_before, evals=evals)
+
+
+def _record_meta(cfg, run: _Counters, total: int, dt_env: Optional[float]) -> dict:
+    """The ``result.json`` fields (see :mod:`ndclf.rl.records`) of the run so far."""
+    return {"run": cfg.rl.run_name, "experiment": cfg.experiment, "system": cfg.system,
+            "frames": run.frames, "total_frames": total, "finished": run.frames >= total,
+            "updates": run.updates, "episodes": run.episodes, "wall_time": run.wall_time(),
+            "sim_seconds": sim_seconds(run.frames, dt_env), "dt": dt_env,
+            "final_eval": run.final_eval}
+
+
+def _evaluate(cfg, run: _Counters, learner: Learner, eval_env, writer, total: int,
+              dt_env: Optional[float]) -> dict:
+    """Evaluate the agent at ``run.frames``: TensorBoard ``eval/*``, a row of ``evals.csv`` and
+    ``result.json`` rewritten; sets and returns ``run.final_eval``."""
+    metrics = evaluate_agent(learner.agent, eval_env, cfg.rl)
+    for k, v in metrics.items():
+        writer.add_scalar(f"eval/{k}", v, run.frames)
+    run.evals.append({"frames": run.frames, "sim_seconds": sim_seconds(run.frames, dt_env),
+                      "episodes": run.episodes, "wall_time": run.wall_time(), **metrics})
+    run.final_eval = metrics
+    write_run_record(run_dir_for(cfg), run.evals, _record_meta(cfg, run, total, dt_env))
+    return metrics
+
+
+def _checkpoint(cfg, run: _Counters, learner: Learner, total: int) -> None:
+    """Write ``checkpoint.pt`` (agent, replay buffer, RNG, counters) atomically."""
+    agent_state, replay_buffer = learner.state()
+    save_checkpoint(run_dir_for(cfg), agent_state=agent_state, frames=run.frames,
+                    updates=run.updates, replay_buffer=replay_buffer,
+                    extra={"run": cfg.rl.run_name, "experiment": cfg.experiment,
+                           "total_frames": total, "episodes": run.episodes,
+                           "wall_time": run.wall_time()})
+
+
+def _collector(env, learner: Learner, rl: RLSettings, frames: int, remaining: int):
+    """TorchRL's ``Collector`` for the ``remaining`` frames (SAC: random actions until
+    ``rl.sac.init_random_frames`` frames are in)."""
+    from torchrl.collectors import Collector
+    init_random = learner.random_frames_left(frames)
+    return Collector(env, learner.collector_policy(), frames_per_batch=frames_per_batch(rl),
+                     total_frames=remaining, init_random_frames=init_random or None,
+                     device=rl.device, trust_policy=True, auto_register_policy_transforms=False)
 
 
 # ---------------------------------------------------------------------------- the run
 def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None,
           potential: Optional[Callable[[Tensor], Tensor]] = None) -> TrainResult:
-    """Train one run from an experiment config (see module docstring).
+    """Train one run from an experiment config (see module docstring), holding the run
+    folder's lock (:func:`ndclf.rl.run_folder.run_lock`; re-entrant, so ``ndclf train``, which
+    takes it first, and the study runner share it).
 
     Args:
         cfg: an ``ExperimentConfig`` (only ``experiment``, ``system``, ``checkpoint_path``,
@@ -309,180 +304,83 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
         potential: W to shape with (default: loaded for ``cfg.rl.shaping``).
     Returns:
         a :class:`TrainResult`.
+    Raises:
+        RunFolderError: another process trains in the run folder.
     """
-    from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
-    from torchrl.collectors import Collector
-    from torchrl.envs import TransformedEnv
-
-    from ndclf.rl.shaping import DCLFShaping
-
     rl: RLSettings = cfg.rl
     preflight(cfg, env_factory, check_source=potential is None)
-    fpb = _frames_per_batch(rl)
     run_dir = run_dir_for(cfg)
     if resume and not has_checkpoint(run_dir):
         raise FileNotFoundError(f"--resume: no checkpoint at {run_dir / 'checkpoint.pt'}")
     if potential is None and rl.shaping != "none":
         potential = load_potential(cfg)
+    with run_lock(run_dir):
+        return _train_locked(cfg, resume, env_factory or default_env_factory(cfg), potential)
+
+
+def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> TrainResult:
+    """The run itself: build; collect → update → log → evaluate → checkpoint; records out."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm.auto import tqdm
+
+    rl: RLSettings = cfg.rl
+    run_dir = run_dir_for(cfg)
     os.environ["OMP_NUM_THREADS"] = "1"
     torch.set_num_threads(1)
     seed_everything(rl.seed)
-    env_factory = env_factory or default_env_factory(cfg)
 
-    env = env_factory(rl.num_envs, rl.seed)
-    if potential is not None:
-        env = TransformedEnv(env, DCLFShaping(potential, beta=rl.beta, mode=rl.shaping_mode,
-                                              gamma=rl.gamma, clip=rl.clip,
-                                              terminal_W=rl.terminal_W))
-    try:
-        eval_env = env_factory(rl.eval_episodes, rl.seed + EVAL_SEED_OFFSET)
-    except ValueError:  # envs with one copy only (Lunar Lander): episodes run one by one
-        eval_env = env_factory(1, rl.seed + EVAL_SEED_OFFSET)
-    obs_dim = env.observation_spec["observation"].shape[-1]
-    action_dim = env.action_spec.shape[-1]
-
-    if rl.algo == "sac":
-        from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
-
-        from ndclf.rl.sac import SACAgent
-        agent = SACAgent(obs_dim, action_dim, rl.sac, rl.gamma)
-        buffer = ReplayBuffer(storage=LazyTensorStorage(rl.sac.buffer_size),
-                              sampler=RandomSampler(), batch_size=rl.sac.batch_size)
-        updates_per_batch = fpb if rl.sac.updates_per_batch is None else rl.sac.updates_per_batch
-    else:
-        from ndclf.rl.ppo import PPOAgent
-        agent = PPOAgent(obs_dim, action_dim, rl.ppo, rl.gamma)
-        buffer = None
-
-    frames, updates = 0, 0
-    episodes, wall_before, t_start = 0, 0.0, time.perf_counter()
+    # build: envs, agent (+ replay buffer), counters, writer
+    env = build_train_env(env_factory, rl, potential)
+    eval_env = build_eval_env(env_factory, rl)
+    learner = Learner(rl, env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1])
+    run = _resume(run_dir, learner, env, rl) if resume else _Counters()
     dt_env = step_seconds(cfg.system, env)
-    evals: list[dict] = []
-    if resume:
-        state = load_checkpoint(run_dir)
-        agent.load_training_state(state["agent"])
-        frames, updates = int(state["frames"]), int(state["updates"])
-        if buffer is not None:
-            restore_replay(buffer, state.get("replay"))
-        set_rng_state(state["rng"])
-        evals, episodes, wall_before = resume_state(run_dir, frames)
-        # fresh episodes after a resume: reseed the env from the run seed and the frame count
-        env.set_seed(rl.seed + frames)
-
+    fpb = frames_per_batch(rl)
     total = math.ceil(rl.frames / fpb) * fpb
-    remaining = total - frames
-    writer = SummaryWriter(str(run_dir), purge_step=frames if resume else None)
-    final_eval: Optional[dict] = None
+    writer = SummaryWriter(str(run_dir), purge_step=run.frames if resume else None)
 
-    def record_meta() -> dict:
-        return {"run": rl.run_name, "experiment": cfg.experiment, "system": cfg.system,
-                "frames": frames, "total_frames": total, "finished": frames >= total,
-                "updates": updates, "episodes": episodes,
-                "wall_time": wall_before + time.perf_counter() - t_start,
-                "sim_seconds": frames * dt_env, "dt": dt_env, "final_eval": final_eval}
-
-    def log_eval(at_frames: int) -> dict:
-        metrics = _evaluate_agent(agent, eval_env, rl)
-        for k, v in metrics.items():
-            writer.add_scalar(f"eval/{k}", v, at_frames)
-        evals.append({"frames": at_frames, "sim_seconds": at_frames * dt_env,
-                      "episodes": episodes,
-                      "wall_time": wall_before + time.perf_counter() - t_start, **metrics})
-        write_run_record(run_dir, evals, {**record_meta(), "final_eval": metrics})
-        return metrics
-
-    def checkpoint() -> None:
-        replay = None if buffer is None else replay_state(buffer)
-        save_checkpoint(run_dir, agent_state=agent.training_state(), frames=frames,
-                        updates=updates, replay=replay,
-                        extra={"run": rl.run_name, "experiment": cfg.experiment,
-                               "total_frames": total, "episodes": episodes,
-                               "wall_time": wall_before + time.perf_counter() - t_start})
-
-    if remaining > 0:
-        if rl.algo == "sac":
-            policy = TensorDictModule(_ExplorePolicy(agent), in_keys=["observation"],
-                                      out_keys=["action"])
-            init_random = max(0, rl.sac.init_random_frames - frames)
-        else:
-            policy, init_random = agent.policy, 0
-        collector = Collector(env, policy, frames_per_batch=fpb, total_frames=remaining,
-                              init_random_frames=init_random or None, device=rl.device,
-                              trust_policy=True, auto_register_policy_transforms=False)
-        stats = _Stats(rl.num_envs)
-        loss_sums: dict[str, Tensor] = {}
-        loss_count = 0
-        last_log_t, last_log_frames, last_log_updates = time.perf_counter(), frames, updates
-        bar = tqdm(total=total, initial=frames, disable=not rl.progress, unit="frame",
+    if run.frames < total:
+        collector = _collector(env, learner, rl, run.frames, total - run.frames)
+        log = TrainLog(writer, rl.num_envs, run.frames, run.updates)
+        bar = tqdm(total=total, initial=run.frames, disable=not rl.progress, unit="frame",
                    desc=rl.run_name, dynamic_ncols=True)
         try:
-            for batch in collector:
-                n_new = batch.numel()
-                prev_frames, frames = frames, frames + n_new
-                stats.add_batch(batch)
-                episodes += int(batch.get(("next", "done")).sum())
-                if rl.algo == "sac":
-                    buffer.extend(batch.reshape(-1).select(*REPLAY_KEYS))
-                    if frames >= rl.sac.init_random_frames:
-                        for _ in range(updates_per_batch):
-                            out = agent.update(buffer.sample())  # REPLAY_KEYS, TorchRL layout
-                            for k, v in out.items():
-                                loss_sums[k] = loss_sums[k] + v if k in loss_sums else v
-                            loss_count += 1
-                        updates += updates_per_batch
-                else:
-                    out = agent.update(batch)
-                    k_up = int(out.pop("num_updates"))
-                    for k, v in out.items():
-                        loss_sums[k] = loss_sums[k] + v if k in loss_sums else v
-                    loss_count += 1
-                    updates += k_up
-                bar.update(n_new)
-
-                if updates - last_log_updates >= rl.log_every or frames >= total \
-                        or rl.algo == "ppo":
-                    now = time.perf_counter()
-                    dt = max(now - last_log_t, 1e-9)
-                    scalars = stats.scalars()
-                    names = {"loss_qvalue": "loss/qvalue", "loss_actor": "loss/actor",
-                             "loss_alpha": "loss/alpha", "alpha": "train/alpha",
-                             "entropy": "train/entropy", "loss_objective": "loss/objective",
-                             "loss_critic": "loss/critic", "loss_entropy": "loss/entropy",
-                             "kl_approx": "train/kl_approx"}
-                    for k, v in loss_sums.items():
-                        scalars[names.get(k, f"loss/{k}")] = float(v) / max(loss_count, 1)
-                    scalars["perf/fps"] = (frames - last_log_frames) / dt
-                    scalars["perf/updates_per_s"] = (updates - last_log_updates) / dt
-                    for k, v in scalars.items():
-                        writer.add_scalar(k, v, frames)
+            for batch in collector:                                    # collect
+                before = run.frames
+                run.frames += batch.numel()
+                run.episodes += int(batch.get(("next", "done")).sum())
+                losses, n_updates = learner.update(batch, run.frames)  # update
+                run.updates += n_updates
+                log.add(batch, losses)
+                bar.update(batch.numel())
+                if log.due(rl, run.frames, run.updates, total):        # log
+                    scalars = log.flush(run.frames, run.updates)
                     if "train/episode_return" in scalars:
                         bar.set_postfix(ret=f"{scalars['train/episode_return']:.2f}")
-                    stats.reset()
-                    loss_sums, loss_count = {}, 0
-                    last_log_t, last_log_frames, last_log_updates = now, frames, updates
-
-                if rl.eval_every and frames // rl.eval_every > prev_frames // rl.eval_every:
-                    final_eval = log_eval(frames)
-                    bar.set_postfix(success=f"{final_eval['success_rate']:.2f}")
-                if rl.checkpoint_every and \
-                        frames // rl.checkpoint_every > prev_frames // rl.checkpoint_every:
-                    checkpoint()
-                if frames >= total:
+                if crossed(before, run.frames, rl.eval_every):         # evaluate
+                    metrics = _evaluate(cfg, run, learner, eval_env, writer, total, dt_env)
+                    bar.set_postfix(success=f"{metrics['success_rate']:.2f}")
+                if crossed(before, run.frames, rl.checkpoint_every):   # checkpoint
+                    _checkpoint(cfg, run, learner, total)
+                if run.frames >= total:
                     break
         finally:
             bar.close()
             collector.shutdown()
-    if not evals or evals[-1]["frames"] != frames:
-        final_eval = log_eval(frames)
-    elif final_eval is None:  # resumed after the last evaluation: its record holds the metrics
-        final_eval = {k: evals[-1][k] for k in evals[-1] if k not in
-                      ("frames", "sim_seconds", "episodes", "wall_time")}
-    checkpoint()
-    write_run_record(run_dir, evals, record_meta())
+
+    # the end: a last evaluation (unless one was made at this frame count), checkpoint, records
+    if not run.evals or run.evals[-1]["frames"] != run.frames:
+        _evaluate(cfg, run, learner, eval_env, writer, total, dt_env)
+    elif run.final_eval is None:  # resumed after the last evaluation: its record holds the metrics
+        run.final_eval = {k: run.evals[-1][k] for k in run.evals[-1]
+                          if k not in ("frames", "sim_seconds", "episodes", "wall_time")}
+    _checkpoint(cfg, run, learner, total)
+    meta = _record_meta(cfg, run, total, dt_env)
+    write_run_record(run_dir, run.evals, meta)
     writer.flush()
     writer.close()
-    meta = record_meta()
-    return TrainResult(run_dir=run_dir, frames=frames, updates=updates, final_eval=final_eval,
-                       evals=evals, episodes=episodes, wall_time=meta["wall_time"],
-                       sim_seconds=meta["sim_seconds"])
+    return TrainResult(run_dir=run_dir, frames=run.frames, updates=run.updates,
+                       final_eval=run.final_eval, evals=run.evals, episodes=run.episodes,
+                       wall_time=meta["wall_time"],
+                       sim_seconds=float("nan") if meta["sim_seconds"] is None
+                       else meta["sim_seconds"])

@@ -60,3 +60,26 @@ def test_checkpoint_files_are_weights_only_and_atomic(tmp_path):
     assert ck["replay"]["b.c"].shape == (4, 2)
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing")
+
+
+def test_replay_buffer_state_round_trips_slot_for_slot_and_old_checkpoints_still_load(tmp_path):
+    from ndclf.rl.checkpoint import replay_buffer_state, restore_replay_buffer
+    rb = _buffer(10)
+    rb.extend(TensorDict(a=torch.arange(13.0), batch_size=[13]))  # wrapped: cursor at slot 3
+    save_checkpoint(tmp_path, agent_state={}, frames=13, updates=0,
+                    replay_buffer=replay_buffer_state(rb))
+    ck = load_checkpoint(tmp_path)  # weights_only=True
+    fresh = _buffer(10)
+    restore_replay_buffer(fresh, ck)
+    assert torch.equal(fresh.storage[:10]["a"], rb.storage[:10]["a"])  # same slots
+    assert fresh.write_count == 13
+    torch.manual_seed(5)
+    x = rb.sample()["a"]
+    torch.manual_seed(5)
+    assert torch.equal(fresh.sample()["a"], x)  # same RNG, same transitions
+    legacy = _buffer(10)  # a checkpoint of the older format (flat transitions, oldest first)
+    restore_replay_buffer(legacy, {"replay": replay_state(rb)})
+    assert sorted(legacy.storage[:10]["a"].tolist()) == [float(v) for v in range(3, 13)]
+    empty = _buffer(10)
+    restore_replay_buffer(empty, {})
+    assert len(empty) == 0 and replay_buffer_state(empty) is None

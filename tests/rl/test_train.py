@@ -68,8 +68,10 @@ def test_short_sac_run_logs_tags_and_writes_checkpoint(tmp_path):
     assert not missing
     ck = load_checkpoint(result.run_dir)
     assert ck["frames"] == 400 and ck["updates"] == 360
-    assert ck["replay"]["observation"].shape == (400, 4)
-    assert ck["replay"]["next.terminated"].dtype == torch.bool
+    replay = ck["replay_buffer"]  # TorchRL's ReplayBuffer.state_dict()
+    assert replay["_storage"]["_len"] == 400 and replay["_writer"]["_write_count"] == 400
+    assert replay["_storage"]["_storage"]["observation"].shape == (1000, 4)  # capacity
+    assert replay["_storage"]["_storage"]["next.terminated"].dtype == torch.bool
     assert "final eval: success_rate=" in result.summary_line()
 
 
@@ -80,7 +82,7 @@ def test_short_ppo_run_logs_tags_and_writes_checkpoint(tmp_path):
     missing = (COMMON_TAGS | PPO_TAGS) - _tags(result.run_dir)
     assert not missing
     ck = load_checkpoint(result.run_dir)
-    assert ck["frames"] == 400 and "replay" not in ck
+    assert ck["frames"] == 400 and "replay" not in ck and "replay_buffer" not in ck
     assert set(ck["agent"]["model"]) == {"actor", "value"}
 
 
@@ -91,7 +93,7 @@ def test_kill_and_resume_reaches_the_same_frame_count(tmp_path):
         train(cfg, potential=KillAfter(110))  # 4 envs: dies in the step after frame 440
     ck = load_checkpoint(tmp_path / "b" / "runs" / "test" / "sac-dclf-seed0")
     assert ck["frames"] == 400  # the last checkpoint before the kill
-    assert ck["replay"]["observation"].shape[0] == 400
+    assert ck["replay_buffer"]["_storage"]["_len"] == 400
     resumed = train(cfg, resume=True, potential=W)
     assert resumed.frames == full.frames == 600
     assert resumed.updates == full.updates
@@ -114,3 +116,24 @@ def test_same_seed_same_first_evaluation(tmp_path):
     c = train(_cfg(tmp_path / "c", frames=200, seed=1), potential=W)
     wc = load_checkpoint(c.run_dir)["agent"]["model"]
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
+
+
+def test_a_killed_and_resumed_run_equals_one_stopped_cleanly_and_resumed(tmp_path):
+    """Resume is exact: after the checkpoint at 400 frames, a run killed at 440 and resumed and a
+    run that ended at 400 and was resumed with a larger budget give the same evaluations (all but
+    the clock), counters and weights. (A resumed run starts fresh episodes, so it does not equal a
+    run that never stopped; this is the part of resume that must not depend on the kill.)"""
+    cfg_a = _cfg(tmp_path / "a", frames=400)
+    train(cfg_a, potential=W)
+    cfg_a.rl.frames = 600
+    a = train(cfg_a, resume=True, potential=W)
+    cfg_b = _cfg(tmp_path / "b", frames=600)
+    with pytest.raises(KeyboardInterrupt):
+        train(cfg_b, potential=KillAfter(110))
+    b = train(cfg_b, resume=True, potential=W)
+    same = lambda evals: [{k: v for k, v in e.items() if k != "wall_time"} for e in evals]  # noqa: E731
+    assert [e["frames"] for e in a.evals] == [200, 400, 600]
+    assert same(a.evals) == same(b.evals)
+    assert (a.frames, a.updates, a.episodes) == (b.frames, b.updates, b.episodes)
+    wa, wb = (load_checkpoint(r.run_dir)["agent"]["model"] for r in (a, b))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
