@@ -44,7 +44,13 @@ LOSS_TAGS = {"loss_qvalue": "loss/qvalue", "loss_actor": "loss/actor", "loss_alp
 def build_train_env(env_factory: Callable, rl: RLSettings, potential=None):
     """``env_factory(rl.num_envs, rl.seed)`` with ``RewardSum`` (the episode return of the env's
     reward under :data:`EPISODE_RETURN_KEY`, summed before shaping) and, when ``potential`` is
-    given, :class:`~ndclf.rl.shaping.DCLFShaping` after it."""
+    given, :class:`~ndclf.rl.shaping.DCLFShaping` after it.
+
+    Cost of ``RewardSum`` (collector loop alone, random actions, shaped Dubins, one thread,
+    other core busy; /tmp/engE/speed.py): 1 env 885 vs 911 frames/s (hand-summed vs RewardSum,
+    noise), 64 envs 36.0e3 vs 34.3e3 (−5%); in a training run the updates dominate. The
+    returns are the same bit for bit (the same float32 sums in the same order).
+    """
     from torchrl.envs import Compose, RewardSum, TransformedEnv
 
     from ndclf.rl.shaping import DCLFShaping
