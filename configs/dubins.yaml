@@ -9,9 +9,11 @@ full_grid:                        # the 3D CLVF that `rl.shaping: clvf` compares
   name: full
   shape: [61, 61, 48]
   # The car cannot stop: the smallest control-invariant set around the goal is the circle of the
-  # minimum turning radius R = v / u_max = 4/π m (a curve of curvature <= 1/R cannot stay inside a
-  # smaller disk), so the full CLVF targets g = max(‖p‖ − R, 0).
-  solver: {target_offset: 1.2732395447351628}
+  # minimum turning radius R = v / u_max = 4/π = 1.2732 m, so the full CLVF targets
+  # g = max(‖p‖ − m, 0) with m the SCIS level. m is the computed one, not the closed form: the
+  # SCIS pass (ndclf.grid_solver.scis; solve_clvf(..., scis=True)) on 81×81×48 over
+  # [−3, 3]² × [−π, π) with g = ‖p‖ gives m = 1.2254 (−3.8%, a lower bound), converged in 27 sweeps.
+  solver: {target_offset: 1.2254151979716035}
 solver:
   gamma: 0.2                      # CLVF decay rate, 1/s
   scheme: weno5

@@ -32,6 +32,7 @@ from ndclf.grid_solver.derivatives import upwind_derivatives
 from ndclf.grid_solver.grid import Grid
 from ndclf.grid_solver.hamiltonian import GridDynamics, grid_dynamics, lax_friedrichs
 from ndclf.grid_solver.pinning import pin_mask
+from ndclf.grid_solver.scis import scis_level as scis_pass
 from ndclf.grid_solver.settings import SolverSettings
 from ndclf.grid_solver.targets import (default_weights, target_on_grid, weighted_norm,
                                        weighted_norm_on_grid)
@@ -201,8 +202,11 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
             of :mod:`ndclf.grid_solver.targets` (``settings.target_weights``).
         settings: :class:`SolverSettings`; ``**overrides`` replace single fields (``scheme="first"``).
     Returns:
-        the :class:`ValueGrid`; with ``settings.scis`` (or γ = 0) its ``scis_level`` is the minimum
-        m of the γ = 0 value V₀, the level of the smallest control-invariant set {V₀ <= m}.
+        the :class:`ValueGrid`; with ``settings.scis`` its ``scis_level`` is the level m of the
+        smallest control-invariant set {V₀ <= m}, computed by the min-max path pass of
+        :mod:`ndclf.grid_solver.scis` (which converges exactly; ``extras["scis"]`` says how);
+        a γ = 0 solve without ``scis`` records the minimum of its marched V₀, which numerical
+        dissipation lifts the longer it marches.
     Raises:
         ValueError: mismatched dimensions, a bad setting (γ < 0 …) or a target of the wrong shape.
     """
@@ -223,12 +227,13 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
     if settings.target_offset > 0:
         target, g = _offset_target(target, settings.target_offset), (g - settings.target_offset).clamp_min(0)
     dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
-    scis_level = None
-    if settings.scis and settings.gamma > 0:
-        v0 = march(system, grid, g, target, 0.0, settings, dyn, label="SCIS")
-        scis_level = v0.min_value
+    scis_level, scis_info = None, None
+    if settings.scis:
+        scis_level, _, scis_info = scis_pass(system, grid, g)
     result = march(system, grid, g, target, settings.gamma, settings, dyn)
-    if settings.gamma == 0:
-        scis_level = result.min_value
+    if settings.gamma == 0 and not settings.scis:
+        scis_level = result.min_value  # the marched V₀'s minimum (creeps upward: see scis.py)
     result.scis_level = scis_level
+    if scis_info is not None:
+        result.extras["scis"] = scis_info
     return result
