@@ -51,7 +51,7 @@ def solve_box_qp(a: Tensor, b: Tensor, u_ref: Tensor, lo: Tensor, hi: Tensor,
     B, m = b.shape
     u_ref = torch.clamp(u_ref.to(b).expand(B, m), lo, hi)
     zero = torch.zeros(B, 1, dtype=b.dtype, device=b.device)
-    u0, phi0 = _phi(zero, a, b, u_ref, lo, hi, rho)
+    phi0 = (a + (b * u_ref).sum(-1)).unsqueeze(1)  # φ(0): u(0) = u_ref (already in the box)
     best = torch.clamp_min(a + torch.maximum(b * lo, b * hi).sum(-1), 0.0)
     cap = (2.0 * rho * best).unsqueeze(1)  # (B, 1): φ(cap) <= 0
     safe_b = torch.where(b == 0, torch.ones_like(b), b)
@@ -67,8 +67,7 @@ def solve_box_qp(a: Tensor, b: Tensor, u_ref: Tensor, lo: Tensor, hi: Tensor,
     t = torch.where(denom > 0, p0 / torch.where(denom > 0, denom, torch.ones_like(denom)),
                     torch.zeros_like(denom)).clamp(0.0, 1.0)
     lam = torch.where(phi0 > 0, l0 + t * (l1 - l0), zero)
-    u, _ = _phi(lam, a, b, u_ref, lo, hi, rho)
-    u = u[:, 0]
+    u = torch.clamp(u_ref - 0.5 * lam * b, lo, hi)
     delta = torch.clamp_min(a + (b * u).sum(-1), 0.0)
     return u.to(dtype), delta.to(dtype)
 
