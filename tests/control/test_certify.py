@@ -131,3 +131,19 @@ def test_wrong_system_is_rejected():
     W = QuadraticW([[[1.0]]], [(0,)], 1)
     with pytest.raises(ValueError, match="another system"):
         certified_level(W, sys, torch.zeros(3, 4), gamma=1.0)
+
+
+def test_exempt_states_do_not_lower_the_level():
+    sys, P, gamma = _double_integrators(umax=0.5)
+    W = QuadraticW([P, P], [(0, 1), (2, 3)], 4, "sum")
+    x = torch.rand(4000, 4, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * 2 - 1
+    plain = certified_level(W, sys, x, gamma=gamma)
+    radius = 0.8
+    inner = lambda s: s.norm(dim=-1) <= radius
+    out = certified_level(W, sys, x, gamma=gamma, exempt=inner)
+    values, a, b = subsystem_constraints(W, sys, x, gamma)
+    gap = admissible_gap(a, b, sys.control_lo, sys.control_hi)
+    bad = (gap > 0) & ~inner(x)
+    assert out["level"] == pytest.approx(float(values.sum(0)[bad].min()), rel=1e-12)
+    assert out["level"] > plain["level"]
+    assert out["exempt_fraction"] == pytest.approx(float(inner(x).double().mean()))
