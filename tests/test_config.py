@@ -66,7 +66,8 @@ def test_experiment_config_per_grid_solver_overrides():
 
     cfg = load_config("configs/dubins.yaml")
     full = cfg.solver_for(cfg.full_grid)
-    assert full.target_offset == pytest.approx(4 / 3.141592653589793)
+    # the computed SCIS level (issue 10), within 10% of the turning radius 4/π
+    assert abs(full.target_offset / (4 / 3.141592653589793) - 1) < 0.10
     assert cfg.solver_for(cfg.subsystems[0]).target_offset == 0.0  # the subsystems hold |x1| = 0
     assert full.gamma == cfg.solver.gamma
     with pytest.raises(ConfigError, match=r"full_grid.solver: .*unknown solver setting"):
