@@ -3,12 +3,14 @@ statistics, table and plots.
 
     ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
         [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
+        [--report-only]
 
 Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
 ``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
 recorded in the results folder (``results/<system>/runs/<variant>/seed<k>.json``) are skipped,
 killed runs resume from their checkpoints, so the command can be stopped at any time and run
-again. Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
+again (``--report-only`` runs nothing and rewrites the statistics of what is recorded).
+Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
 plots, ``study.json``) and ``results/summary.json`` (all systems). Exit code 1 if a run failed.
 """
 
@@ -36,6 +38,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--results", metavar="DIR",
                         help="results folder of this system (default: results/<system>)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: write the statistics, table and plots of the runs "
+                             "already recorded (e.g. while a study runs elsewhere)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -56,7 +61,8 @@ def main(args) -> int:
         raise ConfigError("--address is for --backend ray only")
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
           f"finished (in {plan.results_dir}), {len(plan.pending)} to run", file=sys.stderr)
-    failures = execute(plan, address=args.address, progress=not args.no_progress)
+    failures = [] if args.report_only else execute(plan, address=args.address,
+                                                   progress=not args.no_progress)
     rows = summarize(plan, plots=not args.no_plots)
     from ndclf.study.table import markdown_table
     print(markdown_table(rows), end="")

@@ -238,3 +238,17 @@ def test_variant_row_steps_to_criterion_with_seeds_that_never_meet_it():
     # steps: 100 and 200 beat the baseline's 300 (censored); 300 ties: (1 + 1 + 0.5) / 3
     assert vs["prob_fewer_steps_to_criterion"]["point"] == pytest.approx(2.5 / 3)
     assert "vs_baseline" not in base["stats"]
+
+
+def test_report_only_runs_nothing_and_rewrites_the_summary(local_study, capsys):
+    from ndclf.cli import main
+    root, cfg, rows = local_study
+    results_dir = root / "res" / "dubins"
+    (results_dir / "summary.json").unlink()
+    # one more seed per variant is pending, but --report-only must not run it
+    assert main(["study", str(cfg), "--seeds", "3", "--report-only", "--no-plots",
+                 "--no-progress"]) == 0
+    assert json.loads((results_dir / "summary.json").read_text()) == rows
+    assert not list((root / "runs").rglob("*seed2*"))
+    assert not (results_dir / "runs" / VARIANTS[0] / "seed2.json").exists()
+    assert "| dubins | SAC |" in capsys.readouterr().out
