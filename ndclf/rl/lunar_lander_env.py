@@ -24,12 +24,13 @@ envs the map onto the controls is not affine (the engines have dead zones; see
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
-from torchrl.envs import GymEnv, Transform, TransformedEnv
+from torchrl.envs import GymEnv, GymWrapper, Transform, TransformedEnv
 
 from ndclf.systems.task import check_value as _check_number, settings_from
 from ndclf.systems.lunar_lander import ENV_ID, observation_to_state
@@ -158,13 +159,33 @@ class LunarLanderState(Transform):
         return observation_spec
 
 
+def _vector_env(num_envs: int, kwargs: dict):
+    """Gymnasium's ``SyncVectorEnv`` of ``num_envs`` copies in SAME_STEP auto-reset mode.
+
+    TorchRL's ``GymEnv(..., num_envs=N)`` builds an ``AsyncVectorEnv`` in Gymnasium's default
+    NEXT_STEP auto-reset mode, which TorchRL does not support: its terminal-observation reader finds
+    no ``final_obs`` in the info and writes zeros in place of the true last observation (state 0,
+    ``distance`` 0), and a partial reset hands back the old terminal observation as the new root
+    (the true reset only happens, action ignored and reward 0, on the next step). In SAME_STEP mode
+    Gymnasium resets a finished copy within the step and puts its last observation in
+    ``info["final_obs"]``; TorchRL's ``VecGymEnvTransform`` swaps it into ``"next"`` and hands the
+    reset observation out at the next (partial) reset. DISABLED would refuse to step a finished
+    copy, which :func:`ndclf.rl.evaluation.evaluate` does (it ignores those steps).
+    """
+    import gymnasium
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    return SyncVectorEnv([partial(gymnasium.make, ENV_ID, **kwargs)] * num_envs,
+                         autoreset_mode=AutoresetMode.SAME_STEP)
+
+
 def make_lunar_lander_env(num_envs: int = 1, settings=None, device="cpu",
                           seed: Optional[int] = None) -> TransformedEnv:
     """``LunarLanderContinuous-v3`` with the :class:`LunarLanderState` transform.
 
     Args:
-        num_envs: 1 for one env (batch ``()``) or N > 1 for Gymnasium's vector env (batch ``(N,)``,
-            stepped in the same process).
+        num_envs: 1 for one env (batch ``()``) or N > 1 for Gymnasium's ``SyncVectorEnv`` (batch
+            ``(N,)``, stepped in the same process, SAME_STEP auto-reset: see :func:`_vector_env`).
         settings: :class:`LunarLanderEnvSettings`, a mapping of its fields, or None.
         device: device of the returned tensors (the simulation runs in Box2D on the CPU).
         seed: passed to ``env.set_seed`` (None: Gymnasium's own seeding).
@@ -174,8 +195,9 @@ def make_lunar_lander_env(num_envs: int = 1, settings=None, device="cpu",
     s = settings_from(LunarLanderEnvSettings, settings)
     kwargs = dict(continuous=True, enable_wind=s.enable_wind, max_episode_steps=s.max_steps)
     if num_envs > 1:
-        kwargs["num_envs"] = num_envs
-    base = GymEnv(ENV_ID, device=device, **kwargs)
+        base = GymWrapper(_vector_env(num_envs, kwargs), device=device)
+    else:
+        base = GymEnv(ENV_ID, device=device, **kwargs)
     if isinstance(base, TransformedEnv):  # the vector env comes wrapped in VecGymEnvTransform
         base.append_transform(LunarLanderState(s))
         env = base
