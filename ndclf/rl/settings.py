@@ -20,6 +20,13 @@ from ndclf.validation import check_choice, check_flag, check_integer, check_numb
 ALGOS = ("sac", "ppo")
 SHAPINGS = ("none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full")
 COMBINES = ("sum", "max")
+
+
+def default_combine(shaping: str) -> str:
+    """The combination a shaping kind uses when ``rl.combine`` is None, as named in run folders:
+    ``"max"`` for ``"reach"`` (maxᵢTᵢ, the lower bound of the full time), else ``"sum"`` (the
+    paper's W = ΣVᵢ; the DCLF kinds take the fit-time combination, ``"sum"`` unless refitted)."""
+    return "max" if shaping == "reach" else "sum"
 SHAPING_MODES = ("difference", "potential")
 
 
@@ -194,7 +201,8 @@ class RLSettings:
         eval_episodes: episodes per evaluation (run as one batch of envs).
         checkpoint_every: write a checkpoint every this many frames (0: only at the end).
         log_every: write scalar training statistics every this many updates (limits host syncs).
-        log_dir: TensorBoard root; runs go to ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>``.
+        log_dir: TensorBoard root; runs go to ``<log_dir>/<experiment>/<run_name>``
+            (``<algo>-<shaping>-seed<k>``, the combination appended when not the default).
         device: torch device string.
         progress: show a tqdm progress bar.
         env: settings passed to ``ndclf.rl.envs.make_env`` (the env's own settings dataclass
@@ -267,8 +275,13 @@ class RLSettings:
 
     @property
     def run_name(self) -> str:
-        """``<algo>-<shaping>-seed<k>``, the run's folder name below the experiment."""
-        return f"{self.algo}-{self.shaping}-seed{self.seed}"
+        """The run's folder name below the experiment: ``<algo>-<shaping>-seed<k>`` with the
+        kind's default combination (``combine`` None, or ``"sum"``; for ``"reach"``, whose default
+        is ``"max"``, None or ``"max"``), else ``<algo>-<shaping>-<combine>-seed<k>`` (e.g.
+        ``sac-dclf-max-seed0``), so runs that differ only in ``combine`` get separate folders."""
+        if self.combine is None or self.combine == default_combine(self.shaping):
+            return f"{self.algo}-{self.shaping}-seed{self.seed}"
+        return f"{self.algo}-{self.shaping}-{self.combine}-seed{self.seed}"
 
     def to_dict(self) -> dict:
         """JSON-serializable copy of the fields (nested sections as dicts)."""
