@@ -14,6 +14,9 @@ full_grid:                        # the 3D CLVF that `rl.shaping: clvf` compares
   # SCIS pass (ndclf.grid_solver.scis; solve_clvf(..., scis=True)) on 81×81×48 over
   # [−3, 3]² × [−π, π) with g = ‖p‖ gives m = 1.2254 (−3.8%, a lower bound), converged in 27 sweeps.
   solver: {target_offset: 1.2254151979716035}
+reach:                            # minimum-time-to-reach grids `ndclf solve` also writes (issue 10):
+  subsystems: true                # <grid_dir>/reach_<subsystem>.pt, read by rl.shaping: reach
+  full: true                      # <grid_dir>/reach_full.pt on full_grid, rl.shaping: reach_full
 solver:
   gamma: 0.2                      # CLVF decay rate, 1/s
   scheme: weno5
@@ -54,8 +57,8 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-clvf-g0.9, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
     # Potentials that match the reach task (issue 10): −T with T = max of the subsystems' minimum
-    # times to reach the goal ball (a lower bound of the full T; `ndclf control configs/dubins.yaml
-    # --solve-reach` writes the grids), the full 3D T, and the max-combination of the DCLF.
+    # times to reach the goal ball (a lower bound of the full T; `ndclf solve configs/dubins.yaml`
+    # writes the grids, per the `reach:` section), the full 3D T, and the max-combination of the DCLF.
     - {name: sac-reach-g0.9, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
     - {name: sac-reach_full-g0.9, overrides: {rl.algo: sac, rl.shaping: reach_full, rl.gamma: 0.9},

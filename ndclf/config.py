@@ -13,6 +13,7 @@ One YAML file per experiment (``configs/dubins.yaml`` …) holds every setting o
     solver: {...}               # ndclf.grid_solver.SolverSettings
     fit: {...}                  # ndclf.neural.FitSettings
     rl: {...}                   # ndclf.rl.RLSettings
+    reach: {subsystems: true, full: true}  # reach-time grids `ndclf solve` writes (optional)
 
 Validation is strict: unknown keys, wrong types and bad values raise :class:`ConfigError` naming the
 offending field (``rl.sac.batch_size``) and what is allowed, before any work starts. Overrides use
@@ -224,6 +225,44 @@ class SubsystemGridConfig:
     solver: Optional[dict] = None
 
 
+@dataclass
+class ReachGridsConfig:
+    """The ``reach:`` section: which minimum-time-to-reach grids ``ndclf solve`` writes.
+
+    ``subsystems: true`` solves ``<grid_dir>/reach_<name>.pt`` for every entry of
+    ``subsystems:`` (on that entry's grid), which ``rl.shaping: reach`` and
+    ``ndclf control --W reach`` read; ``full: true`` solves ``<grid_dir>/reach_full.pt`` on the
+    ``full_grid:`` (``rl.shaping: reach_full``, ``--W reach_full``). ``horizon`` is the longest
+    time marched, s (``solve_reach_time``'s ``horizon``). The targets are the task's goal
+    set (Dubins: ‖p‖ ≤ ``rl.env.goal_radius``; a subsystem's target is its projection
+    |xᵢ| ≤ goal_radius); both flags default to false (``ndclf solve`` then writes no reach grid).
+    """
+
+    subsystems: bool = False
+    full: bool = False
+    horizon: float = 30.0
+
+    def validate(self) -> None:
+        """Raise ValueError naming the bad field and its allowed values."""
+        import math
+        for name in ("subsystems", "full"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, float)) or not (
+                self.horizon > 0 and math.isfinite(self.horizon)):
+            raise ValueError(f"horizon must be a finite number of seconds > 0, got "
+                             f"{self.horizon!r}")
+
+    @property
+    def any(self) -> bool:
+        """Whether any reach grid is asked for."""
+        return self.subsystems or self.full
+
+
+#: systems whose task defines the goal set the reach grids target (``ndclf.commands.solve``)
+REACH_SYSTEMS = ("dubins",)
+
+
 def _section_types():
     # Imported here so that `ndclf.config` stays importable (for its helpers) while a layer's
     # settings module is being edited; the classes are the layers' own dataclasses.
@@ -247,6 +286,7 @@ class ExperimentConfig:
     rl: Any = None
     full_grid: Optional[SubsystemGridConfig] = None
     study: Any = None  # ndclf.study.StudySettings (the `study:` section), None when absent
+    reach: ReachGridsConfig = field(default_factory=ReachGridsConfig)  # reach grids to solve
 
     @property
     def output_path(self) -> Path:
@@ -340,7 +380,23 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
                 raise ConfigError(f"{where}.full_grid.{key}: needs {n} entries (one per state of "
                                   f"{cfg.system}), got {len(val)}")
         _check_box(cfg.full_grid, system, list(range(n)), f"{where}.full_grid")
+    _check_reach(cfg, system, where)
     return cfg
+
+
+def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
+    """``reach:`` flags against what the config can solve (a task goal set, the grids)."""
+    for flag in ("subsystems", "full"):
+        if getattr(cfg.reach, flag) and system.name not in REACH_SYSTEMS:
+            raise ConfigError(f"{where}.reach.{flag}: reach targets are defined for the "
+                              f"{', '.join(REACH_SYSTEMS)} task(s) only, not {system.name!r}; "
+                              f"allowed: false")
+    if cfg.reach.subsystems and not cfg.subsystems:
+        raise ConfigError(f"{where}.reach.subsystems: true needs a `subsystems:` list (the reach "
+                          f"grids use its grids); allowed: false")
+    if cfg.reach.full and cfg.full_grid is None:
+        raise ConfigError(f"{where}.reach.full: true needs a `full_grid:` section (the reach grid "
+                          f"uses its grid); allowed: false")
 
 
 def _check_box(grid: SubsystemGridConfig, system, states: list, where: str) -> None:

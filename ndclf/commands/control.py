@@ -15,7 +15,9 @@ subsystems' minimum times to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_ful
 combination (from ``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
 
 ``--solve-reach`` first solves the reach-time grids (Dubins: the goal ball ‖p‖ ≤ goal_radius;
-a subsystem's target is its projection |xᵢ| ≤ goal_radius).
+a subsystem's target is its projection |xᵢ| ≤ goal_radius); ``ndclf solve CONFIG`` writes the
+same grids when the config's ``reach:`` section asks for them (``reach: {subsystems: true,
+full: true}``).
 
 Writes ``results/<system>/control.json`` (a list, one object per variant) and
 ``results/<system>/control.csv``; ``--json PATH`` writes the list there too.
@@ -59,35 +61,23 @@ def add_arguments(parser) -> None:
 
 # ---------------------------------------------------------------------------- reach grids
 def solve_reach_grids(cfg, system) -> list[Path]:
-    """Solve and save the reach-time grids of the config (Dubins only): returns the paths."""
-    from ndclf.commands.solve import grid_for
-    from ndclf.grid_solver import solve_reach_time
-    from ndclf.rl.envs import make_env_settings
+    """Solve and save every reach-time grid of the config (the subsystems' and, with a
+    ``full_grid``, the full one; Dubins only), whatever its ``reach:`` section says: returns the
+    paths. ``ndclf solve CONFIG`` writes the same grids when ``reach:`` asks for them."""
+    from ndclf.commands.solve import reach_jobs, solve_reach_one
 
-    if cfg.system != "dubins":
-        raise ValueError(f"--solve-reach: reach targets are defined for the Dubins task only, not "
-                         f"{cfg.system!r}")
-    r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
-    out = []
-    jobs = []
-    for spec in cfg.subsystems:
-        sub = system.subsystem(spec.name)
-        pos = [i for i, p in enumerate(sub.periodic) if not p]
-        jobs.append((f"reach_{spec.name}", sub, spec,
-                     lambda z, pos=pos: z[:, pos].abs().amax(-1) - r))
-    if cfg.full_grid is not None:
-        pos = [i for i, p in enumerate(system.periodic) if not p]
-        jobs.append(("reach_full", system, cfg.full_grid,
-                     lambda x, pos=pos: x[:, pos].norm(dim=-1) - r))
+    try:
+        jobs = reach_jobs(cfg, system, subsystems=True, full=True)
+    except ValueError as exc:
+        raise ValueError(f"--solve-reach: {exc}") from None
     cfg.grid_dir.mkdir(parents=True, exist_ok=True)
+    out = []
     for name, sys_, spec, target in jobs:
-        settings = cfg.solver_for(spec).replace(target_offset=0.0, progress=False, compile=False)
-        vg = solve_reach_time(sys_, grid_for(sys_, spec), target=target, horizon=30.0,
-                              settings=settings)
         path = cfg.grid_dir / f"{name}.pt"
-        vg.save(path)
-        print(f"{name}: {vg.grid.shape} converged={vg.converged} iterations={vg.iterations} "
-              f"unreached={vg.extras['unreached_fraction']:.4f} {vg.wall_time:.1f}s -> {path}")
+        row = solve_reach_one(sys_, spec, cfg.solver_for(spec), target, path, cfg.reach.horizon)
+        print(f"{name}: {tuple(row['shape'])} converged={row['converged']} iterations="
+              f"{row['iterations']} unreached={row['unreached_fraction']:.4f} "
+              f"{row['wall_time']:.1f}s -> {path}")
         out.append(path)
     return out
 
@@ -109,14 +99,16 @@ def load_variant(cfg, variant: str):
     if variant in ("full", "reach_full"):
         path = cfg.grid_dir / ("full.pt" if variant == "full" else "reach_full.pt")
         if not path.is_file():
-            raise FileNotFoundError(f"{path} does not exist")
+            how = ("" if variant == "full" else " with `reach: {full: true}`, or --solve-reach")
+            raise FileNotFoundError(f"{path} does not exist (run `ndclf solve CONFIG`{how})")
         vg = ValueGrid.load(path)
         return vg, (vg.gamma if variant == "full" else gamma), None
     if variant == "reach":
         paths = [cfg.grid_dir / f"reach_{e['name']}.pt" for e in meta["subsystems"]]
         missing = [str(p) for p in paths if not p.is_file()]
         if missing:
-            raise FileNotFoundError(f"{', '.join(missing)} do not exist (--solve-reach)")
+            raise FileNotFoundError(f"{', '.join(missing)} do not exist (run `ndclf solve CONFIG` "
+                                    f"with `reach: {{subsystems: true}}`, or --solve-reach)")
         W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
                      meta["state_dim"], combine="max")
         return W, gamma, "max"

@@ -1,9 +1,14 @@
 """``ndclf solve CONFIG``: solve the grid CLVF of every subsystem a config names.
 
 Writes ``<output_dir>/grids/<subsystem>.pt`` (a :class:`~ndclf.grid_solver.ValueGrid`) per
-subsystem, ``<output_dir>/grids/full.pt`` when the config has a ``full_grid``, and
+subsystem, ``<output_dir>/grids/full.pt`` when the config has a ``full_grid``, the minimum-time-
+to-reach grids the config's ``reach:`` section asks for (``reach_<subsystem>.pt`` with
+``reach: {subsystems: true}``, ``reach_full.pt`` with ``reach: {full: true}``; read by
+``rl.shaping: reach | reach_full`` and ``ndclf control --W reach | reach_full``), and
 ``<output_dir>/solve_report.json`` (one row per grid: converged, residual, iterations, CLF-check
-fraction, wall time), and prints the rows as a table.
+fraction (None for a reach grid, which is no CLF), wall time), and prints the rows as a table.
+``--only NAME`` picks grids by file stem (``x1_theta``, ``full``, ``reach_x1_theta``,
+``reach_full``).
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from functools import partial
 from pathlib import Path
 
 
@@ -56,7 +62,7 @@ def _write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def solve_one(system, grid, settings, path: Path, check_tol: float) -> dict:
+def solve_one(system, grid, settings, path: Path, check_tol: float = CHECK_TOL) -> dict:
     """Solve, save to ``path`` and check one grid; returns its report row."""
     from ndclf.grid_solver import solve_clvf
     from ndclf.grid_solver.check import clf_check_fraction
@@ -73,6 +79,52 @@ def solve_one(system, grid, settings, path: Path, check_tol: float) -> dict:
             "wall_time": result.wall_time, "path": str(path)}
 
 
+def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
+    """The reach-time grids of a config: ``(name, system, grid spec, target)`` per grid.
+
+    Targets (in state units, ≤ 0 on the goal set): Dubins ‖p‖ − goal_radius on the full grid,
+    and on a subsystem its projection maxᵢ|xᵢ| − goal_radius over its non-periodic states (the
+    goal radius from ``rl.env``). ``subsystems``/``full`` pick the subsystem grids (one per
+    ``subsystems:`` entry) and the ``full_grid``; raises ValueError for a system without a
+    reach target.
+    """
+    from ndclf.config import REACH_SYSTEMS
+    from ndclf.rl.envs import make_env_settings
+
+    if system.name not in REACH_SYSTEMS:
+        raise ValueError(f"reach targets are defined for the {', '.join(REACH_SYSTEMS)} task(s) "
+                         f"only, not {system.name!r}")
+    r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
+    jobs = []
+    if subsystems:
+        for spec in cfg.subsystems:
+            sub = system.subsystem(spec.name)
+            pos = [i for i, p in enumerate(sub.periodic) if not p]
+            jobs.append((f"reach_{spec.name}", sub, spec,
+                         lambda z, pos=pos: z[:, pos].abs().amax(-1) - r))
+    if full and cfg.full_grid is not None:
+        pos = [i for i, p in enumerate(system.periodic) if not p]
+        jobs.append(("reach_full", system, cfg.full_grid,
+                     lambda x, pos=pos: x[:, pos].norm(dim=-1) - r))
+    return jobs
+
+
+def solve_reach_one(system, spec, settings, target, path: Path, horizon: float = 30.0) -> dict:
+    """Solve and save one reach-time grid (:func:`~ndclf.grid_solver.solve_reach_time` on the
+    grid of ``spec``, its solver settings without the CLVF target offset); its report row."""
+    from ndclf.grid_solver import solve_reach_time
+
+    settings = settings.replace(target_offset=0.0, progress=False, compile=False)
+    grid = grid_for(system, spec)
+    vg = solve_reach_time(system, grid, target=target, horizon=horizon, settings=settings)
+    vg.save(path)
+    return {"name": path.stem, "system": system.name, "shape": list(grid.shape),
+            "kind": "reach_time", "converged": vg.converged, "residual": vg.residual,
+            "iterations": vg.iterations, "marched_time": vg.extras.get("marched_time"),
+            "horizon": horizon, "unreached_fraction": vg.extras.get("unreached_fraction"),
+            "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path)}
+
+
 def format_table(rows: list[dict]) -> str:
     """The report rows as a fixed-width text table."""
     head = f"{'grid':<16} {'shape':<18} {'conv':<5} {'residual':>9} {'iters':>7} {'CLF ok':>7} {'time s':>8}"
@@ -80,8 +132,13 @@ def format_table(rows: list[dict]) -> str:
     for r in rows:
         lines.append(f"{r['name']:<16} {'x'.join(map(str, r['shape'])):<18} "
                      f"{'yes' if r['converged'] else 'NO':<5} {r['residual']:>9.2e} "
-                     f"{r['iterations']:>7d} {r['clf_check_fraction']:>7.1%} {r['wall_time']:>8.1f}")
+                     f"{r['iterations']:>7d} {_percent(r.get('clf_check_fraction')):>7} "
+                     f"{r['wall_time']:>8.1f}")
     return "\n".join(lines)
+
+
+def _percent(x) -> str:
+    return "-" if x is None else f"{x:.1%}"
 
 
 def main(args) -> int:
@@ -91,15 +148,23 @@ def main(args) -> int:
 
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)
-    jobs = []
+    jobs = []  # (file stem, solve: path -> report row)
     for spec in cfg.subsystems:
         sub = system.subsystem(spec.name)
-        jobs.append((spec.name, sub, grid_for(sub, spec), cfg.solver_for(spec)))
+        jobs.append((spec.name, partial(solve_one, sub, grid_for(sub, spec), cfg.solver_for(spec),
+                                        check_tol=args.check_tol)))
     if cfg.full_grid is not None:
         if len(cfg.full_grid.shape) != system.state_dim:
             raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
                               f"{len(cfg.full_grid.shape)}")
-        jobs.append(("full", system, grid_for(system, cfg.full_grid), cfg.solver_for(cfg.full_grid)))
+        jobs.append(("full", partial(solve_one, system, grid_for(system, cfg.full_grid),
+                                     cfg.solver_for(cfg.full_grid), check_tol=args.check_tol)))
+    if cfg.reach.any:
+        for name, sys_, spec, target in reach_jobs(cfg, system, subsystems=cfg.reach.subsystems,
+                                                   full=cfg.reach.full):
+            grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
+            jobs.append((name, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
+                                       horizon=cfg.reach.horizon)))
     if args.only:
         known = [job[0] for job in jobs]
         unknown = sorted(set(args.only) - set(known))
@@ -109,9 +174,7 @@ def main(args) -> int:
         jobs = [job for job in jobs if job[0] in args.only]
     if not jobs:
         raise ConfigError("subsystems: the config names no grid to solve")
-    rows = []
-    for name, sub, grid, settings in jobs:
-        rows.append(solve_one(sub, grid, settings, cfg.grid_dir / f"{name}.pt", args.check_tol))
+    rows = [solve(cfg.grid_dir / f"{name}.pt") for name, solve in jobs]
     report_path = cfg.output_path / "solve_report.json"
     solved = {r["name"] for r in rows}
     if args.only and report_path.is_file():  # keep the rows of grids this call did not solve

@@ -181,9 +181,10 @@ class RLSettings:
             {W < c} (c from ``<checkpoint_path>/check.json``, written by ``ndclf check``): W is
             clipped at c, so outside the set the potential is the constant c and the shaping
             term is 0; ``"reach"``: W = combination of the subsystems' minimum times to reach
-            the goal set, ``<grid_dir>/reach_<subsystem>.pt`` (``ndclf control CONFIG
-            --solve-reach``; maxᵢTᵢ is a lower bound of the full time), i.e. the potential −T;
-            ``"reach_full"``: the full-system time to reach ``<grid_dir>/reach_full.pt``.
+            the goal set, ``<grid_dir>/reach_<subsystem>.pt`` (``ndclf solve CONFIG`` with
+            ``reach: {subsystems: true}``, or ``ndclf control CONFIG --solve-reach``; maxᵢTᵢ is
+            a lower bound of the full time), i.e. the potential −T; ``"reach_full"``: the
+            full-system time to reach ``<grid_dir>/reach_full.pt`` (``reach: {full: true}``).
         combine: how subsystem values combine into W: ``"sum"`` or ``"max"`` (None: the
             combination recorded at fit time for the DCLF kinds, ``"max"`` for ``"reach"``);
             lets a study vary it without refitting.

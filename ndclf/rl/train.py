@@ -128,12 +128,22 @@ def _certified_level(cfg) -> float:
     return math.inf if level is None else float(level)
 
 
+def _reach_fix(cfg, flag: str) -> str:
+    """How to make the reach-time grids: ``ndclf solve`` writes those the config's ``reach:``
+    section asks for (``flag``: ``"subsystems"`` or ``"full"``)."""
+    reach = getattr(cfg, "reach", None)
+    if reach is not None and getattr(reach, flag, False):
+        return "run `ndclf solve CONFIG`"
+    return (f"run `ndclf solve CONFIG` with `reach: {{{flag}: true}}` in the config (or "
+            f"`ndclf control CONFIG --solve-reach`)")
+
+
 def check_shaping_source(cfg) -> None:
     """Raise :class:`ShapingSourceError` if the files ``rl.shaping`` needs are missing."""
     path = shaping_source(cfg)
     if path is None or path.is_file():
         kind = {"dclf_grid": ("", "run `ndclf solve CONFIG`"),
-                "reach": ("reach_", "run `ndclf control CONFIG --solve-reach`")}.get(cfg.rl.shaping)
+                "reach": ("reach_", _reach_fix(cfg, "subsystems"))}.get(cfg.rl.shaping)
         if kind is not None:
             meta = json.loads(path.read_text())
             gdir = Path(cfg.grid_dir)
@@ -149,8 +159,9 @@ def check_shaping_source(cfg) -> None:
     fix = {"dclf": "run `ndclf fit CONFIG` (after `ndclf solve CONFIG`)",
            "dclf_grid": "run `ndclf solve CONFIG` and `ndclf fit CONFIG`",
            "dclf_certified": "run `ndclf fit CONFIG` and `ndclf check CONFIG`",
-           "reach": "run `ndclf fit CONFIG` and `ndclf control CONFIG --solve-reach`",
-           "reach_full": "add a `full_grid:` section and run `ndclf control CONFIG --solve-reach`",
+           "reach": f"run `ndclf fit CONFIG` and {_reach_fix(cfg, 'subsystems')}",
+           "reach_full": ("" if getattr(cfg, "full_grid", None) is not None else
+                          "add a `full_grid:` section and ") + _reach_fix(cfg, "full"),
            "clvf": "add a `full_grid:` section and run `ndclf solve CONFIG`"}[cfg.rl.shaping]
     raise ShapingSourceError(f"rl.shaping={cfg.rl.shaping!r} needs {path}, which does not "
                              f"exist: {fix}, or set rl.shaping=none")

@@ -84,5 +84,6 @@ def test_certified_and_reach_potentials(tmp_path):
     cfg = load_config(ROOT / "configs" / "dubins.yaml", over + ["rl.shaping=dclf", "rl.combine=max"])
     assert load_potential(cfg).combine == "max"
     cfg = load_config(ROOT / "configs" / "dubins.yaml", over + ["rl.shaping=reach"])
-    with pytest.raises(ShapingSourceError, match="solve-reach"):
+    with pytest.raises(ShapingSourceError,
+                       match=r"missing: .*reach_x1_theta.pt.*\(run `ndclf solve CONFIG`\)"):
         load_potential(cfg)

@@ -1,0 +1,109 @@
+"""``ndclf solve`` writes the reach-time grids the config's ``reach:`` section asks for.
+
+Mutations tried (each fails a test here): ``ndclf solve`` ignoring ``reach:`` (no reach files);
+a reach flag solving the other kind (``subsystems`` and ``full`` swapped); the subsystem target
+without the goal radius (T = 0 only at x1 = 0, T(-2, θ=0) ≈ 2.0 instead of 1.8); ``reach:``
+without its ``validate()`` (a negative horizon accepted).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+import yaml
+
+from ndclf.commands import solve
+from ndclf.config import ConfigError, config_from_dict
+from ndclf.grid_solver import ValueGrid
+
+SOLVER = {"scheme": "first", "rk_order": 1, "progress": False, "compile": False, "gamma": 0.2}
+FULL = {"name": "full", "shape": [13, 13, 12], "lo": [-2, -2, -math.pi], "hi": [2, 2, math.pi]}
+
+
+def _run(argv):
+    import argparse
+    parser = argparse.ArgumentParser()
+    solve.add_arguments(parser)
+    return solve.main(parser.parse_args(argv))
+
+
+def _config(tmp_path, **extra):
+    data = {"experiment": "tiny", "system": "dubins", "output_dir": str(tmp_path / "out"),
+            "subsystems": [{"name": "x1_theta", "shape": [41, 24], "lo": [-3, -math.pi],
+                            "hi": [3, math.pi]}],
+            "full_grid": FULL, "solver": SOLVER}
+    data.update(extra)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_solve_writes_the_reach_grids_asked_for(tmp_path, capsys):
+    from ndclf.commands.control import solve_reach_grids
+    from ndclf.config import load_config
+    from ndclf.systems import get_system
+
+    path = _config(tmp_path, reach={"subsystems": True, "full": False})
+    grids = tmp_path / "out" / "grids"
+    assert _run([str(path), "--only", "reach_x1_theta"]) == 0
+    assert sorted(p.name for p in grids.iterdir()) == ["reach_x1_theta.pt"]
+    vg = ValueGrid.load(grids / "reach_x1_theta.pt")
+    assert vg.extras["kind"] == "reach_time" and vg.converged
+    # closed form on the x1 subsystem (ẋ1 = cos θ): heading at the goal, T = (|x1| − r)/v
+    r = 0.2
+    T = vg(torch.tensor([[-2.0, 0.0], [2.0, math.pi - 1e-6], [0.1, 1.0]], dtype=vg.values.dtype))
+    assert T[0].item() == pytest.approx(2.0 - r, rel=0.1)
+    assert T[1].item() == pytest.approx(2.0 - r, rel=0.1)
+    assert T[2].item() == 0.0  # inside the projected goal |x1| ≤ r
+    report = json.loads((tmp_path / "out" / "solve_report.json").read_text())
+    (row,) = report["grids"]
+    assert row["name"] == "reach_x1_theta" and row["kind"] == "reach_time"
+    assert row["clf_check_fraction"] is None and row["unreached_fraction"] == 0.0
+    assert "reach_x1_theta" in capsys.readouterr().out
+    # `ndclf control --solve-reach` writes the same grid
+    cfg = load_config(path, [f"output_dir={tmp_path / 'other'}"])
+    paths = solve_reach_grids(cfg, get_system("dubins"))
+    assert [p.name for p in paths] == ["reach_x1_theta.pt", "reach_full.pt"]
+    assert torch.equal(ValueGrid.load(paths[0]).values, vg.values)
+
+
+def test_reach_full_flag_and_default_off(tmp_path):
+    path = _config(tmp_path, reach={"full": True})
+    with pytest.raises(ConfigError, match="allowed: x1_theta, full, reach_full$"):
+        _run([str(path), "--only", "reach_x1_theta"])  # subsystems: false -> not a job
+    assert _run([str(path), "--only", "reach_full"]) == 0
+    vg = ValueGrid.load(tmp_path / "out" / "grids" / "reach_full.pt")
+    assert vg.grid.shape == (13, 13, 12) and vg.extras["kind"] == "reach_time"
+    path = _config(tmp_path)  # no reach section: no reach job at all
+    with pytest.raises(ConfigError, match="allowed: x1_theta, full$"):
+        _run([str(path), "--only", "reach_full"])
+
+
+@pytest.mark.parametrize("reach, match", [
+    ({"subsystems": "yes"}, r"tiny\.reach\.subsystems: expected true or false"),
+    ({"full": 1}, r"tiny\.reach\.full: expected true or false"),
+    ({"sub": True}, r"tiny\.reach: unknown key\(s\) 'sub'; allowed keys: subsystems, full, horizon"),
+    ({"horizon": -1.0}, r"tiny\.reach\.horizon: horizon must be a finite number of seconds > 0"),
+    ({"horizon": float("inf")}, r"tiny\.reach\.horizon"),
+])
+def test_reach_section_is_validated(reach, match):
+    data = {"experiment": "tiny", "system": "dubins", "solver": SOLVER, "full_grid": FULL,
+            "subsystems": [{"name": "x1_theta", "shape": [41, 24]}], "reach": reach}
+    with pytest.raises(ConfigError, match=match):
+        config_from_dict(data, where="tiny")
+
+
+def test_reach_section_needs_its_grids_and_a_reach_task():
+    base = {"experiment": "tiny", "system": "dubins", "solver": SOLVER,
+            "subsystems": [{"name": "x1_theta", "shape": [41, 24]}]}
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.full: true needs a `full_grid:`"):
+        config_from_dict({**base, "reach": {"full": True}}, where="tiny")
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: true needs a `subsystems:`"):
+        config_from_dict({**base, "subsystems": [], "reach": {"subsystems": True}}, where="tiny")
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: reach targets .* not 'drone'"):
+        config_from_dict({"experiment": "d", "system": "drone", "reach": {"subsystems": True}},
+                         where="tiny")
+    assert config_from_dict(base, where="tiny").reach.any is False
