@@ -93,13 +93,29 @@ def read_run(results_dir: Path, variant: str, seed: int) -> Optional[dict]:
     return rec if rec.get("result", {}).get("finished") else None
 
 
+#: the config sections that define W, per ``rl.shaping`` (the networks of ``dclf`` are files in
+#: the checkpoint folder, already fitted: no section of the config changes them)
+W_SECTIONS = {"none": (), "dclf": (), "dclf_certified": (), "dclf_grid": ("solver", "subsystems"),
+              "clvf": ("solver", "full_grid"), "reach": ("reach", "subsystems"),
+              "reach_full": ("reach", "full_grid")}
+#: sections that only the grid solve and the fit read
+SOLVE_SECTIONS = ("solver", "subsystems", "full_grid", "reach", "fit")
+
+
 def comparable(config: dict) -> dict:
-    """A resolved config without what does not change a run's numbers (the study section, log
-    folder, progress bar, device) — for deciding whether a recorded run can be reused."""
+    """A resolved config without what does not change a run's numbers — the study section, log
+    folder, progress bar, device, and the solve/fit sections its W does not come from (a run with
+    ``rl.shaping: none`` does not depend on the solver; one with ``dclf`` reads fitted networks) —
+    for deciding whether a recorded run can be reused."""
     c = json.loads(json.dumps(config))
     c.pop("study", None)
     for section, key in IGNORED_FOR_REUSE:
         c.get(section, {}).pop(key, None)
+    shaping = (c.get("rl") or {}).get("shaping")
+    keep = W_SECTIONS.get(shaping, SOLVE_SECTIONS)  # unknown kinds: compare everything
+    for section in SOLVE_SECTIONS:
+        if section not in keep:
+            c.pop(section, None)
     return c
 
 

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from typing import Optional, Sequence
 
 import numpy as np
+import scipy.stats
 
 CI_SIZE = 0.95
 
@@ -89,7 +90,9 @@ def curve_interval(curves: np.ndarray, reps: int = 2000, seed: int = 0
     s = c[:, None, :]  # (runs, tasks=1, T)
 
     def func(a):
-        return np.array([metrics.aggregate_iqm(a[..., t]) for t in range(a.shape[-1])])
+        # rliable's aggregate_iqm (a 25% trimmed mean over runs × tasks) at every point at once:
+        # one vectorised trim_mean per bootstrap replication instead of one call per point
+        return scipy.stats.trim_mean(a.reshape(-1, a.shape[-1]), proportiontocut=0.25, axis=0)
 
     with _seeded(seed):
         point, ci = library.get_interval_estimates(

@@ -79,3 +79,22 @@ def test_config_differences_flags_changed_values_not_added_settings():
     # a setting added after the run was recorded (default = old behaviour) does not count
     assert config_differences(recorded, {"rl": {"gamma": 0.9, "combine": "sum",
                                                 "sac": {"alpha": None}}, "system": "dubins"}) == []
+
+
+def test_comparable_ignores_solve_sections_a_run_does_not_read():
+    from ndclf.study.results import comparable, config_differences
+    rec = {"rl": {"shaping": "dclf", "gamma": 0.9}, "full_grid": {"solver": {"target_offset": 1.27}},
+           "solver": {"gamma": 0.2}}
+    new_offset = {"rl": {"shaping": "dclf", "gamma": 0.9},
+                  "full_grid": {"solver": {"target_offset": 1.23}}, "solver": {"gamma": 0.2}}
+    # the neural DCLF run does not read the full grid: still reusable
+    assert config_differences(comparable(rec), comparable(new_offset)) == []
+    # the full-grid CLVF run does
+    clvf = {k: (dict(v, shaping="clvf") if k == "rl" else v) for k, v in rec.items()}
+    clvf_new = {k: (dict(v, shaping="clvf") if k == "rl" else v) for k, v in new_offset.items()}
+    assert config_differences(comparable(clvf), comparable(clvf_new)) == [
+        "full_grid.solver.target_offset"]
+    # a grid DCLF run reads the solver section
+    grid = {"rl": {"shaping": "dclf_grid"}, "solver": {"gamma": 0.2}}
+    assert config_differences(comparable(grid), comparable(
+        {"rl": {"shaping": "dclf_grid"}, "solver": {"gamma": 0.1}})) == ["solver.gamma"]
