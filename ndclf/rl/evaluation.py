@@ -86,7 +86,9 @@ def evaluate(env: EnvBase, act: Union[Callable[[Tensor], Tensor], TensorDictModu
                 break
             td = step_mdp(td)
     timeout = ~(success | failure)
-    return {"mean_return": float(ret.mean()), "success_rate": float(success.float().mean()),
-            "failure_rate": float(failure.float().mean()),
-            "timeout_rate": float(timeout.float().mean()),
+    # rates as exact fractions k/n in double precision (a float32 mean gives 18/20 = 0.8999999762,
+    # which fails a ">= 0.9" criterion)
+    return {"mean_return": float(ret.mean()), "success_rate": int(success.sum()) / n,
+            "failure_rate": int(failure.sum()) / n,
+            "timeout_rate": int(timeout.sum()) / n,
             "final_distance": float(final.mean()), "episode_length": float(length.float().mean())}

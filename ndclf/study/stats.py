@@ -114,10 +114,14 @@ def performance_profile(scores: dict[str, Sequence[float]], taus: Sequence[float
 def first_reaching(evals: Sequence[dict], metric: str, threshold: float,
                    axis: str = "frames") -> Optional[float]:
     """The ``axis`` value (frames, sim_seconds or episodes) of the first evaluation whose
-    ``metric >= threshold``; None if none does."""
+    ``metric >= threshold``; None if none does.
+
+    Compared with a relative tolerance of 1e-6: records written before evaluation computed rates
+    as exact fractions hold float32 means (18/20 stored as 0.8999999762), which must count as 0.9.
+    """
     for e in evals:
         v = e.get(metric)
-        if v is not None and v >= threshold:
+        if v is not None and v >= threshold - 1e-6 * max(1.0, abs(threshold)):
             return e[axis]
     return None
 

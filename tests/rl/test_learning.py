@@ -99,3 +99,7 @@ def test_evaluate_counts_scripted_outcomes_exactly():
     cut = evaluate(ScriptedEnv([3, 5], ["success", "success"], [1.0, 1.0]), act, max_steps=4)
     assert cut["success_rate"] == 0.5 and cut["timeout_rate"] == 0.5
     assert cut["episode_length"] == pytest.approx(3.5) and cut["mean_return"] == pytest.approx(3.5)
+    # rates are exact fractions: 18 successes of 20 is 0.9, not float32's 0.8999999762, so a
+    # ">= 0.9" criterion holds
+    twenty = evaluate(ScriptedEnv([2] * 20, ["success"] * 18 + ["failure"] * 2, [0.0] * 20), act)
+    assert twenty["success_rate"] == 0.9 and twenty["failure_rate"] == 0.1

@@ -98,3 +98,13 @@ def test_comparable_ignores_solve_sections_a_run_does_not_read():
     grid = {"rl": {"shaping": "dclf_grid"}, "solver": {"gamma": 0.2}}
     assert config_differences(comparable(grid), comparable(
         {"rl": {"shaping": "dclf_grid"}, "solver": {"gamma": 0.1}})) == ["solver.gamma"]
+
+
+def test_first_reaching_counts_a_float32_stored_rate_at_the_threshold():
+    import torch
+    stored = float(torch.tensor(18 / 20, dtype=torch.float32))  # 0.8999999762 in old records
+    evals = [{"frames": 100, "success_rate": 0.85}, {"frames": 200, "success_rate": stored}]
+    assert stats.first_reaching(evals, "success_rate", 0.9) == 200
+    # a rate one episode short of the criterion still does not meet it
+    assert stats.first_reaching([{"frames": 100, "success_rate": 17 / 20 + 0.04}],
+                                "success_rate", 0.9) is None
