@@ -42,7 +42,8 @@ import torch
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import SystemDefinition
 from ndclf.systems.integration import wrap_periodic
-from ndclf.systems.task import ControlTask, check_range, check_value, settings_from
+from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
+                                settings_from)
 
 GRAVITY = 9.81
 K_T = 1.1
@@ -138,10 +139,7 @@ class DroneEnvSettings:
             raise ValueError(f"start_height lo must be > position_tolerance = "
                              f"{self.position_tolerance} (starts must not be at the goal), "
                              f"got {self.start_height!r}")
-        check_value("cost_scale", self.cost_scale, low=0.0, low_open=True)
-        check_value("success_bonus", self.success_bonus, low=0.0)
-        if self.exit_penalty is not None:
-            check_value("exit_penalty", self.exit_penalty, low=0.0)
+        check_reward_fields(self)
 
 
 class DroneTask(ControlTask):

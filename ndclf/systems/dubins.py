@@ -20,7 +20,8 @@ import torch
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import SystemDefinition
 from ndclf.systems.integration import wrap_periodic
-from ndclf.systems.task import ControlTask, check_range, check_value, settings_from
+from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
+                                settings_from)
 
 SPEED = 1.0
 MAX_TURN_RATE = math.pi / 4
@@ -104,10 +105,7 @@ class DubinsEnvSettings:
             raise ValueError(f"start_distance lo must be > goal_radius = {self.goal_radius} "
                              f"(starts must not be at the goal), got {self.start_distance!r}")
         check_value("start_heading_offset", self.start_heading_offset, low=0.0, high=math.pi)
-        check_value("cost_scale", self.cost_scale, low=0.0, low_open=True)
-        check_value("success_bonus", self.success_bonus, low=0.0)
-        if self.exit_penalty is not None:
-            check_value("exit_penalty", self.exit_penalty, low=0.0)
+        check_reward_fields(self)
 
 
 class DubinsTask(ControlTask):

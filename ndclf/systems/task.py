@@ -250,6 +250,15 @@ class ControlTask:
         raise NotImplementedError
 
 
+def check_reward_fields(settings) -> None:
+    """Check the reward fields every task's settings share: ``cost_scale`` > 0,
+    ``success_bonus`` >= 0 and ``exit_penalty`` None or >= 0 (ValueError naming the field)."""
+    check_value("cost_scale", settings.cost_scale, low=0.0, low_open=True)
+    check_value("success_bonus", settings.success_bonus, low=0.0)
+    if settings.exit_penalty is not None:
+        check_value("exit_penalty", settings.exit_penalty, low=0.0)
+
+
 @dataclass
 class GoalTaskSettings:
     """Settings of :class:`GoalTask` (the ``rl.env`` section of a config for such a system).
@@ -282,10 +291,7 @@ class GoalTaskSettings:
         check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
         check_value("max_steps", self.max_steps, low=1, integer=True)
         check_value("goal_radius", self.goal_radius, low=0.0, low_open=True)
-        check_value("cost_scale", self.cost_scale, low=0.0, low_open=True)
-        check_value("success_bonus", self.success_bonus, low=0.0)
-        if self.exit_penalty is not None:
-            check_value("exit_penalty", self.exit_penalty, low=0.0)
+        check_reward_fields(self)
         for name in ("start_lo", "start_hi", "cost_weights"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, tuple) or not v or not all(
