@@ -4,8 +4,8 @@ Loads and validates the config, checks everything that can fail before anything 
 and env settings; W loaded and matched against the system: files, system name, state dimension;
 the run folder: in use, already holding a run, or resumed with a changed config), takes the run
 folder's lock (:mod:`ndclf.rl.run_folder`), writes the resolved config beside the run
-(``<log_dir>/<experiment>/<rl.run_name>/config.yaml``, see ``RLSettings.run_name``), trains, and ends by printing
-``final eval: success_rate=<float> mean_return=<float> frames=<int>``.
+(``<log_dir>/<experiment>/<rl.run_name>/config.yaml``, see ``RLSettings.run_name``), trains, and
+ends by printing ``final eval: success_rate=<float> mean_return=<float> frames=<int>``.
 """
 
 from __future__ import annotations

@@ -94,8 +94,8 @@ class TrainResult:
 
 # ---------------------------------------------------------------------------- setup helpers
 def run_dir_for(cfg) -> Path:
-    """``<rl.log_dir>/<experiment>/<rl.run_name>``: ``<algo>-<shaping>-seed<k>``, with the combination
-    inserted before the seed when ``rl.combine`` is not the shaping kind's default."""
+    """``<rl.log_dir>/<experiment>/<rl.run_name>``: ``<algo>-<shaping>-seed<k>``, with the
+    combination inserted before the seed when ``rl.combine`` is not the shaping kind's default."""
     return Path(cfg.rl.log_dir) / cfg.experiment / cfg.rl.run_name
 
 
