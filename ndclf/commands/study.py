@@ -56,7 +56,7 @@ def main(args) -> int:
             overrides.append(f"{key}={flag}")
     if args.address and (args.backend or "ray") != "ray":
         raise ConfigError("--address is for --backend ray only")
-    plan = plan_study(args.config, overrides, args.variants)
+    plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only)
     if args.address and plan.study.backend != "ray":
         raise ConfigError("--address is for --backend ray only")
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "

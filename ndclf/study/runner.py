@@ -153,8 +153,12 @@ def _preflight_message(cfg) -> Optional[str]:
 
 
 def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
-               variant_names: Optional[Sequence[str]] = None) -> StudyPlan:
+               variant_names: Optional[Sequence[str]] = None,
+               preflight_runs: bool = True) -> StudyPlan:
     """Load, check and plan a study (see the module docstring); writes nothing.
+
+    ``preflight_runs=False`` skips the checks that only matter for running (the files W is read
+    from, the env settings): for reporting on recorded runs, e.g. on a machine without the grids.
 
     Raises:
         ConfigError: no ``study:`` section, an unknown variant name, a run config that fails
@@ -185,7 +189,8 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 run_cfg = load_config(path, ov)
             except ConfigError as exc:
                 raise ConfigError(f"study variant {v.name!r}: {exc}") from exc
-            if i == 0:  # settings other than the seed are the same for every seed
+            # settings other than the seed are the same for every seed: check them once
+            if i == 0 and preflight_runs:
                 msg = _preflight_message(run_cfg)
                 if msg:
                     raise ConfigError(f"study variant {v.name!r}: {msg}")

@@ -252,3 +252,21 @@ def test_report_only_runs_nothing_and_rewrites_the_summary(local_study, capsys):
     assert not list((root / "runs").rglob("*seed2*"))
     assert not (results_dir / "runs" / VARIANTS[0] / "seed2.json").exists()
     assert "| dubins | SAC |" in capsys.readouterr().out
+
+
+def test_report_only_needs_no_W_files(local_study, monkeypatch):
+    # as on a fresh clone holding the recorded results but not the files W is read from
+    import ndclf.rl.train as train_module
+    from ndclf.cli import main
+
+    def missing(cfg):
+        if cfg.rl.shaping != "none":
+            raise train_module.ShapingSourceError("W files missing (simulated)")
+
+    monkeypatch.setattr(train_module, "check_shaping_source", missing)
+    root, cfg, rows = local_study
+    with pytest.raises(ConfigError, match="simulated"):
+        plan_study(str(cfg))  # running would need W
+    assert main(["study", str(cfg), "--report-only", "--no-plots", "--no-progress"]) == 0
+    summary = json.loads((root / "res" / "dubins" / "summary.json").read_text())
+    assert [r["variant"] for r in summary] == [r["variant"] for r in rows]
