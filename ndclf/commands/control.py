@@ -130,26 +130,24 @@ def certified_of(cfg, variant: str, combine):
 
 # ---------------------------------------------------------------------------- rollouts
 class StateMap:
-    """Observation → model state and control → env action for one task."""
+    """The model state of an env step (every env writes it under ``"state"``, physical units) and
+    the env action of a control (affine onto ``[-1, 1]^m``; Lunar Lander: Gymnasium's own map)."""
 
-    def __init__(self, name: str, system):
-        import torch
-
+    def __init__(self, system):
         from ndclf.rl.envs import control_to_action
-        self.name, self.system = name, system
+        self.system = system
         lo, hi = system.control_lo.float(), system.control_hi.float()
-        if name == "lunar_lander":
+        if system.name == "lunar_lander":
             import importlib
             ll = importlib.import_module("ndclf.systems.lunar_lander")  # the module, not the factory
-            self.state = lambda obs: ll.observation_to_state(obs)
             self.action = lambda u: ll.control_to_action(u)
-        elif name == "dubins":
-            self.state = lambda obs: torch.stack(
-                [obs[..., 0], obs[..., 1], torch.atan2(obs[..., 2], obs[..., 3])], -1)
-            self.action = lambda u: control_to_action(u, lo, hi)
         else:
-            self.state = lambda obs: obs
             self.action = lambda u: control_to_action(u, lo, hi)
+
+    @staticmethod
+    def state(td):
+        """States ``(N, n)`` of a tensordict of env outputs."""
+        return td.get("state")
 
 
 def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float):
@@ -177,7 +175,7 @@ def extra_metrics(env, smap, controller, W, gamma: float, dt: float, seed: int,
     success = torch.zeros(n, dtype=torch.bool)
     dec, steps = 0, 0
     for _ in range(max_steps):
-        x = smap.state(td.get("observation")).to(torch.float64)
+        x = smap.state(td).to(torch.float64)
         u = controller(x)
         w, g = W.value_and_grad(x)
         rate = (g.to(x) * smap.system.dynamics(x, u)).sum(-1) + gamma * w.to(x)
@@ -202,6 +200,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
     """One row of the results (see :data:`FIELDS`)."""
     import torch
 
+    from ndclf.study.results import system_label
+    from tensordict.nn import TensorDictModule
+
     from ndclf.control import equilibrium_control
     from ndclf.rl.envs import make_env, make_env_settings
     from ndclf.rl.evaluation import evaluate
@@ -214,21 +215,23 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
     seed = (cfg.rl.seed if args.seed is None else args.seed) + EVAL_SEED_OFFSET
     settings = make_env_settings(cfg.system, cfg.rl.env)
     dt = float(getattr(settings, "dt", 0.02))  # Lunar Lander: Gymnasium's 50 steps per second
-    smap = StateMap(cfg.system, system)
+    smap = StateMap(system)
     u_ref = equilibrium_control(system)
     controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
     env = make_env(cfg.system, args.episodes, cfg.rl.env, seed=seed)
-    act = lambda obs: smap.action(controller(smap.state(obs).to(torch.float64)).float()).clamp(-1, 1)
+    act = TensorDictModule(
+        lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
+        in_keys=["state"], out_keys=["action"])
     metrics = evaluate(env, act, seed=seed)
     extra = extra_metrics(env, smap, controller, W, gamma, dt, seed)
     level = certified_of(cfg, variant, combine)
     covered = None
     if level is not None:
         env.set_seed(seed)
-        x0 = smap.state(env.reset().get("observation")).to(torch.float64)
+        x0 = smap.state(env.reset()).to(torch.float64)
         covered = float((W(x0.float()).double() < level).double().mean())
     env.close()
-    return {"system": cfg.system, "variant": variant, "controller": controller_kind,
+    return {"system": system_label(cfg), "variant": variant, "controller": controller_kind,
             "episodes": args.episodes, **metrics, **extra, "certified_level": level,
             "start_certified_fraction": covered, "gamma": gamma,
             "seconds": time.perf_counter() - start}
@@ -257,6 +260,7 @@ def main(args) -> int:
     import torch
 
     from ndclf.config import load_config
+    from ndclf.study.results import system_label
     from ndclf.systems import get_system
 
     if args.episodes < 1:
@@ -284,12 +288,12 @@ def main(args) -> int:
             print(f"{variant}: skipped ({exc})")
             continue
         rows.append(row)
-        print(f"{cfg.system} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
+        print(f"{system_label(cfg)} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")
     if not rows:
         print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
         return 1
-    write_results(rows, Path(args.out_dir) / cfg.system, args.json)
+    write_results(rows, Path(args.out_dir) / system_label(cfg), args.json)
     return 0

@@ -87,3 +87,18 @@ def test_certified_and_reach_potentials(tmp_path):
     with pytest.raises(ShapingSourceError,
                        match=r"missing: .*reach_x1_theta.pt.*\(run `ndclf solve CONFIG`\)"):
         load_potential(cfg)
+
+
+def test_control_command_on_a_system_defined_in_a_file(tmp_path):
+    # the Pendulum example: observation (cos θ, sin θ, ω) differs from the model state (θ, ω),
+    # so the controller must read the env's "state" key; results go to results/<experiment>/
+    from ndclf.cli import main
+    config = Path(__file__).resolve().parents[2] / "examples" / "pendulum" / "pendulum.yaml"
+    out = tmp_path / "res"
+    assert main(["control", str(config), "--episodes", "4", "--W", "sum", "--controller",
+                 "greedy", "--out-dir", str(out)]) == 0
+    rows = json.loads((out / "pendulum" / "control.json").read_text())
+    assert [(r["system"], r["variant"], r["controller"]) for r in rows] == [
+        ("pendulum", "sum", "greedy")]
+    assert 0.0 <= rows[0]["success_rate"] <= 1.0 and rows[0]["episodes"] == 4
+    assert math.isfinite(rows[0]["final_distance"])
