@@ -42,8 +42,10 @@ def test_control_command_writes_the_contract(tmp_path, monkeypatch):
     assert 0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["decrease_fraction"] <= 1.0
     # the second rollout (time to goal, decrease) sees the same episodes as the RL evaluation
     assert row["extra_success_rate"] == row["success_rate"]
-    if row["success_rate"] > 0:
-        assert 0 < row["mean_time_to_goal"] <= 3.0  # 300 steps of 0.01 s
+    # the greedy controller on the neural sum reaches the goal from about half the Dubins starts
+    # (README: 0.50 over 200 episodes); these 16 seeded starts are no exception
+    assert row["success_rate"] > 0
+    assert 0 < row["mean_time_to_goal"] <= 3.0  # 300 steps of 0.01 s
     assert (out / "dubins" / "control.csv").read_text().startswith("system,variant,controller")
 
 
@@ -100,5 +102,30 @@ def test_control_command_on_a_system_defined_in_a_file(tmp_path):
     rows = json.loads((out / "pendulum" / "control.json").read_text())
     assert [(r["system"], r["variant"], r["controller"]) for r in rows] == [
         ("pendulum", "sum", "greedy")]
-    assert 0.0 <= rows[0]["success_rate"] <= 1.0 and rows[0]["episodes"] == 4
-    assert math.isfinite(rows[0]["final_distance"])
+    assert rows[0]["episodes"] == 4 and math.isfinite(rows[0]["final_distance"])
+    # an independent rollout of the greedy controller on the same env and starts
+    from torchrl.envs.utils import step_mdp
+
+    from ndclf.control import greedy_control
+    from ndclf.neural import load_dclf
+    from ndclf.rl.envs import control_to_action, make_env
+    from ndclf.rl.train import EVAL_SEED_OFFSET
+    from ndclf.systems import get_system
+    cfg = load_config(config)
+    system, W = get_system(cfg.system), load_dclf(cfg.checkpoint_path)
+    seed = cfg.rl.seed + EVAL_SEED_OFFSET
+    env = make_env(cfg.system, 4, cfg.rl.env, seed=seed)
+    env.set_seed(seed)
+    td = env.reset()
+    running, success = torch.ones(4, dtype=torch.bool), torch.zeros(4, dtype=torch.bool)
+    for _ in range(cfg.rl.env["max_steps"]):
+        u = greedy_control(W, system, td.get("state").double())
+        td.set("action", control_to_action(u.float(), system.control_lo.float(),
+                                           system.control_hi.float()).clamp(-1, 1))
+        td = env.step(td)
+        nxt = td.get("next")
+        success |= running & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
+        running &= ~nxt.get("done").reshape(-1)
+        td = step_mdp(td)
+    assert rows[0]["success_rate"] == float(success.float().mean())
+    assert rows[0]["success_rate"] > 0  # the greedy controller swings some pendulums up

@@ -2,6 +2,7 @@
 real env (TorchRL and Gymnasium versions) by -beta * (W(x') - W(x))."""
 
 import importlib.util
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -29,8 +30,14 @@ def test_model_matches_gymnasium_step():
         x = pend.observation_to_state(torch.tensor(obs, dtype=torch.float64)).unsqueeze(0)
         obs, *_ = env.step(np.array([u], dtype=np.float32))
         xdot = model.dynamics(x, torch.tensor([[u]], dtype=torch.float64))[0]
-        # Gymnasium: semi-implicit Euler, omega' = omega + omegadot * dt, dt = 0.05
-        assert float(x[0, 1] + 0.05 * xdot[1]) == pytest.approx(float(obs[2]), abs=1e-5)
+        # Gymnasium: semi-implicit Euler, omega' = omega + omegadot * dt, theta' = theta +
+        # omega' * dt, dt = 0.05; the observation is (cos theta', sin theta', omega')
+        assert float(xdot[0]) == pytest.approx(float(x[0, 1]))  # theta-dot = omega
+        omega_next = float(x[0, 1] + 0.05 * xdot[1])
+        assert omega_next == pytest.approx(float(obs[2]), abs=1e-5)
+        theta_next = float(x[0, 0]) + 0.05 * omega_next
+        theta_obs = math.atan2(float(obs[1]), float(obs[0]))
+        assert math.remainder(theta_next - theta_obs, 2 * math.pi) == pytest.approx(0.0, abs=1e-5)
 
 
 def test_make_shaped_env_torchrl_reward_is_shaped():

@@ -21,6 +21,12 @@ def test_dubins_turning_radius_within_ten_percent(fast):
     assert abs(level / (4 / math.pi) - 1) < 0.10
     assert level <= 4 / math.pi  # the best-corner rounding makes it a lower bound here
     assert (V0 >= g - 1e-12).all()
+    # configs/dubins.yaml targets the full CLVF at exactly this computed level
+    from pathlib import Path
+
+    from ndclf.config import load_config
+    cfg = load_config(Path(__file__).resolve().parents[2] / "configs" / "dubins.yaml")
+    assert cfg.solver_for(cfg.full_grid).target_offset == pytest.approx(level, rel=1e-9)
 
 
 def test_holdable_origin_has_level_zero(fast):

@@ -20,7 +20,7 @@ from ndclf.rl.records import sim_seconds, step_seconds
 from ndclf.rl.run_folder import RunFolderError, lock_path, run_lock
 from ndclf.rl.settings import RLSettings, SACSettings
 from ndclf.rl.train import run_dir_for, train
-from tests.rl.toy_env import ToyEnv
+from toy_env import ToyEnv
 
 
 def _reference_episodes(rewards, dones):

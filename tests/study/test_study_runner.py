@@ -184,8 +184,7 @@ def test_bad_study_input_fails_before_any_file_is_written(tmp_path):
     with pytest.raises(ConfigError, match="study.seeds"):
         plan_study(str(cfg), ["study.seeds=0"])
     with pytest.raises(ConfigError, match="dclf-g0.9.*rl.gamma"):
-        plan_study(str(cfg), ["study.variants[1]=x"]) if False else \
-            plan_study(str(_bad_variant(tmp_path)))
+        plan_study(str(_bad_variant(tmp_path)))
     assert not (tmp_path / "res").exists() and not (tmp_path / "runs").exists()
 
 
