@@ -46,16 +46,18 @@ def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, thres
                 axis: str, path: Path, title: str = "", reps: int = 2000) -> Path:
     """Write the learning-curve figure for one axis (see the module docstring); returns path."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for name, curves in runs_by_variant.items():
+    fig, ax = plt.subplots(figsize=(7.2, 4.8))
+    styles = ("-", "--", ":", "-.")  # past the 10 default colours, lines differ in style
+    for i, (name, curves) in enumerate(runs_by_variant.items()):
         x, p, lo, hi = curve_bands(curves, metric, axis, reps)
-        (line,) = ax.plot(x, p, label=f"{name} ({len(curves)} seeds)")
+        (line,) = ax.plot(x, p, linestyle=styles[(i // 10) % len(styles)],
+                          label=f"{name} ({len(curves)} seeds)")
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.axhline(threshold, color="k", linestyle="--", linewidth=0.8, label="criterion")
     ax.set_xlabel(AXES[axis])
     ax.set_ylabel(f"{metric} (IQM, 95% bootstrap CI)")
     ax.set_title(title)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path = Path(path)
