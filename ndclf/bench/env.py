@@ -110,31 +110,23 @@ def _batched_rates(name: str, batch: int, steps: int, repeats: int, compile: boo
 
 def _gym_rate(env_id: str, steps: int, repeats: int) -> float:
     import gymnasium as gym
-    import numpy as np
 
     import ndclf.rl.gym_envs  # noqa: F401  (registers the ids)
 
-    env = gym.make(env_id)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
-    env.reset(seed=0)
-
-    def block():
-        for k in range(steps):
-            _, _, terminated, truncated, _ = env.step(actions[k])
-            if terminated or truncated:
-                env.reset()
-
-    block()
-    return _median_rate(block, steps, repeats)
+    return _single_env_rate(gym.make(env_id), steps, repeats)
 
 
 def _numpy_rate(name: str, steps: int, repeats: int) -> float:
-    import numpy as np
-
     from ndclf.bench.numpy_envs import NumpyTaskEnv
 
-    env = NumpyTaskEnv(name)
+    return _single_env_rate(NumpyTaskEnv(name), steps, repeats)
+
+
+def _single_env_rate(env, steps: int, repeats: int) -> float:
+    """Steps per second of a single Gymnasium-style env stepped in Python with seeded uniform
+    random actions, resetting at the end of each episode (one warm-up block first)."""
+    import numpy as np
+
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
     env.reset(seed=0)

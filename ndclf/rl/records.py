@@ -104,8 +104,10 @@ def write_run_record(run_dir: str | os.PathLike, evals: list[dict], meta: dict) 
     """Write ``evals.csv`` and ``result.json`` (``meta`` + ``evals``) atomically."""
     run_dir = Path(run_dir)
     _atomic_write(run_dir / EVALS_FILE, evals_to_csv(evals))
+    from ndclf.neural.checkpoint import json_safe  # lazily: keeps this module light to import
+
     payload = {**meta, "evals": evals}
-    _atomic_write(run_dir / RESULT_FILE, json.dumps(_finite(payload), indent=1))
+    _atomic_write(run_dir / RESULT_FILE, json.dumps(json_safe(payload), indent=1))
 
 
 def read_result(run_dir: str | os.PathLike) -> Optional[dict]:
@@ -136,14 +138,3 @@ def resume_state(run_dir: str | os.PathLike, frames: int) -> tuple[list[dict], i
     except (OSError, ValueError):
         pass
     return evals, episodes, wall
-
-
-def _finite(obj):
-    """NaN/inf -> None, so the JSON is standard."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj

@@ -42,6 +42,18 @@ def curve_bands(curves: list[list[dict]], metric: str, axis: str, reps: int = 20
     return grid, point, lo, hi
 
 
+def _save(plt, fig, path) -> Path:
+    """Lay out, write atomically (a temporary PNG renamed into place) and close a figure."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
 def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, threshold: float,
                 axis: str, path: Path, title: str = "", reps: int = 2000) -> Path:
     """Write the learning-curve figure for one axis (see the module docstring); returns path."""
@@ -59,14 +71,7 @@ def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, thres
     ax.set_title(title)
     ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_profile(final_by_variant: dict[str, list[float]], metric: str, path: Path,
@@ -88,11 +93,4 @@ def plot_profile(final_by_variant: dict[str, list[float]], metric: str, path: Pa
     ax.set_title(title)
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return _save(plt, fig, path)

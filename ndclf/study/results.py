@@ -26,7 +26,6 @@ baseline). A row is written only for variants with at least one finished run.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Optional
@@ -54,19 +53,11 @@ def atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _clean(obj):
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
-
-
 def dump_json(obj) -> str:
     """Standard JSON (NaN/inf as null), indented."""
-    return json.dumps(_clean(obj), indent=1)
+    from ndclf.neural.checkpoint import json_safe
+
+    return json.dumps(json_safe(obj), indent=1)
 
 
 def run_paths(results_dir: Path, variant: str, seed: int) -> tuple[Path, Path]:
