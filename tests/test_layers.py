@@ -39,7 +39,7 @@ FLOORS = {
     "control": 4,
     "rl": 5,
     "config": 6,
-    "study": 7, "commands": 7, "cli": 7, "bench": 7,
+    "study": 7, "commands": 7, "cli": 7, "bench": 7, "__main__": 7,
 }
 
 #: module-level imports that run up a floor, allowed for a stated reason: {(importer, imported):
