@@ -33,6 +33,8 @@ from typing import Any, Optional, Sequence, Union
 
 import yaml
 
+from ndclf.files import atomic_write_text
+
 
 class ConfigError(ValueError):
     """A config value is missing, unknown, of the wrong type or out of range."""
@@ -506,8 +508,4 @@ def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "co
 
 def save_resolved(cfg: ExperimentConfig, path: str | os.PathLike) -> None:
     """Write the fully resolved config as YAML, atomically (beside a run's outputs)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    os.replace(tmp, path)
+    atomic_write_text(path, yaml.safe_dump(to_dict(cfg), sort_keys=False))

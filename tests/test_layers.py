@@ -32,7 +32,7 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "ndclf"
 
 #: floor of each first component under ``ndclf`` ("" is the root package itself)
 FLOORS = {
-    "": 0, "validation": 0,
+    "": 0, "validation": 0, "files": 0,
     "systems": 1,
     "grid_solver": 2,
     "neural": 3,

@@ -78,7 +78,6 @@ def _batched_rates(name: str, batch: int, steps: int, repeats: int, compile: boo
         td = env.reset()
 
         def raw():
-            nonlocal td
             for k in range(steps):
                 td.set("action", actions[k])
                 env._step(td)

@@ -19,12 +19,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
-from pathlib import Path
 from typing import Any, Optional
 
 import torch
 
+from ndclf.files import atomic_write
 from ndclf.grid_solver.check import clf_check_fraction
 from ndclf.grid_solver.gradient import node_gradient  # noqa: F401 - re-exported
 from ndclf.grid_solver.grid import Grid
@@ -209,18 +208,9 @@ class ValueGrid:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write values and metadata to ``path`` atomically (temp file then ``os.replace``)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         meta = json.dumps(self.metadata(), allow_nan=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
-            torch.save({"values": self.values.detach().cpu().contiguous(), "metadata": meta}, tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
+        payload = {"values": self.values.detach().cpu().contiguous(), "metadata": meta}
+        atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
     @classmethod
     def load(cls, path: str | os.PathLike, map_location: Any = "cpu") -> "ValueGrid":

@@ -16,12 +16,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from ndclf.files import atomic_write, atomic_write_text
 from ndclf.grid_solver.value_grid import ValueGrid
 from ndclf.neural.dclf import METADATA_FILE
 from ndclf.neural.fit import decrease_residual, sample_box, value_and_input_grad
@@ -38,31 +37,15 @@ def grid_hash(vg: ValueGrid) -> str:
     return h.hexdigest()
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; shipped files must be readable
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    _atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text))
+    """Write ``text`` to ``path`` atomically (:func:`ndclf.files.atomic_write_text`)."""
+    atomic_write_text(path, text)
 
 
 def save_network(path: str | Path, net: SubsystemCLVF) -> None:
     """The network's state dict (tensors only) to ``path``, atomically."""
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
-    _atomic_write(Path(path), lambda tmp: torch.save(state, tmp))
+    atomic_write(path, lambda tmp: torch.save(state, tmp))
 
 
 def network_figures(net: SubsystemCLVF, system, gamma: float, tol_abs: float,

@@ -26,11 +26,13 @@ import json
 import os
 import random
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
+
+from ndclf.files import atomic_write, atomic_write_text
 
 CHECKPOINT_FILE = "checkpoint.pt"
 METADATA_FILE = "checkpoint.json"
@@ -113,18 +115,6 @@ def restore_replay_buffer(buffer, checkpoint: dict) -> None:
         restore_replay(buffer, checkpoint.get("replay"))
 
 
-def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def _atomic_write_text(text: str, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def save_checkpoint(run_dir: str | os.PathLike, *, agent_state: dict, frames: int, updates: int,
                     replay: Optional[dict[str, torch.Tensor]] = None,
                     extra: Optional[dict] = None,
@@ -150,13 +140,13 @@ def save_checkpoint(run_dir: str | os.PathLike, *, agent_state: dict, frames: in
         payload["replay"] = replay
     if replay_buffer is not None:
         payload["replay_buffer"] = replay_buffer
-    _atomic_save(payload, path)
+    atomic_write(path, lambda tmp: torch.save(payload, tmp))
     stored = 0 if not replay else int(next(iter(replay.values())).shape[0])
     if replay_buffer is not None:
         stored = int(replay_buffer["_storage"]["_len"])
     meta = {"frames": int(frames), "updates": int(updates), "replay_transitions": stored,
             **(extra or {})}
-    _atomic_write_text(json.dumps(meta, indent=2), run_dir / METADATA_FILE)
+    atomic_write_text(run_dir / METADATA_FILE, json.dumps(meta, indent=2))
     return path
 
 

@@ -28,6 +28,7 @@ import os
 from pathlib import Path
 from typing import Optional
 
+from ndclf.files import atomic_write_text
 from ndclf.rl.evaluation import METRICS
 
 EVAL_FIELDS = ("frames", "sim_seconds", "episodes", "wall_time") + tuple(METRICS)
@@ -67,13 +68,6 @@ def sim_seconds(frames: int, dt: Optional[float]) -> Optional[float]:
     return frames * dt
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def evals_to_csv(evals: list[dict]) -> str:
     """CSV text of evaluation records (columns :data:`EVAL_FIELDS`, missing values empty)."""
     buf = io.StringIO()
@@ -103,11 +97,11 @@ def evals_from_csv(text: str) -> list[dict]:
 def write_run_record(run_dir: str | os.PathLike, evals: list[dict], meta: dict) -> None:
     """Write ``evals.csv`` and ``result.json`` (``meta`` + ``evals``) atomically."""
     run_dir = Path(run_dir)
-    _atomic_write(run_dir / EVALS_FILE, evals_to_csv(evals))
+    atomic_write_text(run_dir / EVALS_FILE, evals_to_csv(evals))
     from ndclf.neural.checkpoint import json_safe  # lazily: keeps this module light to import
 
     payload = {**meta, "evals": evals}
-    _atomic_write(run_dir / RESULT_FILE, json.dumps(json_safe(payload), indent=1))
+    atomic_write_text(run_dir / RESULT_FILE, json.dumps(json_safe(payload), indent=1))
 
 
 def read_result(run_dir: str | os.PathLike) -> Optional[dict]:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ndclf.files import atomic_write
 from ndclf.study import stats
 
 AXES = {"frames": "env steps", "episodes": "training episodes",
@@ -45,13 +46,10 @@ def curve_bands(curves: list[list[dict]], metric: str, axis: str, reps: int = 20
 def _save(plt, fig, path) -> Path:
     """Lay out, write atomically (a temporary PNG renamed into place) and close a figure."""
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    finally:
+        plt.close(fig)
 
 
 def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, threshold: float,

@@ -26,10 +26,10 @@ baseline). A row is written only for variants with at least one finished run.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Optional
 
+from ndclf.files import atomic_write_text
 from ndclf.rl.records import evals_to_csv
 from ndclf.study import stats
 
@@ -43,14 +43,6 @@ def system_label(cfg) -> str:
     (``dubins`` …), else (a ``file.py:function`` spec) the experiment name."""
     name = str(cfg.system)
     return name if name.replace("_", "").isalnum() else str(cfg.experiment)
-
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temp file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def dump_json(obj) -> str:
@@ -70,8 +62,8 @@ def write_run(results_dir: Path, record: dict) -> None:
     """Write one finished run (``{"variant", "seed", "system", "config", "result"}``): the JSON
     first, then the CSV, each atomically (the JSON is what marks the run finished)."""
     csv_path, json_path = run_paths(results_dir, record["variant"], record["seed"])
-    atomic_write(csv_path, evals_to_csv(record["result"]["evals"]))
-    atomic_write(json_path, dump_json(record))
+    atomic_write_text(csv_path, evals_to_csv(record["result"]["evals"]))
+    atomic_write_text(json_path, dump_json(record))
 
 
 def read_run(results_dir: Path, variant: str, seed: int) -> Optional[dict]:

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+from ndclf.files import atomic_write_text
 from ndclf.study import results as res
 
 
@@ -341,9 +342,9 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         finals[v.name] = row["final_metric"]
     res.add_comparisons(rows, study.bootstrap_reps)
     out = plan.results_dir
-    res.atomic_write(out / "summary.json", res.dump_json(rows))
-    res.atomic_write(out / "table.md", markdown_table(rows))
-    res.atomic_write(out / "study.json", res.dump_json({
+    atomic_write_text(out / "summary.json", res.dump_json(rows))
+    atomic_write_text(out / "table.md", markdown_table(rows))
+    atomic_write_text(out / "study.json", res.dump_json({
         "config": plan.config_path, "system": system, "seeds": study.seed_list,
         "variants": [{"name": v.name, "overrides": v.overrides, "baseline": v.baseline,
                       "claim": v.claim} for v in study.variants],
@@ -360,5 +361,5 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
                         reps=study.bootstrap_reps)
     root = out.resolve().parent
-    res.atomic_write(root / "summary.json", res.dump_json(res.aggregate(root)))
+    atomic_write_text(root / "summary.json", res.dump_json(res.aggregate(root)))
     return rows

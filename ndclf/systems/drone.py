@@ -41,7 +41,6 @@ import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import SystemDefinition
-from ndclf.systems.integration import wrap_periodic
 from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
                                 settings_from)
 

@@ -1,7 +1,5 @@
 """The CLF-QP: closed forms, box projection, constraint satisfaction, brute-force reference."""
 
-import itertools
-import math
 
 import pytest
 import torch

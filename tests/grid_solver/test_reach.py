@@ -1,6 +1,5 @@
 """Minimum time to reach: ẋ = u closed form, the decomposed lower bound, bad inputs."""
 
-import math
 
 import pytest
 import torch

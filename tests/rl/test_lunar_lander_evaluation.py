@@ -17,7 +17,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from torchrl.envs.utils import step_mdp
 
 from ndclf.rl.envs import make_env
 from ndclf.rl.evaluation import evaluate

@@ -8,7 +8,6 @@ treating ``"sum"`` as the default of ``"reach"`` (whose default is ``"max"``).
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import pytest
