@@ -63,6 +63,8 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        baseline: sac-none-g0.9}
     - {name: sac-reach_full-g0.9, overrides: {rl.algo: sac, rl.shaping: reach_full, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    - {name: sac-reach_full-g0.99, overrides: {rl.algo: sac, rl.shaping: reach_full, rl.gamma: 0.99},
+       baseline: sac-none-g0.99}
     - {name: sac-dclf-max-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf, rl.combine: max,
        rl.gamma: 0.9}, baseline: sac-none-g0.9}
     # Tuning sweeps, 3 seeds each (`--variants ... --seeds 3`), equal budgets: the shaped run's β over
