@@ -46,7 +46,10 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
   # shaped, 0.98 baselines, each side also at the other's. Axis of the paper's claim: episodes.
   seeds: 5
   criterion: {metric: mean_return, threshold: 200.0, report: [success_rate, mean_return]}
-  overrides: ["rl.eval_every=10000", "rl.eval_episodes=10"]
+  # Budget 1.5e5 env steps per run (the issue's floor for SAC; ~25 min per run per core here):
+  # below the paper's ~3000 baseline episodes (~3e5-6e5 steps), which this CPU cannot afford at
+  # 5+ seeds per variant.
+  overrides: ["rl.eval_every=10000", "rl.eval_episodes=10", "rl.frames=150000"]
   variants:
     - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
        claim: "~3000 episodes"}
