@@ -65,7 +65,10 @@ class NumpyTaskEnv(gym.Env):
 
     # task pieces, in numpy
     def _cost(self, x):
-        return math.hypot(x[0], x[1]) if self.name == "dubins" else float(np.linalg.norm(x))
+        if self.name == "dubins":
+            return math.hypot(x[0], x[1])
+        w = self.settings.cost_weights
+        return float(np.linalg.norm(x if w is None else np.asarray(w) * x))
 
     def _success(self, x) -> bool:
         s = self.settings

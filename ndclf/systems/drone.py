@@ -111,8 +111,12 @@ class DroneEnvSettings:
         dt: integration step, s. max_steps: horizon in steps.
         start_height: (lo, hi) of the start height z, m. start_xy: half-width of the x, y start, m.
         position_tolerance: m. velocity_tolerance: m/s.
-        cost_scale: reward per step is −cost_scale·‖x‖ (Euclidean norm of the 10D state in its
-            physical units, the CLVF's g): with 0.5, −0.75 … −1.7 at the start.
+        cost_scale: reward per step is −cost_scale·‖diag(w) x‖ (Euclidean norm of the weighted
+            10D state in its physical units; with w = 1, the CLVF's g): with 0.5, −0.75 … −1.7 at
+            the start.
+        cost_weights: the 10 weights w (state order as ``STATE_NAMES``, each >= 0, not all 0);
+            None: all 1. ``[1, 1, 1, 0, 0, 0, 0, 0, 0, 0]`` charges the distance to the landing
+            point only, so that moving towards it costs nothing by itself.
         success_bonus, exit_penalty: as for :class:`DubinsEnvSettings`.
     """
 
@@ -123,12 +127,21 @@ class DroneEnvSettings:
     position_tolerance: float = 0.1
     velocity_tolerance: float = 0.2
     cost_scale: float = 0.5
+    cost_weights: Optional[tuple[float, ...]] = None
     success_bonus: float = 0.0
     exit_penalty: Optional[float] = None
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field and its allowed values."""
         check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
+        if self.cost_weights is not None:
+            w = self.cost_weights
+            if (isinstance(w, (str, bytes)) or not hasattr(w, "__len__") or len(w) != 10
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                               and math.isfinite(v) and v >= 0 for v in w) or not any(w)):
+                raise ValueError(f"cost_weights must be None or 10 finite numbers >= 0 (not all "
+                                 f"0), one per state {STATE_NAMES}, got {w!r}")
+            self.cost_weights = tuple(float(v) for v in w)
         check_value("max_steps", self.max_steps, low=1, integer=True)
         check_range("start_height", self.start_height, low=-1.0, high=4.0)
         check_value("start_xy", self.start_xy, low=0.0, high=3.0)
@@ -142,7 +155,7 @@ class DroneEnvSettings:
 
 
 class DroneTask(ControlTask):
-    """10D drone landing task; observation = the state; cost ℓ = ‖x‖ (10D, physical units)."""
+    """10D drone landing task; observation = the state; cost ℓ = ‖diag(w) x‖ (w = 1 default)."""
 
     observation_dim = 10
 
@@ -163,6 +176,9 @@ class DroneTask(ControlTask):
         return x.clone()  # not a view of "state": in-place observation transforms stay local
 
     def cost(self, x):
+        w = self.settings.cost_weights
+        if w is not None:
+            x = x * torch.tensor(w, dtype=x.dtype, device=x.device)
         return torch.linalg.vector_norm(x, dim=-1)
 
     def success(self, x):

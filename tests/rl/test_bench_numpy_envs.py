@@ -8,10 +8,12 @@ from ndclf.bench.numpy_envs import NumpyTaskEnv
 from ndclf.rl.envs import make_env
 
 
-@pytest.mark.parametrize("name", ["dubins", "drone"])
-def test_numpy_step_equals_the_torch_task(name):
-    env = NumpyTaskEnv(name)
-    task = make_env(name, 1, seed=0).task
+@pytest.mark.parametrize("name,settings", [
+    ("dubins", None), ("drone", None),
+    ("drone", {"cost_weights": [1, 1, 1, 0.5, 0.5, 0.5, 0, 0, 0, 0], "dt": 0.05})])
+def test_numpy_step_equals_the_torch_task(name, settings):
+    env = NumpyTaskEnv(name, settings)
+    task = make_env(name, 1, settings, seed=0).task
     rng = np.random.default_rng(0)
     lo, hi = env.lo, env.hi
     checked = {"running": 0, "failure": 0}

@@ -127,6 +127,10 @@ def test_reward_is_minus_scaled_cost_at_the_pre_step_state():
     xd = torch.tensor([[0.5, -0.5, 2.0, 0.1, 0.0, -0.2, 0.05, 0.0, 0.3, 0.0]])
     nd = _step_from(drone_env, xd, torch.zeros(1, 3))
     assert torch.allclose(nd["reward"][0, 0], -0.3 * torch.linalg.vector_norm(xd))
+    w = (1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
+    weighted = DroneEnv(1, DroneEnvSettings(cost_scale=0.3, cost_weights=w), seed=0)
+    nw = _step_from(weighted, xd, torch.zeros(1, 3))
+    assert torch.allclose(nw["reward"][0, 0], torch.tensor(-0.3 * math.sqrt(0.25 + 0.25 + 4.0)))
 
 
 def test_success_terminates_with_bonus():
@@ -299,6 +303,9 @@ def test_settings_validation_names_the_field():
         DroneEnvSettings(max_steps=0).validate()
     with pytest.raises(ValueError, match="velocity_tolerance"):
         DroneEnvSettings(velocity_tolerance=0.0).validate()
+    for bad in ([1.0] * 9, [0.0] * 10, [1.0] * 9 + [-1.0], [1.0] * 9 + [math.nan], "position"):
+        with pytest.raises(ValueError, match="cost_weights must be None or 10 finite"):
+            DroneEnvSettings(cost_weights=bad).validate()
     with pytest.raises(ValueError, match=r"'goal_radiuss'.*allowed keys: dt, max_steps"):
         make_env("dubins", 2, {"goal_radiuss": 0.3})
     with pytest.raises(ValueError, match="allowed: 'dubins', 'drone', 'lunar_lander'"):
