@@ -40,7 +40,8 @@ rl:
 study:                            # `ndclf study configs/dubins.yaml` (issue 9 protocol)
   # Crosswise discounts: the paper's pair (0.9 shaped, 0.99 baseline) and each side at the other's
   # discount, so the effect of shaping and that of the discount are separated. `baseline` names
-  # the variant a shaped one is compared with (same discount). Headline pair: --seeds 10.
+  # the variant a shaped one is compared with (same discount). Headline pair, --seeds 10: the best
+  # shaped variant and the best-tuned baseline of the sweeps (sac-reach_full-g0.9, sac-none-g0.99).
   seeds: 5
   criterion: {metric: success_rate, threshold: 0.9}
   overrides: ["rl.eval_every=1000"]
@@ -50,12 +51,17 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-none-g0.9, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.9}}
     - {name: sac-dclf-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9},
        baseline: sac-none-g0.9, claim: "< 12e3 steps"}
-    - {name: sac-dclf-g0.99, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.99},
-       baseline: sac-none-g0.99}
-    - {name: sac-dclf_grid-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf_grid, rl.gamma: 0.9},
-       baseline: sac-none-g0.9}
-    - {name: sac-clvf-g0.9, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9},
-       baseline: sac-none-g0.9}
+    # After the β sweep below (3 seeds each; best: β = 2), the other W variants of the DCLF family
+    # run at β = 2; the potentials of the reach task (reach, reach_full: times in s, ΔT = −dt per
+    # step along the optimal path) keep β = cost_scale / dt = 50, at which β·ΔT weighs like the cost.
+    - {name: sac-dclf-g0.99-b2, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.99,
+       rl.beta: 2.0}, baseline: sac-none-g0.99}
+    - {name: sac-dclf_grid-g0.9-b2, overrides: {rl.algo: sac, rl.shaping: dclf_grid, rl.gamma: 0.9,
+       rl.beta: 2.0}, baseline: sac-none-g0.9}
+    - {name: sac-clvf-g0.9-b2, overrides: {rl.algo: sac, rl.shaping: clvf, rl.gamma: 0.9,
+       rl.beta: 2.0}, baseline: sac-none-g0.9}
+    - {name: sac-dclf-max-g0.9-b2, overrides: {rl.algo: sac, rl.shaping: dclf, rl.combine: max,
+       rl.gamma: 0.9, rl.beta: 2.0}, baseline: sac-none-g0.9}
     # Potentials that match the reach task (issue 10): −T with T = max of the subsystems' minimum
     # times to reach the goal ball (a lower bound of the full T; `ndclf solve configs/dubins.yaml`
     # writes the grids, per the `reach:` section), the full 3D T, and the max-combination of the DCLF.
@@ -66,7 +72,7 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-reach_full-g0.99, overrides: {rl.algo: sac, rl.shaping: reach_full, rl.gamma: 0.99},
        baseline: sac-none-g0.99}
     - {name: sac-dclf-max-g0.9, overrides: {rl.algo: sac, rl.shaping: dclf, rl.combine: max,
-       rl.gamma: 0.9}, baseline: sac-none-g0.9}
+       rl.gamma: 0.9}, baseline: sac-none-g0.9}   # β = 50, one seed (run before the sweep)
     # Tuning sweeps, 3 seeds each (`--variants ... --seeds 3`), equal budgets: the shaped run's β over
     # two decades (2 ... 200; β = 50 is sac-dclf-g0.9 above) and the baseline's discount x entropy
     # coefficient (learned α or a fixed 0.05) on a grid of the same size (4 settings each).
