@@ -1,4 +1,4 @@
-"""The ``ndclf`` command line: ``ndclf solve | fit | check | train | run | identify | bench``.
+"""The ``ndclf`` command line: ``ndclf solve | fit | check | train | run | identify | scale | bench``.
 
 Each sub-command lives in ``ndclf/commands/<name>.py`` (``ndclf bench <what>`` in
 ``ndclf/bench/<what>.py``) and exposes ``add_arguments(parser)`` and ``main(args) -> int``; this
@@ -20,6 +20,7 @@ COMMANDS = {
     "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, evaluate.",
     "identify": "Identify a model's parameters from rollouts of the real environment.",
     "control": "Run the DCLF (or a grid value) as a CLF-QP/greedy controller on the RL envs; no learning.",
+    "scale": "Measure the shaping term at beta=1 against the env reward (random actions): pick beta.",
 }
 BENCHES = {
     "grid": "Grid solver against hj_reachability: point-updates/s, ratio, max difference.",
