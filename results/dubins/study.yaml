@@ -158,25 +158,37 @@ study:
       rl.gamma: 0.9
     baseline: sac-none-g0.9
     claim: < 12e3 steps
-  - name: sac-dclf-g0.99
+  - name: sac-dclf-g0.99-b2
     overrides:
       rl.algo: sac
       rl.shaping: dclf
       rl.gamma: 0.99
+      rl.beta: 2.0
     baseline: sac-none-g0.99
     claim: null
-  - name: sac-dclf_grid-g0.9
+  - name: sac-dclf_grid-g0.9-b2
     overrides:
       rl.algo: sac
       rl.shaping: dclf_grid
       rl.gamma: 0.9
+      rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
-  - name: sac-clvf-g0.9
+  - name: sac-clvf-g0.9-b2
     overrides:
       rl.algo: sac
       rl.shaping: clvf
       rl.gamma: 0.9
+      rl.beta: 2.0
+    baseline: sac-none-g0.9
+    claim: null
+  - name: sac-dclf-max-g0.9-b2
+    overrides:
+      rl.algo: sac
+      rl.shaping: dclf
+      rl.combine: max
+      rl.gamma: 0.9
+      rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
   - name: sac-reach-g0.9
@@ -192,6 +204,13 @@ study:
       rl.shaping: reach_full
       rl.gamma: 0.9
     baseline: sac-none-g0.9
+    claim: null
+  - name: sac-reach_full-g0.99
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_full
+      rl.gamma: 0.99
+    baseline: sac-none-g0.99
     claim: null
   - name: sac-dclf-max-g0.9
     overrides:
@@ -241,7 +260,7 @@ study:
       rl.sac.alpha: 0.05
     baseline: null
     claim: null
-  seeds: 3
+  seeds: 10
   first_seed: 0
   criterion:
     metric: success_rate
