@@ -19,8 +19,19 @@ fit:
 rl:
   algo: sac
   shaping: dclf
+  beta: 8.0                       # ~ beta* of `ndclf scale configs/drone.yaml` (7.8): beta*|dW| ~ |r|
   gamma: 0.85                     # paper: 0.85 shaped, 0.97 SAC baseline, 0.95 PPO baseline
-  frames: 150000
+  frames: 200000                  # 2e4 s of data at dt 0.1 (paper: 1.5e3 s shaped, 3.6e3 s baseline)
+  env:
+    # A task unshaped SAC can learn (docs/results/drone_task_explore/): 10 Hz commands of the
+    # attitude loop (the paper gives no dt; at 0.01-0.05 s no baseline run landed in 8e4 frames),
+    # 5 s horizon, cost on the distance to the landing point only (moving toward it costs
+    # nothing), +10 on landing. With these, SAC (discount 0.97, seed 0) landed 20/20 evaluation
+    # episodes from 1.4e5 frames on. The saturated LQR lands every start in ~3 s.
+    dt: 0.1
+    max_steps: 50
+    cost_weights: [1, 1, 1, 0, 0, 0, 0, 0, 0, 0]
+    success_bonus: 10.0
   sac:                            # paper Table 1: replay 1e5, batch 256, Adam 3e-4, 2 x 64
     hidden: [64, 64]
     buffer_size: 100000
@@ -33,7 +44,7 @@ rl:
     minibatch_size: 128
 study:                            # `ndclf study configs/drone.yaml` (issue 9 protocol)
   # Crosswise discounts: paper 0.85 shaped, 0.97 SAC / 0.95 PPO baselines, each side also at the
-  # other's discount. Axis of the paper's claim: seconds of data (frames × dt, dt = 0.01 s).
+  # other's discount. Axis of the paper's claim: seconds of data (frames × dt, dt = 0.1 s here).
   seeds: 5
   criterion: {metric: success_rate, threshold: 0.9}
   overrides: ["rl.eval_every=5000"]
