@@ -68,7 +68,8 @@ def main(args) -> int:
     from ndclf.config import load_config
     from ndclf.control import certified_level
     from ndclf.neural.check import check_dclf, sample_full_states
-    from ndclf.neural.checkpoint import json_safe, write_text
+    from ndclf.files import atomic_write_text
+    from ndclf.neural.checkpoint import json_safe
     from ndclf.neural.dclf import load_dclf, load_grid_dclf, read_metadata
     from ndclf.systems import get_system
 
@@ -106,7 +107,7 @@ def main(args) -> int:
                 exempt=exempt)
     report = {"system": cfg.system, "samples": args.samples, "seed": args.seed,
               "decrease_tol": tol, "exempt": exempt_note, "results": results}
-    write_text(Path(cfg.checkpoint_path) / "check.json", json.dumps(json_safe(report), indent=1))
+    atomic_write_text(Path(cfg.checkpoint_path) / "check.json", json.dumps(json_safe(report), indent=1))
     print(f"{cfg.system}: decrease check on {args.samples} full states "
           f"(rho = min_u grad W . f + gamma W <= tol)")
     print(format_table(report))

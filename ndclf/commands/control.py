@@ -239,13 +239,14 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
 
 def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> None:
     """``control.json`` (list) and ``control.csv`` in ``folder``, written atomically."""
-    from ndclf.neural.checkpoint import json_safe, write_text
+    from ndclf.files import atomic_write_text
+    from ndclf.neural.checkpoint import json_safe
 
     folder.mkdir(parents=True, exist_ok=True)
     text = json.dumps(json_safe(rows), indent=1)
-    write_text(folder / "control.json", text)
+    atomic_write_text(folder / "control.json", text)
     if extra_json:
-        write_text(Path(extra_json), text)
+        atomic_write_text(Path(extra_json), text)
     tmp = folder / "control.csv.tmp"
     with tmp.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")

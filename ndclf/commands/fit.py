@@ -43,7 +43,8 @@ def fit_config(cfg, progress: bool = True) -> dict:
     """Fit every subsystem of ``cfg`` and write the checkpoint folder; returns the metadata."""
     from ndclf.config import ConfigError, to_dict
     from ndclf.grid_solver import ValueGrid
-    from ndclf.neural.checkpoint import grid_hash, network_figures, save_checkpoint, write_text
+    from ndclf.files import atomic_write_text
+    from ndclf.neural.checkpoint import grid_hash, network_figures, save_checkpoint
     from ndclf.neural.fit import fit_subsystem
     from ndclf.systems import get_system
 
@@ -77,7 +78,7 @@ def fit_config(cfg, progress: bool = True) -> dict:
     meta = {"system": system.name, "experiment": cfg.experiment, "state_dim": system.state_dim,
             "combine": settings.combine, "grid_dir": str(cfg.grid_dir), "subsystems": entries}
     save_checkpoint(cfg.checkpoint_path, meta, nets)
-    write_text(Path(cfg.checkpoint_path) / "report.md", format_report(meta))
+    atomic_write_text(Path(cfg.checkpoint_path) / "report.md", format_report(meta))
     return meta
 
 

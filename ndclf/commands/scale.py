@@ -12,7 +12,6 @@ equal, and, at the config's β (and clip), the ratio median|β·term| / median|r
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 
@@ -26,11 +25,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the start states and the actions (default 0)")
     parser.add_argument("--json", default=None, metavar="PATH", help="also write the figures here")
-
-
-def _number(value):
-    """JSON-safe: non-finite floats as None."""
-    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def format_report(fig: dict) -> str:
@@ -57,6 +51,7 @@ def main(args) -> int:
     from ndclf.commands.train import load_shaping_potential
     from ndclf.config import load_config
     from ndclf.files import atomic_write_text
+    from ndclf.neural.checkpoint import json_safe
     from ndclf.rl.scale import shaping_scale
 
     if args.episodes < 1:
@@ -73,7 +68,7 @@ def main(args) -> int:
     print(format_report(fig))
     if args.json:
         record = {"config": str(args.config), "overrides": list(args.overrides),
-                  **{k: _number(v) for k, v in fig.items()}}
+                  **json_safe(fig)}
         atomic_write_text(args.json, json.dumps(record, indent=2, allow_nan=False) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -37,11 +37,6 @@ def grid_hash(vg: ValueGrid) -> str:
     return h.hexdigest()
 
 
-def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (:func:`ndclf.files.atomic_write_text`)."""
-    atomic_write_text(path, text)
-
-
 def save_network(path: str | Path, net: SubsystemCLVF) -> None:
     """The network's state dict (tensors only) to ``path``, atomically."""
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
@@ -84,7 +79,7 @@ def save_checkpoint(directory: str | Path, meta: dict, networks: dict[str, Subsy
     for entry in meta["subsystems"]:
         save_network(directory / entry["file"], networks[entry["name"]])
     meta = dict(meta, format_version=FORMAT_VERSION)
-    write_text(directory / METADATA_FILE, json.dumps(json_safe(meta), indent=1))
+    atomic_write_text(directory / METADATA_FILE, json.dumps(json_safe(meta), indent=1))
 
 
 def json_safe(obj):
