@@ -60,7 +60,9 @@ def main(args) -> int:
     if args.address and plan.study.backend != "ray":
         raise ConfigError("--address is for --backend ray only")
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
-          f"finished (in {plan.results_dir}), {len(plan.pending)} to run", file=sys.stderr)
+          f"finished (in {plan.results_dir}), {len(plan.pending)} to run"
+          + (f" ({len(plan.extended)} recorded at a smaller rl.frames: continued to the new budget)"
+             if plan.extended else ""), file=sys.stderr)
     failures = [] if args.report_only else execute(plan, address=args.address,
                                                    progress=not args.no_progress)
     rows = summarize(plan, plots=not args.no_plots)

@@ -119,6 +119,20 @@ def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def budget_raised(recorded: dict, current: dict) -> bool:
+    """Whether a recorded run's settings differ from the current ones only by a larger
+    ``rl.frames``: the run can go on to the new budget (from its checkpoint where the run folder
+    still holds one, else afresh) instead of being refused. Nothing in training depends on the
+    total budget (no schedule reads it), so the continued run is the longer run.
+
+    Args: recorded, current: resolved configs as plain data (a record's ``config``, ``to_dict``).
+    """
+    old = (recorded.get("rl") or {}).get("frames")
+    new = (current.get("rl") or {}).get("frames")
+    return (isinstance(old, int) and isinstance(new, int) and new > old
+            and config_differences(comparable(recorded), comparable(current)) == ["rl.frames"])
+
+
 def _combine(rl: dict) -> Optional[str]:
     if rl["shaping"] in ("none", "clvf"):
         return None

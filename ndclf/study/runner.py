@@ -5,7 +5,9 @@ command line's ``--set``, then the variant's overrides, then ``rl.seed`` / ``rl.
 ``rl.progress``), checks all of them before anything runs (bad settings, missing W files, a
 recorded result whose settings differ from the current ones: :class:`~ndclf.config.ConfigError`),
 and sorts the runs into finished (a ``runs/<variant>/seed<k>.json`` in the results folder: this
-is the record a fresh clone has) and pending. :func:`execute` runs the pending ones on
+is the record a fresh clone has) and pending. A record that differs only by a smaller
+``rl.frames`` is pending too: raising a study's budget continues its runs (from their
+checkpoints where the run folders still hold them) instead of refusing them. :func:`execute` runs the pending ones on
 
 * ``"local"``: a process pool (``spawn``), one run per worker process, one thread each;
 * ``"ray"``: one Ray task per run with ``num_cpus=study.cpus_per_run`` (and ``num_gpus=1`` when
@@ -66,6 +68,8 @@ class StudyPlan:
     log_root: Path
     pending: list[RunSpec] = field(default_factory=list)
     finished: dict = field(default_factory=dict)  # (variant, seed) -> record
+    #: pending runs whose record was made at a smaller ``rl.frames`` (continued, not refused)
+    extended: set = field(default_factory=set)
 
     @property
     def study(self):
@@ -91,7 +95,10 @@ def _can_resume(cfg, run_dir: Path) -> bool:
         old = yaml.safe_load((run_dir / "config.yaml").read_text())
     except (OSError, yaml.YAMLError):
         return False
-    return isinstance(old, dict) and res.comparable(old) == res.comparable(to_dict(cfg))
+    if not isinstance(old, dict):
+        return False
+    now = to_dict(cfg)
+    return res.comparable(old) == res.comparable(now) or res.budget_raised(old, now)
 
 
 def run_one(spec: RunSpec) -> dict:
@@ -196,7 +203,9 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 if msg:
                     raise ConfigError(f"study variant {v.name!r}: {msg}")
             rec = res.read_run(results_dir, v.name, seed)
-            if rec is not None:
+            if rec is not None and res.budget_raised(rec["config"], to_dict(run_cfg)):
+                plan.extended.add((v.name, seed))  # continued to the raised budget below
+            elif rec is not None:
                 diff = res.config_differences(res.comparable(rec["config"]),
                                               res.comparable(to_dict(run_cfg)))
                 if diff:

@@ -198,8 +198,50 @@ def _bad_variant(root: Path) -> Path:
 
 def test_recorded_run_with_other_settings_is_refused(local_study, tmp_path):
     root, cfg, _ = local_study
+    with pytest.raises(ConfigError, match="rl.sac.batch_size"):
+        plan_study(str(cfg), ["rl.sac.batch_size=8"])
+    # a smaller budget would truncate the recorded runs: refused too
     with pytest.raises(ConfigError, match="rl.frames"):
-        plan_study(str(cfg), ["rl.frames=200"])
+        plan_study(str(cfg), ["rl.frames=120"])
+
+
+def test_raised_budget_continues_recorded_runs_from_their_checkpoints(local_study, tmp_path):
+    ref_root, _, _ = local_study
+    cfg_path = _config(tmp_path)
+    # one run as this machine has it (record + run folder with its last checkpoint), one as a
+    # fresh clone has it (the record only)
+    copies = [(ref_root / "res" / "dubins", tmp_path / "res" / "dubins"),
+              (ref_root / "runs" / "study" / VARIANTS[1],
+               tmp_path / "runs" / "study" / VARIANTS[1])]
+    for src_root, dst_root in copies:
+        for src in src_root.rglob("*"):
+            if src.is_file() and (src_root.name != "dubins" or src.parent.name == "runs"
+                                  or src.parent.parent.name == "runs"):
+                dst = dst_root / src.relative_to(src_root)
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                if src.suffix in (".json", ".yaml", ".csv"):
+                    dst.write_text(src.read_text().replace(str(ref_root), str(tmp_path)))
+                else:
+                    dst.write_bytes(src.read_bytes())
+    assert plan_study(str(cfg_path)).pending == []  # same budget: all four finished
+    plan = plan_study(str(cfg_path), ["rl.frames=240"])
+    assert len(plan.pending) == 4 and not plan.finished and len(plan.extended) == 4
+    plan.pending = [s for s in plan.pending if s.seed == 0]
+    assert execute(plan, workers=2, progress=False) == []
+    ref = _curves(ref_root / "res" / "dubins")
+    new = _curves(tmp_path / "res" / "dubins")
+    shaped = res.read_run(tmp_path / "res" / "dubins", VARIANTS[1], 0)
+    plain = res.read_run(tmp_path / "res" / "dubins", VARIANTS[0], 0)
+    # the run with a checkpoint goes on from 160 frames and keeps its first two evaluations;
+    # the one without starts afresh at the new budget (same seed: the same first evaluations)
+    assert shaped["resumed"] is True and plain["resumed"] is False
+    for key in ((VARIANTS[1], 0), (VARIANTS[0], 0)):
+        assert [e["frames"] for e in new[key]] == [80, 160, 240]
+        assert new[key][:2] == ref[key], key
+    assert shaped["result"]["total_frames"] == 240 and shaped["config"]["rl"]["frames"] == 240
+    # the runs not yet continued stay pending; the continued ones are finished at 240
+    again = plan_study(str(cfg_path), ["rl.frames=240"])
+    assert {(s.variant, s.seed) for s in again.pending} == {(v, 1) for v in VARIANTS}
 
 
 def _record(seed, success, frames=(100, 200, 300), shaping="dclf"):
