@@ -46,10 +46,11 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
   # shaped, 0.98 baselines, each side also at the other's. Axis of the paper's claim: episodes.
   seeds: 5
   criterion: {metric: mean_return, threshold: 200.0, report: [success_rate, mean_return]}
-  # Budget 1.5e5 env steps per run (the issue's floor for SAC; ~25 min per run per core here):
-  # below the paper's ~3000 baseline episodes (~3e5-6e5 steps), which this CPU cannot afford at
-  # 5+ seeds per variant.
-  overrides: ["rl.eval_every=10000", "rl.eval_episodes=10", "rl.frames=150000"]
+  # Budget rl.frames = 3e5 env steps per run (~45-50 min per SAC run per core here): the first
+  # unshaped SAC seed at 1.5e5 (the issue's floor) ended at return 180, short of the criterion,
+  # so the budget was doubled (its record is continued from its checkpoint, not rerun). Still at
+  # or below the paper's ~3000 baseline episodes (~3e5-6e5 steps).
+  overrides: ["rl.eval_every=10000", "rl.eval_episodes=10"]
   variants:
     - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
        claim: "~3000 episodes"}
