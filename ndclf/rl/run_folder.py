@@ -24,8 +24,9 @@ from typing import Any, Iterator
 
 import yaml
 
-#: fields that may differ on resume (path in the resolved config -> rule)
-RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any"}
+#: fields that may differ on resume (path in the resolved config, or a section's one-element
+#: prefix -> rule); the ``study:`` section only plans runs (a study's overrides land in ``rl``)
+RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any", ("study",): "any"}
 #: files whose presence marks a run that trained
 RUN_MARKERS = ("checkpoint.pt", "result.json")
 
@@ -123,7 +124,7 @@ def config_changes(saved: dict, new: dict) -> list[str]:
         old, cur = a.get(key, "<absent>"), b.get(key, "<absent>")
         if old == cur:
             continue
-        rule = RESUMABLE.get(key)
+        rule = RESUMABLE.get(key, RESUMABLE.get(key[:1]))
         if rule == "any":
             continue
         if rule == "larger" and isinstance(old, int) and isinstance(cur, int) and cur >= old:

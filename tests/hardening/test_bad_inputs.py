@@ -172,6 +172,18 @@ def test_resume_refuses_a_changed_config_and_leaves_the_record(tmp_path):
     assert yaml.safe_load((run / "config.yaml").read_text())["rl"]["frames"] == 60
 
 
+def test_resume_rules_allow_a_larger_budget_and_any_study_section_only():
+    from ndclf.rl.run_folder import config_changes
+    saved = {"rl": {"frames": 40, "gamma": 0.9, "progress": True},
+             "study": {"seeds": 5, "overrides": ["rl.frames=40"]}}
+    same_run = {"rl": {"frames": 80, "gamma": 0.9, "progress": False},
+                "study": {"seeds": 3, "overrides": []}}
+    assert config_changes(saved, same_run) == []
+    other = {"rl": {"frames": 20, "gamma": 0.99, "progress": True}, "study": saved["study"]}
+    assert config_changes(saved, other) == ["rl.frames: 40 -> 20 (a resume may only raise it)",
+                                            "rl.gamma: 0.9 -> 0.99"]
+
+
 def test_second_train_refuses_a_finished_run_unless_overwrite(tmp_path):
     path, run = _trained(tmp_path)
     stamp = (run / "checkpoint.pt").stat().st_mtime_ns

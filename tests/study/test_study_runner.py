@@ -224,7 +224,11 @@ def test_raised_budget_continues_recorded_runs_from_their_checkpoints(local_stud
                 else:
                     dst.write_bytes(src.read_bytes())
     assert plan_study(str(cfg_path)).pending == []  # same budget: all four finished
-    plan = plan_study(str(cfg_path), ["rl.frames=240"])
+    # the budget raised where a study's config raises it: in its `study.overrides`
+    data = yaml.safe_load(cfg_path.read_text())
+    data["study"]["overrides"] = ["rl.frames=240"]
+    cfg_path.write_text(yaml.safe_dump(data))
+    plan = plan_study(str(cfg_path))
     assert len(plan.pending) == 4 and not plan.finished and len(plan.extended) == 4
     plan.pending = [s for s in plan.pending if s.seed == 0]
     assert execute(plan, workers=2, progress=False) == []
@@ -240,7 +244,7 @@ def test_raised_budget_continues_recorded_runs_from_their_checkpoints(local_stud
         assert new[key][:2] == ref[key], key
     assert shaped["result"]["total_frames"] == 240 and shaped["config"]["rl"]["frames"] == 240
     # the runs not yet continued stay pending; the continued ones are finished at 240
-    again = plan_study(str(cfg_path), ["rl.frames=240"])
+    again = plan_study(str(cfg_path))
     assert {(s.variant, s.seed) for s in again.pending} == {(v, 1) for v in VARIANTS}
 
 
