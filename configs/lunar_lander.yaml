@@ -29,6 +29,8 @@ rl:
   algo: sac
   shaping: dclf
   gamma: 0.85                     # paper: 0.98 baselines, 0.85 shaped
+  beta: 1.0                       # `ndclf scale` puts beta* (beta|dW| ~ |r|) at 9.7; Dubins learned
+                                  # best at beta ~ beta*/15 (2 vs 31), so shaped runs keep 1
   frames: 300000
   sac:                            # paper Table 1: replay 3e4, batch 128, Adam 3e-4, 3 x 128
     hidden: [128, 128, 128]
