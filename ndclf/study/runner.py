@@ -7,7 +7,8 @@ recorded result whose settings differ from the current ones: :class:`~ndclf.conf
 and sorts the runs into finished (a ``runs/<variant>/seed<k>.json`` in the results folder: this
 is the record a fresh clone has) and pending. A record that differs only by a smaller
 ``rl.frames`` is pending too: raising a study's budget continues its runs (from their
-checkpoints where the run folders still hold them) instead of refusing them. :func:`execute` runs the pending ones on
+checkpoints where the run folders still hold them) instead of refusing them. :func:`execute`
+runs the pending ones on
 
 * ``"local"``: a process pool (``spawn``), one run per worker process, one thread each;
 * ``"ray"``: one Ray task per run with ``num_cpus=study.cpus_per_run`` (and ``num_gpus=1`` when
@@ -84,21 +85,21 @@ class StudyPlan:
 
 # ---------------------------------------------------------------------------- the worker
 def _can_resume(cfg, run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a checkpoint of a run with the same settings as ``cfg``."""
+    """Whether ``run_dir`` holds a checkpoint of a run that ``cfg`` may resume: the same
+    settings, or a larger ``rl.frames`` (the resume rule of ``ndclf train --resume``)."""
     import yaml
 
     from ndclf.config import to_dict
     from ndclf.rl.checkpoint import has_checkpoint
+    from ndclf.rl.run_folder import config_changes
     if not has_checkpoint(run_dir) or not (run_dir / "config.yaml").is_file():
         return False
     try:
         old = yaml.safe_load((run_dir / "config.yaml").read_text())
     except (OSError, yaml.YAMLError):
         return False
-    if not isinstance(old, dict):
-        return False
-    now = to_dict(cfg)
-    return res.comparable(old) == res.comparable(now) or res.budget_raised(old, now)
+    return isinstance(old, dict) and not config_changes(res.comparable(old),
+                                                        res.comparable(to_dict(cfg)))
 
 
 def run_one(spec: RunSpec) -> dict:
@@ -203,11 +204,11 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 if msg:
                     raise ConfigError(f"study variant {v.name!r}: {msg}")
             rec = res.read_run(results_dir, v.name, seed)
-            if rec is not None and res.budget_raised(rec["config"], to_dict(run_cfg)):
+            now = to_dict(run_cfg)
+            if rec is not None and res.budget_raised(rec["config"], now):
                 plan.extended.add((v.name, seed))  # continued to the raised budget below
             elif rec is not None:
-                diff = res.config_differences(res.comparable(rec["config"]),
-                                              res.comparable(to_dict(run_cfg)))
+                diff = res.config_differences(res.comparable(rec["config"]), res.comparable(now))
                 if diff:
                     raise ConfigError(
                         f"study variant {v.name!r} seed {seed}: the recorded result in "

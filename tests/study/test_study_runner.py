@@ -210,14 +210,10 @@ def test_raised_budget_continues_recorded_runs_from_their_checkpoints(local_stud
     cfg_path = _config(tmp_path)
     # one run as this machine has it (record + run folder with its last checkpoint), one as a
     # fresh clone has it (the record only)
-    copies = [(ref_root / "res" / "dubins", tmp_path / "res" / "dubins"),
-              (ref_root / "runs" / "study" / VARIANTS[1],
-               tmp_path / "runs" / "study" / VARIANTS[1])]
-    for src_root, dst_root in copies:
-        for src in src_root.rglob("*"):
-            if src.is_file() and (src_root.name != "dubins" or src.parent.name == "runs"
-                                  or src.parent.parent.name == "runs"):
-                dst = dst_root / src.relative_to(src_root)
+    for part in (Path("res") / "dubins" / "runs", Path("runs") / "study" / VARIANTS[1]):
+        for src in (ref_root / part).rglob("*"):
+            if src.is_file():
+                dst = tmp_path / part / src.relative_to(ref_root / part)
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 if src.suffix in (".json", ".yaml", ".csv"):
                     dst.write_text(src.read_text().replace(str(ref_root), str(tmp_path)))
