@@ -12,6 +12,8 @@ killed runs resume from their checkpoints, so the command can be stopped at any 
 again (``--report-only`` runs nothing and rewrites the statistics of what is recorded).
 Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
 plots, ``study.json``) and ``results/summary.json`` (all systems). Exit code 1 if a run failed.
+Stopping it (Ctrl-C, SIGTERM, SIGHUP) terminates the running runs' worker processes with it
+(exit code 130 / 143 / 129); a worker whose driver is killed outright ends itself.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ def add_arguments(parser) -> None:
 def main(args) -> int:
     """Entry point of ``ndclf study``."""
     from ndclf.config import ConfigError
-    from ndclf.study.runner import execute, plan_study, summarize
+    from ndclf.study.runner import StudyStopped, execute, plan_study, summarize
 
     overrides = list(args.overrides)
     for flag, key in ((args.seeds, "study.seeds"), (args.workers, "study.workers"),
@@ -63,8 +65,17 @@ def main(args) -> int:
           f"finished (in {plan.results_dir}), {len(plan.pending)} to run"
           + (f" ({len(plan.extended)} recorded at a smaller rl.frames: continued to the new budget)"
              if plan.extended else ""), file=sys.stderr)
-    failures = [] if args.report_only else execute(plan, address=args.address,
-                                                   progress=not args.no_progress)
+    try:
+        failures = [] if args.report_only else execute(plan, address=args.address,
+                                                       progress=not args.no_progress)
+    except (StudyStopped, KeyboardInterrupt) as exc:
+        import signal
+        why = str(exc) if isinstance(exc, StudyStopped) else "stopped by SIGINT"
+        code = exc.signum if isinstance(exc, StudyStopped) else int(signal.SIGINT)
+        print(f"study {plan.cfg.experiment} {why}: {len(plan.finished)} of {plan.total} runs "
+              f"recorded in {plan.results_dir}; the running ones resume from their checkpoints "
+              f"when the same command runs again", file=sys.stderr)
+        return 128 + code
     rows = summarize(plan, plots=not args.no_plots)
     from ndclf.study.table import markdown_table
     print(markdown_table(rows), end="")
@@ -72,3 +83,4 @@ def main(args) -> int:
     for label, msg in failures:
         print(f"run {label} failed: {msg}", file=sys.stderr)
     return 1 if failures else 0
+

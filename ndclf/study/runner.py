@@ -133,9 +133,65 @@ def run_one(spec: RunSpec) -> dict:
 
 
 def _init_worker() -> None:
+    """Set up a pool worker: one thread, and a watchdog that ends the worker when the driver
+    process dies (killed, crashed), so that no run goes on training unrecorded."""
     os.environ["OMP_NUM_THREADS"] = "1"
     import torch
     torch.set_num_threads(1)
+    _exit_with_parent()
+
+
+def _exit_with_parent() -> None:
+    """Start a daemon thread that waits on the parent process's sentinel and ends this process
+    (``os._exit``) the moment the parent is gone. Checkpoints are written atomically, so the run
+    resumes from its last one; its lock file is detected as stale by the next study."""
+    import multiprocessing as mp
+    import threading
+
+    parent = mp.parent_process()
+    if parent is None:  # not a multiprocessing child (e.g. a Ray worker): nothing to watch
+        return
+
+    def watch() -> None:
+        parent.join()
+        os._exit(70)
+
+    threading.Thread(target=watch, name="ndclf-parent-watchdog", daemon=True).start()
+
+
+class StudyStopped(Exception):
+    """The driver received SIGTERM (or SIGHUP): running runs were stopped, finished ones are
+    recorded; the same command continues the study. ``signum``: the signal's number."""
+
+    def __init__(self, signum: int):
+        import signal
+        self.signum = int(signum)
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+def _stop_on_signals():
+    """Turn SIGTERM / SIGHUP into :class:`StudyStopped` in the main thread while a study runs (so
+    its pool is torn down instead of the driver vanishing). Returns a function restoring the
+    previous handlers; a no-op off the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {}
+
+    def handler(signum, frame):
+        raise StudyStopped(signum)
+
+    for n in names:
+        sig = getattr(signal, n)
+        previous[sig] = signal.signal(sig, handler)
+
+    def restore() -> None:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+    return restore
 
 
 # ---------------------------------------------------------------------------- planning
@@ -225,27 +281,38 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
 
 
 # ---------------------------------------------------------------------------- execution
-def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable) -> None:
+def _run_local(specs: list, workers: int, on_done: Callable, on_error: Callable,
+               fn: Callable = run_one) -> None:
+    """Run ``fn(spec)`` for every spec in a ``spawn`` process pool of ``workers`` processes,
+    calling ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends. On any
+    exception in the driver (Ctrl-C, :class:`StudyStopped`) the workers are terminated at once
+    and no further spec starts; a worker whose driver dies ends itself (:func:`_init_worker`)."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                             initializer=_init_worker) as pool:
-        futures = {pool.submit(run_one, s): s for s in specs}
-        try:
-            while futures:
-                done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-                for fut in done:
-                    spec = futures.pop(fut)
-                    try:
-                        on_done(spec, fut.result())
-                    except Exception as exc:  # a failed run does not stop the others
-                        on_error(spec, exc)
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
+    futures = {pool.submit(fn, s): s for s in specs}
+    try:
+        while futures:
+            done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
+            for fut in done:
+                spec = futures.pop(fut)
+                try:
+                    on_done(spec, fut.result())
+                except Exception as exc:  # a failed run does not stop the others
+                    on_error(spec, exc)
+    except BaseException:
+        # ``shutdown(wait=True)`` would wait for the running runs (hours); a queued call could
+        # even start one more. Python 3.11 has no public way to stop the workers: terminate them.
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=10)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: float,
@@ -263,8 +330,8 @@ def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: f
             ray.init(num_cpus=max(workers, 1), include_dashboard=False, log_to_driver=False,
                      runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
         started = True
+    pending: dict = {}
     try:
-        pending = {}
         for s in specs:
             task = ray.remote(num_cpus=cpus, num_gpus=s.gpus, max_retries=0)(run_one)
             pending[task.remote(s)] = s
@@ -276,6 +343,10 @@ def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: f
                     on_done(spec, ray.get(ref))
                 except Exception as exc:
                     on_error(spec, exc)
+    except BaseException:
+        for ref in pending:  # on a shared cluster the tasks would otherwise run on, unrecorded
+            ray.cancel(ref, force=True)
+        raise
     finally:
         if started:
             ray.shutdown()
@@ -319,6 +390,7 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         failures.append((spec.label, f"{type(exc).__name__}: {exc}"))
         bar.write(f"[{spec.label}] FAILED: {type(exc).__name__}: {exc}")
 
+    restore = _stop_on_signals()
     try:
         n = max(1, min(workers, len(plan.pending)))
         if backend == "ray":
@@ -326,6 +398,7 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         else:
             _run_local(plan.pending, n, on_done, on_error)
     finally:
+        restore()
         bar.close()
     plan.pending = [s for s in plan.pending if (s.variant, s.seed) not in plan.finished]
     return failures
