@@ -53,6 +53,9 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
   # so the budget was doubled (its record is continued from its checkpoint, not rerun). Still at
   # or below the paper's ~3000 baseline episodes (~3e5-6e5 steps).
   overrides: ["rl.eval_every=10000", "rl.eval_episodes=10"]
+  # PPO budget 1e6 steps (~35 min per run per core): PPO runs ~3x faster per step than SAC here,
+  # and the first unshaped PPO seed at the paper's policy lr 2e-5 reached return 114 / landing 0.6
+  # at 1.8e5-2.8e5 steps without meeting 200 within 3e5 (its record is continued, not rerun).
   variants:
     - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
        claim: "~3000 episodes"}
@@ -61,10 +64,14 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
        baseline: sac-none-g0.85, claim: "~700 episodes"}
     - {name: sac-dclf-g0.98, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.98},
        baseline: sac-none-g0.98}
-    - {name: ppo-none-g0.98, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.98},
+    - {name: ppo-none-g0.98, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.98,
+                                        rl.frames: 1000000},
        claim: "~3000 episodes"}
-    - {name: ppo-none-g0.85, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.85}}
-    - {name: ppo-dclf-g0.85, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85},
+    - {name: ppo-none-g0.85, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.85,
+                                        rl.frames: 1000000}}
+    - {name: ppo-dclf-g0.85, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85,
+                                        rl.frames: 1000000},
        baseline: ppo-none-g0.85, claim: "~900 episodes"}
-    - {name: ppo-dclf-g0.98, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98},
+    - {name: ppo-dclf-g0.98, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
+                                        rl.frames: 1000000},
        baseline: ppo-none-g0.98}
