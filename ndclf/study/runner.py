@@ -79,8 +79,9 @@ class StudyPlan:
 
     @property
     def total(self) -> int:
-        """Runs in the study (finished + pending)."""
-        return len(self.pending) + len(self.finished)
+        """Runs in the study: finished or pending, each (variant, seed) once (while a study
+        runs, a run that just finished is in both until :func:`execute` returns)."""
+        return len({(s.variant, s.seed) for s in self.pending} | set(self.finished))
 
 
 # ---------------------------------------------------------------------------- the worker

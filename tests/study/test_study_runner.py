@@ -311,3 +311,14 @@ def test_report_only_needs_no_W_files(local_study, monkeypatch):
     assert main(["study", str(cfg), "--report-only", "--no-plots", "--no-progress"]) == 0
     summary = json.loads((root / "res" / "dubins" / "summary.json").read_text())
     assert [r["variant"] for r in summary] == [r["variant"] for r in rows]
+
+
+def test_plan_total_counts_a_run_that_finished_mid_study_once():
+    from ndclf.study.runner import RunSpec, StudyPlan
+    specs = [RunSpec("c.yaml", (), "a", seed, "/") for seed in (0, 1)]
+    plan = StudyPlan("c.yaml", None, [], Path("r"), Path("l"), pending=specs)
+    assert plan.total == 2
+    plan.finished[("a", 0)] = {}  # what on_done does while execute still runs
+    assert plan.total == 2
+    plan.finished[("b", 0)] = {}
+    assert plan.total == 3
