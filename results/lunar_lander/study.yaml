@@ -180,6 +180,7 @@ study:
       rl.algo: ppo
       rl.shaping: none
       rl.gamma: 0.98
+      rl.frames: 1000000
     baseline: null
     claim: ~3000 episodes
   - name: ppo-none-g0.85
@@ -187,6 +188,7 @@ study:
       rl.algo: ppo
       rl.shaping: none
       rl.gamma: 0.85
+      rl.frames: 1000000
     baseline: null
     claim: null
   - name: ppo-dclf-g0.85
@@ -194,6 +196,7 @@ study:
       rl.algo: ppo
       rl.shaping: dclf
       rl.gamma: 0.85
+      rl.frames: 1000000
     baseline: ppo-none-g0.85
     claim: ~900 episodes
   - name: ppo-dclf-g0.98
@@ -201,6 +204,7 @@ study:
       rl.algo: ppo
       rl.shaping: dclf
       rl.gamma: 0.98
+      rl.frames: 1000000
     baseline: ppo-none-g0.98
     claim: null
   seeds: 1
@@ -214,7 +218,6 @@ study:
   overrides:
   - rl.eval_every=10000
   - rl.eval_episodes=10
-  - rl.frames=150000
   results_dir: null
   log_dir: null
   workers: 1
