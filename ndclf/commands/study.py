@@ -83,4 +83,3 @@ def main(args) -> int:
     for label, msg in failures:
         print(f"run {label} failed: {msg}", file=sys.stderr)
     return 1 if failures else 0
-

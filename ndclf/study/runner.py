@@ -179,15 +179,11 @@ def _stop_on_signals():
 
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
-    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
-    previous = {}
-
     def handler(signum, frame):
         raise StudyStopped(signum)
 
-    for n in names:
-        sig = getattr(signal, n)
-        previous[sig] = signal.signal(sig, handler)
+    previous = {getattr(signal, n): signal.signal(getattr(signal, n), handler)
+                for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)}
 
     def restore() -> None:
         for sig, h in previous.items():
@@ -282,9 +278,8 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
 
 
 # ---------------------------------------------------------------------------- execution
-def _run_local(specs: list, workers: int, on_done: Callable, on_error: Callable,
-               fn: Callable = run_one) -> None:
-    """Run ``fn(spec)`` for every spec in a ``spawn`` process pool of ``workers`` processes,
+def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable) -> None:
+    """Run :func:`run_one` for every spec in a ``spawn`` process pool of ``workers`` processes,
     calling ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends. On any
     exception in the driver (Ctrl-C, :class:`StudyStopped`) the workers are terminated at once
     and no further spec starts; a worker whose driver dies ends itself (:func:`_init_worker`)."""
@@ -293,7 +288,7 @@ def _run_local(specs: list, workers: int, on_done: Callable, on_error: Callable,
 
     ctx = mp.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
-    futures = {pool.submit(fn, s): s for s in specs}
+    futures = {pool.submit(run_one, s): s for s in specs}
     try:
         while futures:
             done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
