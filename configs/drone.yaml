@@ -48,6 +48,11 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
   seeds: 5
   criterion: {metric: success_rate, threshold: 0.9}
   overrides: ["rl.eval_every=5000"]
+  # Compared besides each variant's same-discount `baseline` (table.md, summary rows'
+  # stats.comparisons): the paper's own pairs, whose discounts differ.
+  comparisons:
+    - {variant: sac-dclf-g0.85, against: sac-none-g0.97, label: "paper pair"}
+    - {variant: ppo-dclf-g0.85, against: ppo-none-g0.95, label: "paper pair"}
   variants:
     - {name: sac-none-g0.97, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
        claim: "3.6e3 s of data"}

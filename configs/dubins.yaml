@@ -45,6 +45,13 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
   seeds: 5
   criterion: {metric: success_rate, threshold: 0.9}
   overrides: ["rl.eval_every=1000"]
+  # Compared besides each variant's same-discount `baseline` (table.md, summary rows'
+  # stats.comparisons): the paper's own pairs, whose discounts differ, the headline pair (best
+  # shaped variant vs best-tuned baseline) and the best-β DCLF vs that baseline.
+  comparisons:
+    - {variant: sac-reach_full-g0.9, against: sac-none-g0.99, label: "headline"}
+    - {variant: sac-dclf-g0.9, against: sac-none-g0.99, label: "paper pair"}
+    - {variant: sac-dclf-g0.9-b2, against: sac-none-g0.99, label: "best β vs tuned baseline"}
   variants:
     - {name: sac-none-g0.99, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
        claim: "3e4 steps"}

@@ -56,6 +56,11 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
   # PPO budget 1e6 steps (~35 min per run per core): PPO runs ~3x faster per step than SAC here,
   # and the first unshaped PPO seed at the paper's policy lr 2e-5 reached return 114 / landing 0.6
   # at 1.8e5-2.8e5 steps without meeting 200 within 3e5 (its record is continued, not rerun).
+  # Compared besides each variant's same-discount `baseline` (table.md, summary rows'
+  # stats.comparisons): the paper's own pairs, whose discounts differ.
+  comparisons:
+    - {variant: sac-dclf-g0.85, against: sac-none-g0.98, label: "paper pair"}
+    - {variant: ppo-dclf-g0.85, against: ppo-none-g0.98, label: "paper pair"}
   variants:
     - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
        claim: "~3000 episodes"}

@@ -3,7 +3,7 @@ statistics, table and plots.
 
     ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
         [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
-        [--report-only]
+        [--report-only] [--readme README.md]
 
 Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
 ``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
@@ -11,7 +11,9 @@ recorded in the results folder (``results/<system>/runs/<variant>/seed<k>.json``
 killed runs resume from their checkpoints, so the command can be stopped at any time and run
 again (``--report-only`` runs nothing and rewrites the statistics of what is recorded).
 Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
-plots, ``study.json``) and ``results/summary.json`` (all systems). Exit code 1 if a run failed.
+plots, ``study.json``) and ``results/summary.json`` (all systems); with ``--readme FILE``, also
+pastes the table into FILE between the lines ``<!-- study-table: <system> -->`` and
+``<!-- /study-table: <system> -->``. Exit code 1 if a run failed.
 Stopping it (Ctrl-C, SIGTERM, SIGHUP) terminates the running runs' worker processes with it
 (exit code 130 / 143 / 129); a worker whose driver is killed outright ends itself.
 """
@@ -44,6 +46,9 @@ def add_arguments(parser) -> None:
                         help="run nothing: write the statistics, table and plots of the runs "
                              "already recorded (e.g. while a study runs elsewhere)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--readme", metavar="FILE",
+                        help="also paste the table into this Markdown file, between the lines "
+                             "'<!-- study-table: SYSTEM -->' and '<!-- /study-table: SYSTEM -->'")
 
 
 def main(args) -> int:
@@ -59,6 +64,8 @@ def main(args) -> int:
     if args.address and (args.backend or "ray") != "ray":
         raise ConfigError("--address is for --backend ray only")
     plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only)
+    if args.readme:
+        _readme(args.readme, plan)  # checked now, so that a bad file fails before any run
     if args.address and plan.study.backend != "ray":
         raise ConfigError("--address is for --backend ray only")
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
@@ -77,9 +84,37 @@ def main(args) -> int:
               f"when the same command runs again", file=sys.stderr)
         return 128 + code
     rows = summarize(plan, plots=not args.no_plots)
-    from ndclf.study.table import markdown_table
-    print(markdown_table(rows), end="")
+    from ndclf.study.table import markdown_table, paste_table
+    table = markdown_table(rows)
+    print(table, end="")
     print(f"results: {plan.results_dir}")
+    if args.readme:
+        from ndclf.files import atomic_write_text
+        from ndclf.study.results import system_label
+        path, text = _readme(args.readme, plan)  # read again: it may have changed meanwhile
+        atomic_write_text(path, paste_table(text, system_label(plan.cfg), table))
+        print(f"table pasted into {path}")
     for label, msg in failures:
         print(f"run {label} failed: {msg}", file=sys.stderr)
     return 1 if failures else 0
+
+
+def _readme(path: str, plan):
+    """``(path, text)`` of the --readme file, checked before any run starts: it must exist and
+    hold the system's markers (ConfigError naming them otherwise)."""
+    from pathlib import Path
+
+    from ndclf.config import ConfigError
+    from ndclf.study.results import system_label
+    from ndclf.study.table import paste_table
+
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"--readme: cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        paste_table(text, system_label(plan.cfg), "")
+    except ValueError as exc:
+        raise ConfigError(f"--readme {path}: {exc}") from None
+    return p, text

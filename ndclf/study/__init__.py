@@ -9,6 +9,7 @@
 Only the settings are imported here, so that loading a config stays light.
 """
 
-from ndclf.study.settings import CriterionSettings, StudySettings, VariantSettings
+from ndclf.study.settings import (ComparisonSettings, CriterionSettings, StudySettings,
+                                  VariantSettings)
 
-__all__ = ["CriterionSettings", "StudySettings", "VariantSettings"]
+__all__ = ["ComparisonSettings", "CriterionSettings", "StudySettings", "VariantSettings"]

@@ -20,7 +20,7 @@ never met), ``final_success_rate`` and ``final_return`` (one per seed), and besi
 ``budget_sim_seconds``, ``overrides``, ``baseline``, ``claim``, ``command`` and ``stats``
 (IQM and bootstrap 95% intervals; steps of seeds that never met the criterion counted at the
 budget, so an IQM that includes one is a lower bound; probability of improvement over the
-baseline). A row is written only for variants with at least one finished run.
+baseline and over the variants of the study's ``comparisons``, ratio of steps IQMs). A row is written only for variants with at least one finished run.
 """
 
 from __future__ import annotations
@@ -202,27 +202,52 @@ def variant_row(system: str, variant, records: list[dict], criterion, *, reps: i
     return row
 
 
-def add_comparisons(rows: list[dict], reps: int = 2000) -> None:
-    """For every row with a ``baseline`` row present: the probability of improvement (with 95%
-    interval) of the final criterion metric (higher wins) and of steps-to-criterion censored at
-    the budget (lower wins), in place under ``row["stats"]["vs_baseline"]``."""
+def compare(r: dict, b: dict, reps: int = 2000) -> dict:
+    """Row ``r`` against row ``b``: the probability of improvement (95% interval) of the final
+    criterion metric (higher wins) and of steps-to-criterion censored at each row's budget
+    (lower wins), and the ratio of their steps-to-criterion IQMs with its 95% interval (below 1:
+    ``r`` met the criterion sooner; ``censored`` when either side has seeds that never met it,
+    so the ratio leans towards 1)."""
+    sr = stats.censored(r["steps_to_criterion"], r["budget_steps"])
+    sb = stats.censored(b["steps_to_criterion"], b["budget_steps"])
+    p_final = stats.probability_of_improvement(r["final_metric"], b["final_metric"], reps)
+    p_steps = stats.probability_of_improvement(sr, sb, reps, higher_is_better=False)
+    ratio = stats.iqm_ratio_interval(sr, sb, reps)
+    return {
+        "variant": r["variant"], "against": b["variant"],
+        "prob_improvement_final_metric": {"point": p_final[0], "ci": list(p_final[1:])},
+        "prob_fewer_steps_to_criterion": {"point": p_steps[0], "ci": list(p_steps[1:])},
+        "steps_ratio_iqm": ratio[0],
+        "steps_ratio_iqm_ci": list(ratio[1:]),
+        "censored": bool(r["never_met"] or b["never_met"]),
+    }
+
+
+def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
+    """Compare rows (:func:`compare`), in place, and return every comparison made.
+
+    Each row with its ``baseline`` row present gets ``row["stats"]["vs_baseline"]`` (with a
+    ``baseline`` key naming it); each pair of ``pairs`` (:class:`~ndclf.study.settings.
+    ComparisonSettings`) with both rows present is compared too. Every comparison of a row, with
+    its ``label`` (``"same discount"`` for the baseline's), is listed in
+    ``row["stats"]["comparisons"]``."""
     by_name = {r["variant"]: r for r in rows}
-    for r in rows:
-        b = by_name.get(r.get("baseline"))
-        if b is None:
+    todo = [(r["variant"], r.get("baseline"), "same discount") for r in rows]
+    todo += [(p.variant, p.against, p.label) for p in pairs]
+    out = []
+    for name, against, label in todo:
+        r, b = by_name.get(name), by_name.get(against)
+        if r is None or b is None:
             continue
-        p_final = stats.probability_of_improvement(r["final_metric"], b["final_metric"], reps)
-        p_steps = stats.probability_of_improvement(
-            stats.censored(r["steps_to_criterion"], r["budget_steps"]),
-            stats.censored(b["steps_to_criterion"], b["budget_steps"]), reps,
-            higher_is_better=False)
-        r["stats"]["vs_baseline"] = {
-            "baseline": b["variant"],
-            "prob_improvement_final_metric": {"point": p_final[0], "ci": list(p_final[1:])},
-            "prob_fewer_steps_to_criterion": {"point": p_steps[0], "ci": list(p_steps[1:])},
-            "steps_ratio_iqm": _ratio(r["stats"]["steps_to_criterion_iqm"]["point"],
-                                      b["stats"]["steps_to_criterion_iqm"]["point"]),
-        }
+        c = compare(r, b, reps)
+        if label == "same discount" and against == r.get("baseline"):
+            r["stats"]["vs_baseline"] = {"baseline": against,
+                                         **{k: v for k, v in c.items()
+                                            if k not in ("variant", "against")}}
+        c["label"] = label
+        r["stats"].setdefault("comparisons", []).append(c)
+        out.append(c)
+    return out
 
 
 def _ratio(a: float, b: float) -> Optional[float]:

@@ -419,7 +419,7 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         rows.append(row)
         curves[v.name] = [r["result"]["evals"] for r in sorted(recs, key=lambda r: r["seed"])]
         finals[v.name] = row["final_metric"]
-    res.add_comparisons(rows, study.bootstrap_reps)
+    res.add_comparisons(rows, study.bootstrap_reps, study.comparisons)
     out = plan.results_dir
     atomic_write_text(out / "summary.json", res.dump_json(rows))
     atomic_write_text(out / "table.md", markdown_table(rows))
@@ -427,6 +427,8 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         "config": plan.config_path, "system": system, "seeds": study.seed_list,
         "variants": [{"name": v.name, "overrides": v.overrides, "baseline": v.baseline,
                       "claim": v.claim} for v in study.variants],
+        "comparisons": [{"variant": c.variant, "against": c.against, "label": c.label}
+                        for c in study.comparisons],
         "criterion": {"metric": study.criterion.metric, "threshold": study.criterion.threshold},
         "written": time.strftime("%Y-%m-%dT%H:%M:%S"), "argv": sys.argv}))
     if plots and rows:

@@ -14,6 +14,8 @@ runner sets ``rl.seed`` itself (seeds ``first_seed … first_seed + seeds − 1`
         - {name: sac-none-g0.99, overrides: {rl.shaping: none, rl.gamma: 0.99}}
         - {name: sac-dclf-g0.9, overrides: {rl.shaping: dclf, rl.gamma: 0.9},
            baseline: sac-none-g0.9}
+      comparisons:
+        - {variant: sac-dclf-g0.9, against: sac-none-g0.99, label: paper pair}
 
 Kept free of heavy imports so that configs load fast.
 """
@@ -103,6 +105,23 @@ class VariantSettings:
 
 
 @dataclass
+class ComparisonSettings:
+    """A comparison of two variants declared by the study (an entry of ``study.comparisons``),
+    reported beside each variant's same-discount one (its ``baseline``): e.g. the paper's pair
+    (shaped at its discount against the baseline at another) or the headline pair.
+
+    Attributes:
+        variant: the variant compared (usually a shaped one).
+        against: the variant it is compared with (usually a baseline).
+        label: what the comparison is, in a few words (shown in the table).
+    """
+
+    variant: str
+    against: str
+    label: Optional[str] = None
+
+
+@dataclass
 class StudySettings:
     """A study (the ``study:`` section): variants × seeds, criterion, where results go.
 
@@ -119,6 +138,8 @@ class StudySettings:
         backend: ``"local"`` (process pool) or ``"ray"`` (one Ray task per run).
         cpus_per_run: CPUs each Ray task asks for.
         bootstrap_reps: bootstrap replications of the confidence intervals.
+        comparisons: pairs compared besides each variant and its ``baseline``
+            (:class:`ComparisonSettings`).
     """
 
     variants: list[VariantSettings] = field(default_factory=list)
@@ -132,6 +153,7 @@ class StudySettings:
     backend: Literal["local", "ray"] = "local"
     cpus_per_run: float = 1.0
     bootstrap_reps: int = 2000
+    comparisons: list[ComparisonSettings] = field(default_factory=list)
 
     def validate(self) -> "StudySettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
@@ -145,6 +167,13 @@ class StudySettings:
             if v.baseline is not None and (v.baseline not in names or v.baseline == v.name):
                 raise ValueError(f"variants[{i}].baseline: {v.baseline!r} is not another variant; "
                                  f"allowed: {', '.join(n for n in names if n != v.name)}")
+        for i, c in enumerate(self.comparisons):
+            for key in ("variant", "against"):
+                if getattr(c, key) not in names:
+                    raise ValueError(f"comparisons[{i}].{key}: {getattr(c, key)!r} is not a "
+                                     f"variant; allowed: {', '.join(names)}")
+            if c.variant == c.against:
+                raise ValueError(f"comparisons[{i}]: variant and against are both {c.variant!r}")
         check_integer(self, "seeds", 1)
         check_integer(self, "first_seed", 0)
         check_integer(self, "workers", 1, allow_none=True)

@@ -79,6 +79,28 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float], reps: int
     return float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0])
 
 
+def iqm_ratio_interval(x: Sequence[float], y: Sequence[float], reps: int = 2000, seed: int = 0
+                       ) -> tuple[Optional[float], Optional[float], Optional[float]]:
+    """``(IQM(x) / IQM(y), lower, upper)``: the ratio of the two samples' IQMs with a 95% bootstrap
+    interval (runs of X and of Y resampled independently); None where IQM(y) is 0."""
+    library, metrics = _rly()
+    a = np.asarray(x, dtype=float).reshape(-1, 1)
+    b = np.asarray(y, dtype=float).reshape(-1, 1)
+    if a.size == 0 or b.size == 0:
+        raise ValueError("iqm_ratio_interval needs runs on both sides")
+    if float(metrics.aggregate_iqm(b)) == 0.0:
+        return None, None, None
+
+    def ratio(s, t):
+        d = metrics.aggregate_iqm(t)
+        return np.array([metrics.aggregate_iqm(s) / d if d else np.nan])
+
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates({"r": [a, b]}, ratio, reps=reps,
+                                                   confidence_interval_size=CI_SIZE)
+    return float(point["r"][0]), float(ci["r"][0, 0]), float(ci["r"][1, 0])
+
+
 def curve_interval(curves: np.ndarray, reps: int = 2000, seed: int = 0
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """IQM over runs at every point of ``curves`` ``(runs, T)`` and its 95% bootstrap band:

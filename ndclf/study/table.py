@@ -5,15 +5,23 @@ and seconds of data), steps-to-criterion IQM [95% CI], episodes and seconds of d
 (IQM), seeds that never met the criterion, final success / return (IQM over seeds), wall time
 (mean per run), the paper's claim, the command that regenerates the row. An IQM marked "≥"
 includes seeds that never met the criterion (counted at the budget), so it is a lower bound.
+
+Below it, the comparisons (``row["stats"]["comparisons"]``: each shaped variant against its
+same-discount baseline, and the study's declared pairs), columns :data:`COMPARISON_HEADER`.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Optional
 
 HEADER = ("system", "algorithm", "variant", "discount", "β", "seeds", "budget",
           "steps to criterion, IQM [95% CI]", "episodes / s of data to criterion (IQM)",
           "never met", "final success / return (IQM)", "wall time / run", "paper", "command")
+
+
+COMPARISON_HEADER = ("variant", "against", "comparison", "steps-to-criterion IQM ratio [95% CI]",
+                     "P(fewer steps) [95% CI]", "P(higher final metric) [95% CI]")
 
 
 def _num(x: Optional[float], fmt: str = "{:.3g}") -> str:
@@ -47,8 +55,37 @@ def row_cells(row: dict) -> list[str]:
             row.get("claim") or "", f"`{row['command']}`"]
 
 
+def _p(d: dict) -> str:
+    return f"{d['point']:.2f} [{d['ci'][0]:.2f}, {d['ci'][1]:.2f}]"
+
+
+def comparison_cells(c: dict) -> list[str]:
+    """The cells of one comparison (``ndclf.study.results.compare``, with its ``label``)."""
+    r, (lo, hi) = c["steps_ratio_iqm"], c["steps_ratio_iqm_ci"]
+    ratio = "–" if r is None else f"{'≈ ' if c['censored'] else ''}{r:.2f}×"
+    if r is not None and lo is not None:
+        ratio += f" [{lo:.2f}, {hi:.2f}]"
+    return [c["variant"], c["against"], c.get("label") or "", ratio,
+            _p(c["prob_fewer_steps_to_criterion"]), _p(c["prob_improvement_final_metric"])]
+
+
+def comparison_table(rows: list[dict]) -> str:
+    """The Markdown table of every comparison held by ``rows`` (empty string if none)."""
+    comps = [c for r in rows for c in r.get("stats", {}).get("comparisons", [])]
+    if not comps:
+        return ""
+    lines = ["| " + " | ".join(COMPARISON_HEADER) + " |", "|" + "---|" * len(COMPARISON_HEADER)]
+    lines += ["| " + " | ".join(x.replace("|", "\\|") for x in comparison_cells(c)) + " |"
+              for c in comps]
+    lines += ["", "Ratio below 1: the variant met the criterion in fewer env steps (IQM over "
+                  "seeds); \"≈\": seeds that never met it counted at the budget. P: probability "
+                  "that a run of the variant beats a run of the other (0.5: no difference)."]
+    return "\n".join(lines) + "\n"
+
+
 def markdown_table(rows: list[dict]) -> str:
-    """A Markdown table of ``rows`` (columns :data:`HEADER`) and a line on the criterion."""
+    """A Markdown table of ``rows`` (columns :data:`HEADER`), a line on the criterion and the
+    comparison table (:func:`comparison_table`)."""
     lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row_cells(r)) + " |"
               for r in rows]
@@ -57,4 +94,22 @@ def markdown_table(rows: list[dict]) -> str:
         lines += ["", f"Criterion: {c['metric']} ≥ {c['threshold']} on the deterministic "
                       f"evaluation (env reward). \"≥\": seeds that never met it counted at the "
                       f"budget, so the IQM is a lower bound."]
-    return "\n".join(lines) + "\n"
+    comps = comparison_table(rows)
+    return "\n".join(lines) + "\n" + ("\n" + comps if comps else "")
+
+
+def markers(system: str) -> tuple[str, str]:
+    """The comment lines that hold a system's table in a Markdown file (:func:`paste_table`)."""
+    return f"<!-- study-table: {system} -->", f"<!-- /study-table: {system} -->"
+
+
+def paste_table(text: str, system: str, table: str) -> str:
+    """``text`` (a Markdown document) with what lies between the system's :func:`markers`
+    replaced by ``table``; ValueError naming the markers if the document lacks them (or has
+    either of them more than once)."""
+    begin, end = markers(system)
+    pattern = re.compile(re.escape(begin) + r"\n.*?" + re.escape(end), re.S)
+    if text.count(begin) != 1 or text.count(end) != 1 or not pattern.search(text):
+        raise ValueError(f"the document needs one {begin!r} line and, below it, one {end!r} "
+                         f"line around the {system} table")
+    return pattern.sub(lambda _: f"{begin}\n{table.rstrip()}\n{end}", text)

@@ -279,6 +279,56 @@ def test_variant_row_steps_to_criterion_with_seeds_that_never_meet_it():
     # steps: 100 and 200 beat the baseline's 300 (censored); 300 ties: (1 + 1 + 0.5) / 3
     assert vs["prob_fewer_steps_to_criterion"]["point"] == pytest.approx(2.5 / 3)
     assert "vs_baseline" not in base["stats"]
+    # steps censored at 300: IQMs (with 3 runs, the means) 200 and 300
+    assert vs["steps_ratio_iqm"] == pytest.approx(200 / 300) and vs["censored"] is True
+    assert [c["label"] for c in row["stats"]["comparisons"]] == ["same discount"]
+
+
+def test_declared_comparisons_are_computed_and_tabled():
+    from ndclf.study.settings import ComparisonSettings
+    from ndclf.study.table import markdown_table
+    crit = CriterionSettings(metric="success_rate", threshold=0.9)
+    fast = res.variant_row("dubins", VariantSettings(name="fast", baseline="slow"),
+                           [_record(s, [1.0, 1.0, 1.0]) for s in range(2)], crit, reps=100)
+    slow = res.variant_row("dubins", VariantSettings(name="slow"),
+                           [_record(s, [0.0, 0.0, 1.0], shaping="none") for s in range(2)],
+                           crit, reps=100)
+    other = res.variant_row("dubins", VariantSettings(name="other"),
+                            [_record(s, [0.0, 1.0, 1.0], shaping="none") for s in range(3)],
+                            crit, reps=100)
+    rows = [slow, fast, other]
+    pairs = [ComparisonSettings("fast", "other", "paper pair"),
+             ComparisonSettings("other", "slow"), ComparisonSettings("fast", "missing")]
+    comps = res.add_comparisons(rows, reps=100, pairs=pairs)
+    assert [(c["variant"], c["against"], c["label"]) for c in comps] == [
+        ("fast", "slow", "same discount"), ("fast", "other", "paper pair"),
+        ("other", "slow", None)]
+    by = {(c["variant"], c["against"]): c for c in comps}
+    # every seed met it: fast at 100 steps, other at 200, slow at 300
+    assert by["fast", "other"]["steps_ratio_iqm"] == pytest.approx(0.5)
+    assert by["fast", "other"]["steps_ratio_iqm_ci"] == pytest.approx([0.5, 0.5])
+    assert by["fast", "slow"]["steps_ratio_iqm"] == pytest.approx(1 / 3)
+    assert by["other", "slow"]["prob_fewer_steps_to_criterion"]["point"] == pytest.approx(1.0)
+    assert by["fast", "other"]["censored"] is False
+    assert fast["stats"]["vs_baseline"]["baseline"] == "slow"
+    assert "vs_baseline" not in other["stats"] and len(other["stats"]["comparisons"]) == 1
+    table = markdown_table(rows)
+    assert "| fast | other | paper pair | 0.50× [0.50, 0.50] | 1.00 [1.00, 1.00] |" in table
+    assert "| other | slow |  | 0.67× [0.67, 0.67] |" in table
+
+
+def test_comparisons_must_name_variants(tmp_path):
+    path = _config(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["study"]["comparisons"] = [{"variant": VARIANTS[1], "against": "nope"}]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"comparisons\[0\]\.against: 'nope' is not a variant; "
+                                          r"allowed: none-g0.99, dclf-g0.9"):
+        plan_study(str(path))
+    data["study"]["comparisons"] = [{"variant": VARIANTS[1], "against": VARIANTS[1]}]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="variant and against are both"):
+        plan_study(str(path))
 
 
 def test_report_only_runs_nothing_and_rewrites_the_summary(local_study, capsys):
@@ -293,6 +343,41 @@ def test_report_only_runs_nothing_and_rewrites_the_summary(local_study, capsys):
     assert not list((root / "runs").rglob("*seed2*"))
     assert not (results_dir / "runs" / VARIANTS[0] / "seed2.json").exists()
     assert "| dubins | SAC |" in capsys.readouterr().out
+
+
+def test_readme_gets_the_table_between_its_markers(local_study, tmp_path, capsys):
+    from ndclf.cli import main
+    root, cfg, _ = local_study
+    readme = tmp_path / "README.md"
+    before, after = "# Results\n\nintro\n", "\nconclusion\n"
+    readme.write_text(before + "<!-- study-table: dubins -->\nold table\n"
+                      "<!-- /study-table: dubins -->" + after)
+    assert main(["study", str(cfg), "--report-only", "--no-plots", "--no-progress",
+                 "--readme", str(readme)]) == 0
+    table = (root / "res" / "dubins" / "table.md").read_text()
+    assert readme.read_text() == (before + "<!-- study-table: dubins -->\n" + table.rstrip()
+                                  + "\n<!-- /study-table: dubins -->" + after)
+    assert "| dclf-g0.9 | none-g0.99 | same discount |" in table
+    # a file without the markers fails before anything runs or is written, naming them
+    readme.write_text("no markers\n")
+    capsys.readouterr()
+    assert main(["study", str(cfg), "--seeds", "3", "--no-plots", "--no-progress",
+                 "--readme", str(readme)]) == 2
+    assert "<!-- study-table: dubins -->" in capsys.readouterr().err
+    assert readme.read_text() == "no markers\n" and not list((root / "runs").rglob("*seed2*"))
+
+
+def test_paste_table_replaces_only_the_marked_block():
+    from ndclf.study.table import paste_table
+    doc = "a\n<!-- study-table: x -->\nold\n<!-- /study-table: x -->\nb\n<!-- study-table: y -->\n" \
+          "keep\n<!-- /study-table: y -->\n"
+    out = paste_table(doc, "x", "| new |\n")
+    assert out == doc.replace("old", "| new |")
+    assert paste_table(out, "x", "| new |\n") == out  # idempotent
+    for bad in ("a\n", doc + "<!-- study-table: x -->\n",
+                "<!-- /study-table: x -->\n<!-- study-table: x -->\n"):
+        with pytest.raises(ValueError, match="study-table: x"):
+            paste_table(bad, "x", "t")
 
 
 def test_report_only_needs_no_W_files(local_study, monkeypatch):

@@ -39,6 +39,21 @@ def test_probability_of_improvement_closed_forms():
                                             reps=200)[0] == pytest.approx(0.125)
 
 
+def test_iqm_ratio_interval_closed_forms():
+    # constant samples: every bootstrap replication gives the same ratio
+    assert stats.iqm_ratio_interval([6.0] * 4, [3.0] * 5, reps=100) == pytest.approx((2, 2, 2))
+    x, y = [1, 2, 3, 4, 5, 6, 7, 8], [10, 10, 20, 20, 30, 30, 40, 40]
+    p, lo, hi = stats.iqm_ratio_interval(x, y, reps=300)
+    assert p == pytest.approx(4.5 / 25.0)               # IQMs (3+4+5+6)/4 and (20+20+30+30)/4
+    assert lo < p < hi
+    # a sample scaled by c: the ratio scales by c, the interval too (same seeded draws)
+    p2, lo2, hi2 = stats.iqm_ratio_interval([3 * v for v in x], y, reps=300)
+    assert (p2, lo2, hi2) == pytest.approx((3 * p, 3 * lo, 3 * hi))
+    assert stats.iqm_ratio_interval(x, [0.0] * 3, reps=50) == (None, None, None)
+    with pytest.raises(ValueError):
+        stats.iqm_ratio_interval([], y)
+
+
 def test_first_reaching_censoring_and_step_resampling():
     evals = [{"frames": 100, "episodes": 2, "success_rate": 0.2},
              {"frames": 200, "episodes": 5, "success_rate": 0.9},
