@@ -42,13 +42,18 @@ def lock_path(run_dir: str | os.PathLike) -> Path:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs. A zombie (it has exited; its parent has not yet reaped it)
+    does not: its lock is stale. The zombie check reads ``/proc`` where there is one."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:  # /proc/<pid>/stat: "pid (comm) state ..."; comm may hold spaces and parentheses
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
 
 
 #: lock files this process holds -> how many nested ``run_lock`` blocks hold each

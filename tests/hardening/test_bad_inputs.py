@@ -206,3 +206,26 @@ def test_a_locked_run_folder_is_refused(tmp_path):
     with run_lock(run):
         assert lock_path(run).read_text().split()[0] == str(os.getpid())
     assert not lock_path(run).exists()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="the zombie check reads /proc")
+def test_a_lock_held_by_a_zombie_is_stale(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    from ndclf.rl.run_folder import _alive, lock_path, run_lock
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        deadline = time.monotonic() + 30
+        while (Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+               and time.monotonic() < deadline):
+            time.sleep(0.05)  # exited but not reaped (no wait() yet): a zombie
+        assert _alive(os.getpid()) and not _alive(child.pid)
+        run = tmp_path / "runs" / "z"
+        lock_path(run).parent.mkdir(parents=True)
+        lock_path(run).write_text(f"{child.pid} host\n")
+        with run_lock(run):  # taken over, not refused
+            assert lock_path(run).read_text().split()[0] == str(os.getpid())
+    finally:
+        child.wait()

@@ -40,15 +40,6 @@ def _long_study(root: Path) -> Path:
     return path
 
 
-def _alive(pid: int) -> bool:
-    if not run_folder._alive(pid):
-        return False
-    try:  # a zombie (exited, not yet reaped by its new parent) counts as ended
-        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return True
-
-
 def _wait(pred, timeout: float) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -73,7 +64,7 @@ def _start(root: Path):
         assert _wait(lambda: first.is_file() and first.read_text().strip(), 120), \
             "the worker never took its run lock"
         pid = int(first.read_text().split()[0])
-        assert pid != driver.pid and _alive(pid)
+        assert pid != driver.pid and run_folder._alive(pid)
     except BaseException:
         driver.kill()
         raise
@@ -93,11 +84,12 @@ def test_signalled_study_stops_its_worker_and_says_how_to_continue(tmp_path, sig
         err = (tmp_path / "err.txt").read_text()
         assert driver.returncode == code, err[-2000:]
         assert f"stopped by {sig.name}" in err and "0 of 2 runs recorded" in err
-        assert _wait(lambda: not _alive(worker), 15), "the worker trains on after the stop"
+        assert _wait(lambda: not run_folder._alive(worker), 15), \
+            "the worker trains on after the stop"
         time.sleep(1.0)
         assert not second_lock.exists(), "a queued run started after the stop"
     finally:
-        if _alive(worker):
+        if run_folder._alive(worker):
             os.kill(worker, signal.SIGKILL)
 
 
@@ -106,8 +98,9 @@ def test_worker_ends_itself_when_its_driver_is_killed(tmp_path):
     driver.kill()  # SIGKILL: no handler runs in the driver
     try:
         driver.wait(timeout=30)
-        assert _wait(lambda: not _alive(worker), 15), "an orphaned worker trains on unrecorded"
+        assert _wait(lambda: not run_folder._alive(worker), 15), \
+            "an orphaned worker trains on unrecorded"
         assert not second_lock.exists()
     finally:
-        if _alive(worker):
+        if run_folder._alive(worker):
             os.kill(worker, signal.SIGKILL)
