@@ -5,6 +5,8 @@
   seeds of the criterion metric at each evaluation, with its stratified bootstrap 95% band, and
   the criterion threshold as a dashed line. Curves on episodes are step functions of each run
   resampled onto a grid covered by every run (episode counts differ between seeds).
+* ``comparisons_<axis>.png``: one panel per comparison of the summary (each shaped variant and
+  its same-discount baseline, and the study's declared pairs), the two variants' curves as above.
 * ``profile.png``: performance profiles of the final criterion metric (fraction of runs whose
   final score exceeds τ, with bootstrap bands).
 """
@@ -69,6 +71,41 @@ def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, thres
     ax.set_title(title)
     ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
+    return _save(plt, fig, path)
+
+
+def plot_comparisons(runs_by_variant: dict[str, list[list[dict]]], pairs: list[dict],
+                     metric: str, threshold: float, axis: str, path: Path, title: str = "",
+                     reps: int = 2000) -> Path:
+    """Write one panel per comparison (``pairs``: dicts with ``variant``, ``against`` and
+    ``label``, as ``ndclf.study.results.add_comparisons`` returns them): the two variants'
+    IQM curves with their 95% bands on ``axis`` and the criterion; returns path."""
+    if not pairs:
+        raise ValueError("plot_comparisons needs at least one comparison")
+    plt = _pyplot()
+    ncols = min(3, len(pairs))
+    nrows = -(-len(pairs) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.3 * nrows), squeeze=False,
+                             sharey=True)
+    bands = {}
+    for k, c in enumerate(pairs):
+        ax = axes[k // ncols][k % ncols]
+        for name, colour in ((c["variant"], "C3"), (c["against"], "C0")):
+            if name not in bands:
+                bands[name] = curve_bands(runs_by_variant[name], metric, axis, reps)
+            x, p, lo, hi = bands[name]
+            ax.plot(x, p, color=colour, label=f"{name} ({len(runs_by_variant[name])} seeds)")
+            ax.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
+        ax.axhline(threshold, color="k", linestyle="--", linewidth=0.8)
+        ax.set_title(c.get("label") or "", fontsize="small")
+        ax.legend(fontsize="x-small", loc="best")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel(AXES[axis], fontsize="small")
+        if k % ncols == 0:
+            ax.set_ylabel(f"{metric} (IQM, 95% CI)", fontsize="small")
+    for k in range(len(pairs), nrows * ncols):
+        axes[k // ncols][k % ncols].set_visible(False)
+    fig.suptitle(title)
     return _save(plt, fig, path)
 
 

@@ -6,7 +6,7 @@ Layout of a system's results folder (``results/<system>/`` by default)::
     runs/<variant>/seed<k>.json   {"variant", "seed", "system", "config" (resolved), "result"}
     summary.json                  a list of rows, one per variant (schema below)
     table.md                      the README table's columns (ndclf.study.table)
-    curves_<axis>.png, profile.png  (ndclf.study.plots)
+    curves_<axis>.png, comparisons_<axis>.png, profile.png  (ndclf.study.plots)
     study.json                    the study's own resolved settings and command line
 
 and ``<results>/../summary.json``: the rows of every system folder beside it, in one list.

@@ -419,7 +419,7 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         rows.append(row)
         curves[v.name] = [r["result"]["evals"] for r in sorted(recs, key=lambda r: r["seed"])]
         finals[v.name] = row["final_metric"]
-    res.add_comparisons(rows, study.bootstrap_reps, study.comparisons)
+    comparisons = res.add_comparisons(rows, study.bootstrap_reps, study.comparisons)
     out = plan.results_dir
     atomic_write_text(out / "summary.json", res.dump_json(rows))
     atomic_write_text(out / "table.md", markdown_table(rows))
@@ -439,6 +439,11 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
                 continue
             pl.plot_curves(curves, m, thr, axis, out / f"curves_{axis}.png",
                            title=f"{system}: {m} vs {pl.AXES[axis]}", reps=study.bootstrap_reps)
+            if comparisons:
+                pl.plot_comparisons(curves, comparisons, m, thr, axis,
+                                    out / f"comparisons_{axis}.png",
+                                    title=f"{system}: comparisons, {m} vs {pl.AXES[axis]}",
+                                    reps=study.bootstrap_reps)
         pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
                         reps=study.bootstrap_reps)
     root = out.resolve().parent

@@ -69,7 +69,8 @@ def _check_outputs(results_dir: Path):
             assert last["episodes"] >= 4 and rec["result"]["episodes"] == last["episodes"]
             assert 0 < rec["result"]["evals"][0]["wall_time"] < last["wall_time"]
     for name in ("curves_frames.png", "curves_episodes.png", "curves_sim_seconds.png",
-                 "profile.png"):
+                 "comparisons_frames.png", "comparisons_episodes.png",
+                 "comparisons_sim_seconds.png", "profile.png"):
         assert (results_dir / name).read_bytes()[:8] == PNG
     rows = json.loads((results_dir / "summary.json").read_text())
     assert [r["variant"] for r in rows] == list(VARIANTS)
