@@ -260,7 +260,7 @@ study:
       rl.sac.alpha: 0.05
     baseline: null
     claim: null
-  seeds: 10
+  seeds: 5
   first_seed: 0
   criterion:
     metric: success_rate
@@ -272,10 +272,11 @@ study:
   - rl.eval_every=1000
   results_dir: null
   log_dir: null
-  workers: 2
+  workers: 1
   backend: local
   cpus_per_run: 1.0
   bootstrap_reps: 2000
+  comparisons: []
 reach:
   subsystems: true
   full: true
