@@ -45,6 +45,10 @@ def curve_bands(curves: list[list[dict]], metric: str, axis: str, reps: int = 20
     return grid, point, lo, hi
 
 
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
 def _save(plt, fig, path) -> Path:
     """Lay out, write atomically (a temporary PNG renamed into place) and close a figure."""
     fig.tight_layout()
@@ -63,7 +67,7 @@ def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, thres
     for i, (name, curves) in enumerate(runs_by_variant.items()):
         x, p, lo, hi = curve_bands(curves, metric, axis, reps)
         (line,) = ax.plot(x, p, linestyle=styles[(i // 10) % len(styles)],
-                          label=f"{name} ({len(curves)} seeds)")
+                          label=f"{name} ({_seeds(len(curves))})")
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.axhline(threshold, color="k", linestyle="--", linewidth=0.8, label="criterion")
     ax.set_xlabel(AXES[axis])
@@ -94,7 +98,7 @@ def plot_comparisons(runs_by_variant: dict[str, list[list[dict]]], pairs: list[d
             if name not in bands:
                 bands[name] = curve_bands(runs_by_variant[name], metric, axis, reps)
             x, p, lo, hi = bands[name]
-            ax.plot(x, p, color=colour, label=f"{name} ({len(runs_by_variant[name])} seeds)")
+            ax.plot(x, p, color=colour, label=f"{name} ({_seeds(len(runs_by_variant[name]))})")
             ax.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
         ax.axhline(threshold, color="k", linestyle="--", linewidth=0.8)
         ax.set_title(c.get("label") or "", fontsize="small")
