@@ -105,6 +105,7 @@ def plot_comparisons(runs_by_variant: dict[str, list[list[dict]]], pairs: list[d
         ax.legend(fontsize="x-small", loc="best")
         ax.grid(alpha=0.3)
         ax.set_xlabel(AXES[axis], fontsize="small")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))  # no 5-digit labels
         if k % ncols == 0:
             ax.set_ylabel(f"{metric} (IQM, 95% CI)", fontsize="small")
     for k in range(len(pairs), nrows * ncols):

@@ -225,6 +225,13 @@ study:
   backend: local
   cpus_per_run: 1.0
   bootstrap_reps: 2000
+  comparisons:
+  - variant: sac-dclf-g0.85
+    against: sac-none-g0.97
+    label: paper pair
+  - variant: ppo-dclf-g0.85
+    against: ppo-none-g0.95
+    label: paper pair
 reach:
   subsystems: false
   full: false
