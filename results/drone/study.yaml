@@ -209,7 +209,7 @@ study:
       rl.gamma: 0.95
     baseline: ppo-none-g0.95
     claim: null
-  seeds: 2
+  seeds: 3
   first_seed: 0
   criterion:
     metric: success_rate
