@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -45,6 +46,13 @@ def curve_bands(curves: list[list[dict]], metric: str, axis: str, reps: int = 20
     return grid, point, lo, hi
 
 
+def variant_bands(runs_by_variant: dict[str, list[list[dict]]], metric: str, axis: str,
+                  reps: int = 2000) -> dict[str, tuple]:
+    """:func:`curve_bands` of every variant: ``{name: (x, iqm, lower, upper)}``."""
+    return {name: curve_bands(curves, metric, axis, reps)
+            for name, curves in runs_by_variant.items()}
+
+
 def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
 
@@ -59,13 +67,16 @@ def _save(plt, fig, path) -> Path:
 
 
 def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, threshold: float,
-                axis: str, path: Path, title: str = "", reps: int = 2000) -> Path:
-    """Write the learning-curve figure for one axis (see the module docstring); returns path."""
+                axis: str, path: Path, title: str = "", reps: int = 2000,
+                bands: Optional[dict] = None) -> Path:
+    """Write the learning-curve figure for one axis (see the module docstring); returns path.
+    ``bands``: :func:`variant_bands` of these runs when already computed."""
     plt = _pyplot()
+    bands = bands or variant_bands(runs_by_variant, metric, axis, reps)
     fig, ax = plt.subplots(figsize=(7.2, 4.8))
     styles = ("-", "--", ":", "-.")  # past the 10 default colours, lines differ in style
     for i, (name, curves) in enumerate(runs_by_variant.items()):
-        x, p, lo, hi = curve_bands(curves, metric, axis, reps)
+        x, p, lo, hi = bands[name]
         (line,) = ax.plot(x, p, linestyle=styles[(i // 10) % len(styles)],
                           label=f"{name} ({_seeds(len(curves))})")
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
@@ -80,18 +91,19 @@ def plot_curves(runs_by_variant: dict[str, list[list[dict]]], metric: str, thres
 
 def plot_comparisons(runs_by_variant: dict[str, list[list[dict]]], pairs: list[dict],
                      metric: str, threshold: float, axis: str, path: Path, title: str = "",
-                     reps: int = 2000) -> Path:
+                     reps: int = 2000, bands: Optional[dict] = None) -> Path:
     """Write one panel per comparison (``pairs``: dicts with ``variant``, ``against`` and
     ``label``, as ``ndclf.study.results.add_comparisons`` returns them): the two variants'
-    IQM curves with their 95% bands on ``axis`` and the criterion; returns path."""
+    IQM curves with their 95% bands on ``axis`` and the criterion; returns path. ``bands``:
+    :func:`variant_bands` of these runs when already computed."""
     if not pairs:
         raise ValueError("plot_comparisons needs at least one comparison")
     plt = _pyplot()
+    bands = dict(bands or {})
     ncols = min(3, len(pairs))
     nrows = -(-len(pairs) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.3 * nrows), squeeze=False,
                              sharey=True)
-    bands = {}
     for k, c in enumerate(pairs):
         ax = axes[k // ncols][k % ncols]
         for name, colour in ((c["variant"], "C3"), (c["against"], "C0")):

@@ -20,7 +20,8 @@ never met), ``final_success_rate`` and ``final_return`` (one per seed), and besi
 ``budget_sim_seconds``, ``overrides``, ``baseline``, ``claim``, ``command`` and ``stats``
 (IQM and bootstrap 95% intervals; steps of seeds that never met the criterion counted at the
 budget, so an IQM that includes one is a lower bound; probability of improvement over the
-baseline and over the variants of the study's ``comparisons``, ratio of steps IQMs). A row is written only for variants with at least one finished run.
+baseline and over the variants of the study's ``comparisons``, ratio of steps IQMs). A row is
+written only for variants with at least one finished run.
 """
 
 from __future__ import annotations
@@ -232,15 +233,15 @@ def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
     its ``label`` (``"same discount"`` for the baseline's), is listed in
     ``row["stats"]["comparisons"]``."""
     by_name = {r["variant"]: r for r in rows}
-    todo = [(r["variant"], r.get("baseline"), "same discount") for r in rows]
-    todo += [(p.variant, p.against, p.label) for p in pairs]
+    todo = [(r["variant"], r.get("baseline"), "same discount", True) for r in rows]
+    todo += [(p.variant, p.against, p.label, False) for p in pairs]
     out = []
-    for name, against, label in todo:
+    for name, against, label, is_baseline in todo:
         r, b = by_name.get(name), by_name.get(against)
         if r is None or b is None:
             continue
         c = compare(r, b, reps)
-        if label == "same discount" and against == r.get("baseline"):
+        if is_baseline:
             r["stats"]["vs_baseline"] = {"baseline": against,
                                          **{k: v for k, v in c.items()
                                             if k not in ("variant", "against")}}
@@ -248,10 +249,6 @@ def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
         r["stats"].setdefault("comparisons", []).append(c)
         out.append(c)
     return out
-
-
-def _ratio(a: float, b: float) -> Optional[float]:
-    return None if not b else a / b
 
 
 def aggregate(root: Path) -> list[dict]:

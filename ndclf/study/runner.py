@@ -437,13 +437,14 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         for axis in pl.AXES:
             if axis == "sim_seconds" and any(r.get("budget_sim_seconds") is None for r in rows):
                 continue
+            bands = pl.variant_bands(curves, m, axis, study.bootstrap_reps)
             pl.plot_curves(curves, m, thr, axis, out / f"curves_{axis}.png",
-                           title=f"{system}: {m} vs {pl.AXES[axis]}", reps=study.bootstrap_reps)
+                           title=f"{system}: {m} vs {pl.AXES[axis]}", bands=bands)
             if comparisons:
                 pl.plot_comparisons(curves, comparisons, m, thr, axis,
                                     out / f"comparisons_{axis}.png",
                                     title=f"{system}: comparisons, {m} vs {pl.AXES[axis]}",
-                                    reps=study.bootstrap_reps)
+                                    bands=bands)
         pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
                         reps=study.bootstrap_reps)
     root = out.resolve().parent

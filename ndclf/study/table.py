@@ -55,6 +55,13 @@ def row_cells(row: dict) -> list[str]:
             row.get("claim") or "", f"`{row['command']}`"]
 
 
+def _markdown_rows(header, cells: list[list[str]]) -> list[str]:
+    """The lines of a Markdown table: header, rule, one line per row of cells ('|' escaped)."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(x.replace("|", "\\|") for x in row) + " |"
+                    for row in cells]
+
+
 def _p(d: dict) -> str:
     return f"{d['point']:.2f} [{d['ci'][0]:.2f}, {d['ci'][1]:.2f}]"
 
@@ -74,9 +81,7 @@ def comparison_table(rows: list[dict]) -> str:
     comps = [c for r in rows for c in r.get("stats", {}).get("comparisons", [])]
     if not comps:
         return ""
-    lines = ["| " + " | ".join(COMPARISON_HEADER) + " |", "|" + "---|" * len(COMPARISON_HEADER)]
-    lines += ["| " + " | ".join(x.replace("|", "\\|") for x in comparison_cells(c)) + " |"
-              for c in comps]
+    lines = _markdown_rows(COMPARISON_HEADER, [comparison_cells(c) for c in comps])
     lines += ["", "Ratio below 1: the variant met the criterion in fewer env steps (IQM over "
                   "seeds); \"≈\": seeds that never met it counted at the budget. P: probability "
                   "that a run of the variant beats a run of the other (0.5: no difference)."]
@@ -86,9 +91,7 @@ def comparison_table(rows: list[dict]) -> str:
 def markdown_table(rows: list[dict]) -> str:
     """A Markdown table of ``rows`` (columns :data:`HEADER`), a line on the criterion and the
     comparison table (:func:`comparison_table`)."""
-    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row_cells(r)) + " |"
-              for r in rows]
+    lines = _markdown_rows(HEADER, [row_cells(r) for r in rows])
     if rows:
         c = rows[0]["criterion"]
         lines += ["", f"Criterion: {c['metric']} ≥ {c['threshold']} on the deterministic "
