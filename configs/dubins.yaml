@@ -91,3 +91,15 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        baseline: sac-none-g0.9}
     - {name: sac-none-g0.9-a0.05, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.9, rl.sac.alpha: 0.05}}
     - {name: sac-none-g0.99-a0.05, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99, rl.sac.alpha: 0.05}}
+    # Issue 22 diagnosis, 3 seeds each: the shaping form, the discount and β unconfounded. The
+    # paper's DCLF at β = 50 in the potential form (γ 0.9; r − β(γW(x') − W(x)), no running cost)
+    # and in the difference form at γ 0.99 (running cost β(1 − γ)/γ·W ≈ 0.5·W instead of 5.6·W);
+    # the decomposed reach potential likewise (potential form at 0.9, difference form at 0.99).
+    - {name: sac-dclf-g0.9-pot, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.9,
+       rl.shaping_mode: potential}, baseline: sac-none-g0.9}
+    - {name: sac-dclf-g0.99, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.99},
+       baseline: sac-none-g0.99}
+    - {name: sac-reach-g0.9-pot, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.9,
+       rl.shaping_mode: potential}, baseline: sac-none-g0.9}
+    - {name: sac-reach-g0.99, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.99},
+       baseline: sac-none-g0.99}
