@@ -29,6 +29,8 @@ Tensor = torch.Tensor
 #: the entries of a transition the SAC replay buffer stores (TorchRL layout)
 REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
                ("next", "terminated"))
+#: stored besides with a β schedule: the reward is rebuilt as env_reward + s(t)·shaping
+SCHEDULE_KEYS = (("next", "env_reward"), ("next", "shaping"))
 #: eval env seed = ``rl.seed + EVAL_SEED_OFFSET (+ round)``: evaluation starts differ from training's
 EVAL_SEED_OFFSET = 1_000_003
 #: where ``RewardSum`` writes the running episode return of the env's own reward
@@ -101,8 +103,12 @@ class Learner:
     (default: one per collected frame). PPO: the epochs of one update on the collected batch.
     """
 
-    def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int):
+    def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int, guide=None):
         self.rl = rl
+        self.scheduled = rl.beta_schedule.kind != "constant"
+        self.guide = guide
+        self.replay_keys = REPLAY_KEYS + (SCHEDULE_KEYS if self.scheduled else ())
+        self._policy = None
         if rl.algo == "sac":
             from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 
@@ -123,24 +129,56 @@ class Learner:
         if self.buffer is None:
             return self.agent.policy
         from tensordict.nn import TensorDictModule
+        if self.guide is not None:
+            from ndclf.rl.guide import GUIDE_IN_KEYS, GuidedPolicy
+            controller, action_fn, step_key = self.guide
+            self._policy = GuidedPolicy(self.agent, controller, action_fn, self.rl.explore,
+                                        self.rl.sac.init_random_frames, self.rl.seed)
+            keys = list(GUIDE_IN_KEYS) if step_key else list(GUIDE_IN_KEYS[:2])
+            return TensorDictModule(self._policy, in_keys=keys, out_keys=["action"])
         return TensorDictModule(_ExplorePolicy(self.agent), in_keys=["observation"],
                                 out_keys=["action"])
 
+    def set_frames(self, frames: int) -> None:
+        """Tell the guided policy (if any) how many frames have been collected."""
+        if self._policy is not None:
+            self._policy.frames = frames
+
     def random_frames_left(self, frames: int) -> int:
-        """Uniform random-action frames still to collect at ``frames`` (SAC warm-up; PPO 0)."""
-        return 0 if self.buffer is None else max(0, self.rl.sac.init_random_frames - frames)
+        """Uniform random-action frames still to collect at ``frames`` (SAC warm-up; PPO 0; 0
+        with a guide, which acts during the warm-up instead)."""
+        if self.buffer is None or self.guide is not None:
+            return 0
+        return max(0, self.rl.sac.init_random_frames - frames)
+
+    def beta_factor(self, frames: int) -> float:
+        """s(t) of ``rl.beta_schedule`` at ``frames``."""
+        return self.rl.beta_schedule.factor(frames)
+
+    def _rescaled(self, batch: TensorDictBase, frames: int) -> TensorDictBase:
+        """The batch with ``("next", "reward")`` = env_reward + s(t)·shaping (a β schedule)."""
+        nxt = batch.get("next")
+        reward = nxt.get("env_reward") + nxt.get("shaping") * self.beta_factor(frames)
+        batch.set(("next", "reward"), reward)
+        return batch
 
     def update(self, batch: TensorDictBase, frames: int) -> tuple[list, int]:
         """Learn from one collected batch (``frames``: the count after it). Returns the losses of
         each logged step (TensorDicts/dicts of detached scalars) and the gradient updates made."""
         if self.buffer is None:
+            if self.scheduled:
+                batch = self._rescaled(batch, frames)
             out = self.agent.update(batch)
             return [out], int(out.pop("num_updates"))
-        self.buffer.extend(batch.reshape(-1).select(*REPLAY_KEYS))
+        self.buffer.extend(batch.reshape(-1).select(*self.replay_keys))
         if frames < self.rl.sac.init_random_frames:
             return [], 0
-        outs = [self.agent.update(self.buffer.sample())  # REPLAY_KEYS, TorchRL layout
-                for _ in range(self.updates_per_batch)]
+        if self.scheduled:
+            outs = [self.agent.update(self._rescaled(self.buffer.sample(), frames))
+                    for _ in range(self.updates_per_batch)]
+        else:
+            outs = [self.agent.update(self.buffer.sample())  # REPLAY_KEYS, TorchRL layout
+                    for _ in range(self.updates_per_batch)]
         return outs, self.updates_per_batch
 
     def state(self) -> tuple[dict, Optional[dict]]:

@@ -168,6 +168,105 @@ class TerminalWSettings:
         return self
 
 
+SCHEDULES = ("constant", "linear", "exponential")
+GUIDES = ("none", "greedy", "qp")
+
+
+@dataclass
+class BetaScheduleSettings:
+    """How the shaping weight changes over a run (the ``rl.beta_schedule:`` section).
+
+    The shaping term is scaled by s(t) ∈ [0, 1] at frame t (env transitions so far, all envs):
+
+    * ``"constant"`` (default): s = 1 (the term as computed by the env transform);
+    * ``"linear"``: s = max(0, 1 − t / until);
+    * ``"exponential"``: s = 0.01^(t / until) for t < until, then 0 (1% left at ``until``).
+
+    SAC applies s(t) when a minibatch is sampled (the replay buffer keeps the env reward and the
+    unscaled term, so old transitions are re-weighted too); PPO when a batch is used. TensorBoard:
+    ``shaping/beta`` (β·s(t)). Potential-based shaping with a potential that changes over time
+    still leaves the optimum of the env reward in place once s reaches 0.
+
+    Attributes:
+        kind: ``"constant"``, ``"linear"`` or ``"exponential"``.
+        until: frame at which the term reaches 0 (required > 0 unless constant).
+    """
+
+    kind: Literal["constant", "linear", "exponential"] = "constant"
+    until: int = 0
+
+    def validate(self) -> "BetaScheduleSettings":
+        """Check both fields; raise ValueError naming the field and the allowed values."""
+        check_choice(self, "kind", SCHEDULES)
+        check_integer(self, "until", 0)
+        if self.kind != "constant" and self.until < 1:
+            raise ValueError(f"until must be an integer >= 1 (the frame at which the shaping "
+                             f"term reaches 0) for kind {self.kind!r}, got {self.until!r}")
+        return self
+
+    def factor(self, frames: int) -> float:
+        """s(t) at ``frames`` (see the class docstring)."""
+        if self.kind == "constant":
+            return 1.0
+        if frames >= self.until:
+            return 0.0
+        if self.kind == "linear":
+            return 1.0 - frames / self.until
+        return 0.01 ** (frames / self.until)
+
+
+@dataclass
+class ExploreSettings:
+    """Controller-guided exploration (the ``rl.explore:`` section; SAC only).
+
+    With ``guide`` set, the controller of W (:func:`ndclf.control.greedy_control`, the
+    bang-bang minimiser of ∇W·(f + Gu), or the CLF-QP :func:`ndclf.control.clf_qp_control`) acts
+    instead of uniform random actions during ``rl.sac.init_random_frames``, plus Gaussian noise of
+    std ``noise`` in action units ([−1, 1]), clipped; so the replay buffer starts with data that
+    reaches the goal (the guide-policy / jump-start idea). After the warm-up the guide may keep
+    rolling in: it acts for the first h(t) steps of every episode, h decaying linearly from
+    ``handover_steps`` at the end of the warm-up to 0 at frame ``handover_until`` (the learner
+    acts for the rest of each episode). The env reward and the shaping are unchanged: only who
+    chooses the actions that fill the buffer.
+
+    Attributes:
+        guide: ``"none"`` (uniform random warm-up, the default), ``"greedy"`` or ``"qp"``.
+        potential: the W the guide descends, a shaping kind (``"dclf"``, ``"reach"``,
+            ``"reach_full"``, …; None: ``rl.shaping``'s W, which must then not be ``"none"``).
+        noise: std of the Gaussian noise added to the guide's action, in action units (>= 0).
+        handover_steps: h at the end of the warm-up, steps of each episode (0: warm-up only).
+        handover_until: frame at which h reaches 0 (> init_random_frames when handover_steps > 0).
+        qp_gamma: decay rate the CLF-QP asks for, 1/s (None: the CLVFs' smallest γ).
+    """
+
+    guide: Literal["none", "greedy", "qp"] = "none"
+    potential: Optional[str] = None
+    noise: float = 0.3
+    handover_steps: int = 0
+    handover_until: int = 0
+    qp_gamma: Optional[float] = None
+
+    def validate(self) -> "ExploreSettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+        check_choice(self, "guide", GUIDES)
+        if self.potential is not None:
+            check_choice(self, "potential", tuple(s for s in SHAPINGS if s != "none"))
+        check_number(self, "noise", 0.0, finite=True)
+        check_integer(self, "handover_steps", 0)
+        check_integer(self, "handover_until", 0)
+        check_number(self, "qp_gamma", 0.0, allow_none=True, finite=True)
+        return self
+
+    def handover(self, frames: int, warmup: int) -> float:
+        """h(t): steps of each episode the guide acts at ``frames`` (inf during the warm-up)."""
+        if frames < warmup:
+            return math.inf
+        if self.handover_steps == 0 or frames >= self.handover_until:
+            return 0.0
+        span = self.handover_until - warmup
+        return self.handover_steps * (1.0 - (frames - warmup) / span)
+
+
 @dataclass
 class RLSettings:
     """One RL run (the ``rl:`` section).
@@ -194,6 +293,9 @@ class RLSettings:
         clip: clip the shaping term to [−clip, clip] (None: no clipping).
         terminal_W: W(x') on success / failure terminations (:class:`TerminalWSettings`;
             defaults: 0 on success, W(x') on failure; truncation always keeps W(x')).
+        beta_schedule: how the shaping term is scaled over the run
+            (:class:`BetaScheduleSettings`; default constant).
+        explore: controller-guided exploration (:class:`ExploreSettings`; default off).
         gamma: RL discount factor γ_RL (also used by the potential mode).
         seed: seeds torch, numpy, Python and the envs.
         frames: total env transitions of the run (all envs together).
@@ -219,6 +321,8 @@ class RLSettings:
     shaping_mode: Literal["difference", "potential"] = "difference"
     clip: Optional[float] = None
     terminal_W: TerminalWSettings = field(default_factory=TerminalWSettings)
+    beta_schedule: BetaScheduleSettings = field(default_factory=BetaScheduleSettings)
+    explore: ExploreSettings = field(default_factory=ExploreSettings)
     gamma: float = 0.99
     seed: int = 0
     frames: int = 30_000
@@ -268,6 +372,29 @@ class RLSettings:
             self.terminal_W.validate()
         except ValueError as exc:
             raise ValueError(f"terminal_W.{exc}") from None
+        for name, cls in (("beta_schedule", BetaScheduleSettings), ("explore", ExploreSettings)):
+            sub = getattr(self, name)
+            if not isinstance(sub, cls):
+                raise ValueError(f"{name} must be a mapping of {cls.__name__} fields, got {sub!r}")
+            try:
+                sub.validate()
+            except ValueError as exc:
+                raise ValueError(f"{name}.{exc}") from None
+        if self.explore.guide != "none":
+            if self.algo != "sac":
+                raise ValueError(f"explore.guide={self.explore.guide!r} needs algo 'sac' (it fills "
+                                 f"the replay buffer); got algo {self.algo!r}")
+            if self.explore.potential is None and self.shaping == "none":
+                raise ValueError("explore.potential must name the W the guide descends (e.g. "
+                                 "'reach' or 'dclf') when shaping is 'none'")
+            warm = self.sac.init_random_frames if isinstance(self.sac, SACSettings) else 0
+            if self.explore.handover_steps and self.explore.handover_until <= warm:
+                raise ValueError(f"explore.handover_until ({self.explore.handover_until}) must "
+                                 f"exceed sac.init_random_frames ({warm}) when "
+                                 f"explore.handover_steps > 0")
+        if self.beta_schedule.kind != "constant" and self.shaping == "none":
+            raise ValueError(f"beta_schedule.kind={self.beta_schedule.kind!r} needs a shaping "
+                             f"kind other than 'none'")
         if isinstance(self.sac, SACSettings):
             self.sac.validate()
         if isinstance(self.ppo, PPOSettings):

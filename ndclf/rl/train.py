@@ -53,7 +53,7 @@ from ndclf.rl.settings import RLSettings
 Tensor = torch.Tensor
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
 __all__ = ["train", "TrainResult", "preflight", "run_dir_for", "shaping_source",
-           "check_shaping_source", "load_potential", "seed_everything", "default_env_factory",
+           "check_shaping_source", "load_potential", "build_guide", "seed_everything", "default_env_factory",
            "ShapingSourceError", "REPLAY_KEYS", "EVAL_SEED_OFFSET"]
 
 
@@ -198,6 +198,33 @@ def load_potential(cfg) -> Optional[Callable[[Tensor], Tensor]]:
     return ValueGrid.load(Path(cfg.grid_dir) / name)
 
 
+def build_guide(cfg, potential=None):
+    """``(controller, action_fn, has_step_counter)`` of ``rl.explore`` (None when the guide is
+    off): the greedy/QP controller of the W named by ``rl.explore.potential`` (default: the
+    shaping W, ``potential`` when already loaded) on ``cfg.system``'s model."""
+    import dataclasses
+
+    from ndclf.rl.guide import action_of_control, make_guide
+    from ndclf.systems import get_system
+
+    explore = cfg.rl.explore
+    if explore.guide == "none":
+        return None
+    kind = explore.potential or cfg.rl.shaping
+    if potential is None or kind != cfg.rl.shaping:
+        combine = cfg.rl.combine if kind == cfg.rl.shaping else None  # the kind's default
+        sub = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, shaping=kind,
+                                                                combine=combine))
+        potential = load_potential(sub)
+    system = get_system(cfg.system)
+    gamma = explore.qp_gamma
+    if gamma is None:
+        meta = getattr(potential, "metadata", None) or {}
+        gammas = [float(e["gamma"]) for e in meta.get("subsystems", []) if "gamma" in e]
+        gamma = min(gammas) if gammas else float(getattr(cfg.solver, "gamma", 0.2))
+    return make_guide(potential, system, explore.guide, gamma), action_of_control(system), True
+
+
 def seed_everything(seed: int) -> None:
     """Seed torch, numpy and Python's ``random``."""
     torch.manual_seed(seed)
@@ -290,6 +317,15 @@ def _checkpoint(cfg, run: _Counters, learner: Learner, total: int) -> None:
                            "wall_time": run.wall_time()})
 
 
+def _log_mechanisms(writer, learner: Learner, rl: RLSettings, frames: int) -> None:
+    """``shaping/beta`` (β·s(t), with a β schedule) and ``explore/guided_fraction`` (share of
+    the steps since the last flush chosen by the guide)."""
+    if learner.scheduled:
+        writer.add_scalar("shaping/beta", rl.beta * learner.beta_factor(frames), frames)
+    if learner._policy is not None:
+        writer.add_scalar("explore/guided_fraction", learner._policy.guided_fraction(), frames)
+
+
 def _collector(env, learner: Learner, rl: RLSettings, frames: int, remaining: int):
     """TorchRL's ``Collector`` for the ``remaining`` frames (SAC: random actions until
     ``rl.sac.init_random_frames`` frames are in)."""
@@ -344,7 +380,11 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
     # build: envs, agent (+ replay buffer), counters, writer
     env = build_train_env(env_factory, rl, potential)
     eval_env = build_eval_env(env_factory, rl)
-    learner = Learner(rl, env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1])
+    guide = build_guide(cfg, potential)
+    if guide is not None and "episode_step" not in env.observation_spec.keys():
+        guide = guide[:2] + (False,)
+    learner = Learner(rl, env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1],
+                      guide=guide)
     run = _resume(run_dir, learner, env, rl) if resume else _Counters()
     dt_env = step_seconds(cfg.system, env)
     fpb = frames_per_batch(rl)
@@ -353,6 +393,7 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
 
     if run.frames < total:
         collector = _collector(env, learner, rl, run.frames, total - run.frames)
+        learner.set_frames(run.frames)
         log = TrainLog(writer, rl.num_envs, run.frames, run.updates)
         bar = tqdm(total=total, initial=run.frames, disable=not rl.progress, unit="frame",
                    desc=rl.run_name, dynamic_ncols=True)
@@ -365,8 +406,10 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
                 run.updates += n_updates
                 log.add(batch, losses)
                 bar.update(batch.numel())
+                learner.set_frames(run.frames)
                 if log.due(rl, run.frames, run.updates, total):        # log
                     scalars = log.flush(run.frames, run.updates)
+                    _log_mechanisms(writer, learner, rl, run.frames)
                     if "train/episode_return" in scalars:
                         bar.set_postfix(ret=f"{scalars['train/episode_return']:.2f}")
                 if crossed(before, run.frames, rl.eval_every):         # evaluate
