@@ -103,3 +103,14 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        rl.shaping_mode: potential}, baseline: sac-none-g0.9}
     - {name: sac-reach-g0.99, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.99},
        baseline: sac-none-g0.99}
+    # Issue 22 mechanisms (3 seeds each on 0-2, then the best on fresh seeds): controller-guided
+    # exploration, the greedy controller of the decomposed reach W = maxᵢTᵢ (success 1.00 from the
+    # task's starts, results/dubins/control.json) acting, with noise 0.3, for SAC's 1000 warm-up
+    # frames and then for the first h steps of each episode, h decaying from 150 to 0 at 1e4
+    # frames; with and without the reach shaping (β 50), at the baseline's tuned discount 0.99.
+    - {name: sac-reach-g0.99-guide, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.99,
+       rl.explore.guide: greedy, rl.explore.handover_steps: 150,
+       rl.explore.handover_until: 10000}, baseline: sac-none-g0.99}
+    - {name: sac-none-g0.99-guide, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99,
+       rl.explore.guide: greedy, rl.explore.potential: reach, rl.explore.handover_steps: 150,
+       rl.explore.handover_until: 10000}, baseline: sac-none-g0.99}
