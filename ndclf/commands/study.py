@@ -14,6 +14,9 @@ Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``
 plots, ``study.json``) and ``results/summary.json`` (all systems); with ``--readme FILE``, also
 pastes the table into FILE between the lines ``<!-- study-table: <system> -->`` and
 ``<!-- /study-table: <system> -->``. Exit code 1 if a run failed.
+``--seeds K`` sets ``study.seeds``: the number of seeds of every variant that does not name
+its own ``seeds`` (a variant with ``first_seed: 100, seeds: 10`` runs, and reports, seeds
+100 … 109 whatever ``--seeds`` says; one with only ``first_seed`` runs K seeds from there).
 Stopping it (Ctrl-C, SIGTERM, SIGHUP) terminates the running runs' worker processes with it
 (exit code 130 / 143 / 129); a worker whose driver is killed outright ends itself.
 """
@@ -32,7 +35,9 @@ def add_arguments(parser) -> None:
                              "own overrides still win")
     parser.add_argument("--variants", nargs="+", metavar="NAME",
                         help="run only these variants (default: all of study.variants)")
-    parser.add_argument("--seeds", type=int, metavar="K", help="seeds per variant (study.seeds)")
+    parser.add_argument("--seeds", type=int, metavar="K",
+                        help="seeds per variant (study.seeds); a variant that names its own "
+                             "`seeds` keeps them (one with only `first_seed` runs K from there)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="runs at once (default: study.workers, else one per CPU core)")
     parser.add_argument("--backend", choices=("local", "ray"),

@@ -245,7 +245,7 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                      results_dir=results_dir, log_root=log_root)
     cwd = os.getcwd()
     for v in variants:
-        for i, seed in enumerate(study.seed_list):
+        for i, seed in enumerate(study.seeds_of(v)):  # the variant's own seeds, if it names any
             ov = run_overrides(cfg, v, seed, cli_overrides, log_root)
             try:
                 run_cfg = load_config(path, ov)
@@ -401,9 +401,20 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
 
 
 # ---------------------------------------------------------------------------- summary
+def _variant_entry(study, v) -> dict:
+    """A variant as ``study.json`` lists it; ``seeds`` (its seed ids) only for a variant that
+    names its own ``seeds`` or ``first_seed`` (the others run the study's ``seeds``)."""
+    entry = {"name": v.name, "overrides": v.overrides, "baseline": v.baseline, "claim": v.claim}
+    if v.seeds is not None or v.first_seed is not None:
+        entry["seeds"] = study.seeds_of(v)
+    return entry
+
+
 def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
-    """Rows of every variant of the study with finished runs (seeds of the study only), written
-    to ``summary.json``, ``table.md``, the PNG plots and the all-systems ``../summary.json``."""
+    """Rows of every variant of the study with finished runs (each variant's own seeds,
+    :meth:`~ndclf.study.settings.StudySettings.seeds_of`; records of other seeds are left out),
+    written to ``summary.json``, ``table.md``, the PNG plots and the all-systems
+    ``../summary.json``."""
     from ndclf.study.table import markdown_table
 
     study, system = plan.study, res.system_label(plan.cfg)
@@ -411,7 +422,7 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
     for v in study.variants:  # every variant of the study, also those not run this time
         recs = [r for r in (plan.finished.get((v.name, s)) or res.read_run(plan.results_dir,
                                                                            v.name, s)
-                            for s in study.seed_list) if r is not None]
+                            for s in study.seeds_of(v)) if r is not None]
         if not recs:
             continue
         row = res.variant_row(system, v, recs, study.criterion, reps=study.bootstrap_reps,
@@ -425,8 +436,7 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
     atomic_write_text(out / "table.md", markdown_table(rows))
     atomic_write_text(out / "study.json", res.dump_json({
         "config": plan.config_path, "system": system, "seeds": study.seed_list,
-        "variants": [{"name": v.name, "overrides": v.overrides, "baseline": v.baseline,
-                      "claim": v.claim} for v in study.variants],
+        "variants": [_variant_entry(study, v) for v in study.variants],
         "comparisons": [{"variant": c.variant, "against": c.against, "label": c.label}
                         for c in study.comparisons],
         "criterion": {"metric": study.criterion.metric, "threshold": study.criterion.threshold},

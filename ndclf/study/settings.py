@@ -3,7 +3,9 @@
 A study is a set of *variants* times K seeds. A variant is a name and a mapping of config
 overrides (dotted keys, as ``--set`` takes them) applied on top of the experiment config; every
 other setting is shared, so a baseline and a shaped variant differ only in what they name. The
-runner sets ``rl.seed`` itself (seeds ``first_seed … first_seed + seeds − 1``).
+runner sets ``rl.seed`` itself (seeds ``first_seed … first_seed + seeds − 1``; a variant may
+name its own ``seeds`` and ``first_seed``, e.g. headline rows on fresh seeds, which ``--seeds``
+does not change).
 
 .. code-block:: yaml
 
@@ -14,6 +16,8 @@ runner sets ``rl.seed`` itself (seeds ``first_seed … first_seed + seeds − 1`
         - {name: sac-none-g0.99, overrides: {rl.shaping: none, rl.gamma: 0.99}}
         - {name: sac-dclf-g0.9, overrides: {rl.shaping: dclf, rl.gamma: 0.9},
            baseline: sac-none-g0.9}
+        - {name: sac-none-g0.99-fresh, overrides: {rl.shaping: none, rl.gamma: 0.99},
+           first_seed: 100, seeds: 10}
       comparisons:
         - {variant: sac-dclf-g0.9, against: sac-none-g0.99, label: paper pair}
 
@@ -79,12 +83,18 @@ class VariantSettings:
         baseline: name of the variant this one is compared with (probability of improvement);
             None for a baseline.
         claim: the paper's figure for this row, as text (shown beside the measured one).
+        seeds: this variant's own number of seeds (None: ``study.seeds``, which ``--seeds``
+            sets); a variant that names its own is not changed by ``--seeds``.
+        first_seed: this variant's own first seed (None: ``study.first_seed``), e.g. 100 for
+            headline rows on fresh seeds 100 … 109 beside the tuning rows on seeds 0 … 4.
     """
 
     name: str
     overrides: dict = field(default_factory=dict)
     baseline: Optional[str] = None
     claim: Optional[str] = None
+    seeds: Optional[int] = None
+    first_seed: Optional[int] = None
 
     def validate(self) -> "VariantSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
@@ -96,6 +106,8 @@ class VariantSettings:
                     or key in RESERVED_KEYS:
                 raise ValueError(f"overrides: key {key!r} is not allowed (the runner sets "
                                  f"{', '.join(RESERVED_KEYS)} and study.*)")
+        check_integer(self, "seeds", 1, allow_none=True)
+        check_integer(self, "first_seed", 0, allow_none=True)
         return self
 
     def override_list(self) -> list[str]:
@@ -127,7 +139,8 @@ class StudySettings:
 
     Attributes:
         variants: the variants (at least one; see :class:`VariantSettings`).
-        seeds: K, the number of seeds per variant; first_seed: the first one.
+        seeds: K, the number of seeds per variant; first_seed: the first one (a variant's own
+            ``seeds`` / ``first_seed`` win for that variant: :meth:`seeds_of`).
         criterion: the success criterion (:class:`CriterionSettings`).
         overrides: ``key=value`` overrides shared by every run of the study.
         results_dir: where result files go (None: ``results/<system>``).
@@ -187,8 +200,17 @@ class StudySettings:
 
     @property
     def seed_list(self) -> list[int]:
-        """``[first_seed, …, first_seed + seeds − 1]``."""
+        """``[first_seed, …, first_seed + seeds − 1]``: the seeds of a variant that names none
+        of its own (:meth:`seeds_of`)."""
         return list(range(self.first_seed, self.first_seed + self.seeds))
+
+    def seeds_of(self, variant: VariantSettings) -> list[int]:
+        """The seeds of ``variant``: its own ``first_seed`` / ``seeds`` where it names them, the
+        study's otherwise (each independently: a variant with only ``first_seed: 100`` runs
+        ``study.seeds`` seeds from 100)."""
+        first = self.first_seed if variant.first_seed is None else variant.first_seed
+        n = self.seeds if variant.seeds is None else variant.seeds
+        return list(range(first, first + n))
 
     def variant(self, name: str) -> VariantSettings:
         """The variant called ``name`` (KeyError listing the names otherwise)."""

@@ -1,10 +1,11 @@
 """The Markdown results table of a system (``results/<system>/table.md``), from summary rows.
 
-Columns (the README table's): system, algorithm, variant, discount, β, seeds, budget (env steps
-and seconds of data), steps-to-criterion IQM [95% CI], episodes and seconds of data to criterion
-(IQM), seeds that never met the criterion, final success / return (IQM over seeds), wall time
-(mean per run), the paper's claim, the command that regenerates the row. An IQM marked "≥"
-includes seeds that never met the criterion (counted at the budget), so it is a lower bound.
+Columns (the README table's): system, algorithm, variant, discount, β, seeds (with their ids
+when they are not 0 … n − 1), budget (env steps and seconds of data), steps-to-criterion IQM
+[95% CI], episodes and seconds of data to criterion (IQM), seeds that never met the criterion,
+final success / return (IQM over seeds), wall time (mean per run), the paper's claim, the command
+that regenerates the row. An IQM marked "≥" includes seeds that never met the criterion (counted
+at the budget), so it is a lower bound.
 
 Below it, the comparisons (``row["stats"]["comparisons"]``: each shaped variant against its
 same-discount baseline, and the study's declared pairs), columns :data:`COMPARISON_HEADER`.
@@ -34,6 +35,17 @@ def _steps(x: Optional[float]) -> str:
     return f"{x:.0f}" if abs(x) < 1e4 else f"{x:.2e}".replace("e+0", "e").replace("e+", "e")
 
 
+def _seeds(row: dict) -> str:
+    """The seeds cell: the count, and the seed ids when they are not ``0 … n − 1`` (a variant
+    on its own seeds, e.g. ``10 (100–109)``)."""
+    ids, n = row.get("seed_ids"), row["seeds"]
+    if not ids or list(ids) == list(range(n)):
+        return str(n)
+    if list(ids) == list(range(ids[0], ids[0] + n)):
+        return f"{n} ({ids[0]}–{ids[-1]})"
+    return f"{n} ({', '.join(map(str, ids))})"
+
+
 def row_cells(row: dict) -> list[str]:
     """The table cells of one summary row."""
     st = row["stats"]
@@ -45,7 +57,7 @@ def row_cells(row: dict) -> list[str]:
         budget += f" ({row['budget_sim_seconds']:.0f} s)"
     wall = sum(row["wall_time"]) / len(row["wall_time"])
     return [row["system"], row["algo"].upper(), row["variant"], _num(row["gamma"]),
-            _num(row["beta"]), str(row["seeds"]), budget,
+            _num(row["beta"]), _seeds(row), budget,
             f"{ge}{_steps(s['point'])} [{_steps(s['ci'][0])}, {_steps(s['ci'][1])}]",
             f"{_steps(st['episodes_to_criterion_iqm']['point'])} / {_num(secs, '{:.0f}')}",
             f"{row['never_met']}/{row['seeds']}",
