@@ -8,8 +8,9 @@ under ``if TYPE_CHECKING:`` (annotations only, never executed).
 
 Floors, lowest first (a module may import its own floor and those below it, never one above):
 
-0. ``ndclf`` (the root package) and ``ndclf.validation`` (stdlib-only settings checks, used by
-   the settings dataclasses of every floor);
+0. ``ndclf`` (the root package), ``ndclf.validation`` (stdlib-only settings checks, used by
+   the settings dataclasses of every floor), ``ndclf.files``, ``ndclf.figures`` (matplotlib
+   figures as images) and ``ndclf.progress`` (progress bars and plain progress lines);
 1. ``ndclf.systems``; 2. ``ndclf.grid_solver``; 3. ``ndclf.neural``; 4. ``ndclf.control``;
 5. ``ndclf.rl``;
 6. ``ndclf.config``: it is imported (lazily) only by ``study``, ``commands``, ``cli`` and
@@ -32,7 +33,7 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "ndclf"
 
 #: floor of each first component under ``ndclf`` ("" is the root package itself)
 FLOORS = {
-    "": 0, "validation": 0, "files": 0,
+    "": 0, "validation": 0, "files": 0, "figures": 0, "progress": 0,
     "systems": 1,
     "grid_solver": 2,
     "neural": 3,

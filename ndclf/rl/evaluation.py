@@ -16,11 +16,19 @@ steps of finished copies are ignored. Metrics, all over the N episodes:
 * ``final_distance``: mean distance to the goal at the episode's last state (the env's
   ``distance`` key when present, else the Euclidean norm of ``state``), in the state's units;
 * ``episode_length``: mean number of steps.
+
+Inside ``with record_episodes() as episodes:`` every :func:`evaluate` call also appends the
+states its episodes visited to ``episodes`` (one :class:`EpisodeBatch` per call), for pictures of
+the evaluation (:mod:`ndclf.rl.tensorboard`). Recording reads the ``"state"`` the env writes
+anyway and draws no random numbers: the metrics are the same bit for bit with or without it.
 """
 
 from __future__ import annotations
 
-from typing import Callable, Union
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass
+from typing import Callable, Iterator, Optional, Union
 
 import torch
 from tensordict import TensorDictBase
@@ -31,6 +39,43 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 Tensor = torch.Tensor
 METRICS = ("mean_return", "success_rate", "failure_rate", "timeout_rate", "final_distance",
            "episode_length")
+
+
+@dataclass
+class EpisodeBatch:
+    """The episodes of one :func:`evaluate` call, as recorded by :func:`record_episodes`.
+
+    Attributes:
+        states: ``(T + 1, N, n)`` float32, the state at the reset and after each of the T steps
+            run (rows after an episode's end repeat whatever the env wrote; use ``lengths``).
+        lengths: ``(N,)`` int64, steps of each episode (its states are ``states[:length + 1, i]``).
+        success, failure: ``(N,)`` bool, how each episode ended (neither: timeout).
+    """
+
+    states: Tensor
+    lengths: Tensor
+    success: Tensor
+    failure: Tensor
+
+    def episodes(self) -> list[Tensor]:
+        """Each episode's states, ``(length + 1, n)``, in env order."""
+        return [self.states[: int(k) + 1, i] for i, k in enumerate(self.lengths)]
+
+
+_RECORDING: ContextVar[Optional[list]] = ContextVar("ndclf_eval_recording", default=None)
+
+
+@contextmanager
+def record_episodes(enabled: bool = True) -> Iterator[list]:
+    """Collect an :class:`EpisodeBatch` from every :func:`evaluate` call inside the block into
+    the yielded list (``enabled=False``: record nothing, the list stays empty). Envs that write
+    no ``"state"`` are not recorded."""
+    episodes: list = []
+    token = _RECORDING.set(episodes if enabled else None)
+    try:
+        yield episodes
+    finally:
+        _RECORDING.reset(token)
 
 
 def _distance(td: TensorDictBase) -> Tensor:
@@ -65,6 +110,10 @@ def evaluate(env: EnvBase, act: Union[Callable[[Tensor], Tensor], TensorDictModu
         success = torch.zeros(n, dtype=torch.bool)
         failure = torch.zeros(n, dtype=torch.bool)
         final = _distance(td).clone()
+        record = _RECORDING.get()
+        if record is not None and "state" not in td.keys():
+            record = None
+        visited = [] if record is None else [td.get("state").reshape(n, -1).float().clone()]
         for _ in range(max_steps):
             if isinstance(act, TensorDictModuleBase):
                 td = act(td)
@@ -81,11 +130,16 @@ def evaluate(env: EnvBase, act: Union[Callable[[Tensor], Tensor], TensorDictModu
             success |= succ
             failure |= term & ~succ
             final = torch.where(running, _distance(nxt).float(), final)
+            if record is not None:
+                visited.append(nxt.get("state").reshape(n, -1).float().clone())
             running &= ~ends
             if not running.any():
                 break
             td = step_mdp(td)
     timeout = ~(success | failure)
+    if record is not None:
+        record.append(EpisodeBatch(torch.stack(visited).cpu(), length.cpu(), success.cpu(),
+                                   failure.cpu()))
     # rates as exact fractions k/n in double precision (a float32 mean gives 18/20 = 0.8999999762,
     # which fails a ">= 0.9" criterion)
     return {"mean_return": float(ret.mean()), "success_rate": int(success.sum()) / n,

@@ -24,6 +24,7 @@ from torch import nn
 from ndclf.rl.checkpoint import replay_buffer_state, restore_replay_buffer
 from ndclf.rl.evaluation import evaluate
 from ndclf.rl.settings import RLSettings
+from ndclf.rl.tensorboard import BatchHistograms
 
 Tensor = torch.Tensor
 #: the entries of a transition the SAC replay buffer stores (TorchRL layout)
@@ -279,6 +280,7 @@ class TrainLog:
         self.writer = writer
         self.clock = clock or time.perf_counter
         self.stats = EpisodeStats(num_envs)
+        self.histograms = BatchHistograms()  # hist/* (ndclf.rl.tensorboard)
         self.loss_sums: dict[str, Tensor] = {}
         self.loss_count = 0
         self.last_t, self.last_frames, self.last_updates = self.clock(), frames, updates
@@ -286,6 +288,7 @@ class TrainLog:
     def add(self, batch: TensorDictBase, losses: list) -> None:
         """Add a collected batch and the losses of the updates made on it."""
         self.stats.add_batch(batch)
+        self.histograms.add(batch)
         for out in losses:
             for k, v in out.items():
                 self.loss_sums[k] = self.loss_sums[k] + v if k in self.loss_sums else v
@@ -306,6 +309,7 @@ class TrainLog:
         scalars["perf/updates_per_s"] = (updates - self.last_updates) / dt
         for k, v in scalars.items():
             self.writer.add_scalar(k, v, frames)
+        self.histograms.write(self.writer, frames)
         self.stats.reset()
         self.loss_sums, self.loss_count = {}, 0
         self.last_t, self.last_frames, self.last_updates = now, frames, updates

@@ -26,7 +26,8 @@ import yaml
 
 #: fields that may differ on resume (path in the resolved config, or a section's one-element
 #: prefix -> rule); the ``study:`` section only plans runs (a study's overrides land in ``rl``)
-RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any", ("study",): "any"}
+RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any", ("rl", "tb_images"): "any",
+             ("study",): "any"}
 #: files whose presence marks a run that trained
 RUN_MARKERS = ("checkpoint.pt", "result.json")
 

@@ -307,7 +307,9 @@ class RLSettings:
         log_dir: TensorBoard root; runs go to ``<log_dir>/<experiment>/<run_name>``
             (``<algo>-<shaping>-seed<k>``, the combination appended when not the default).
         device: torch device string.
-        progress: show a tqdm progress bar.
+        progress: show progress (a tqdm bar on a terminal, plain lines every 5% otherwise).
+        tb_images: draw the evaluation trajectories over W in TensorBoard at every evaluation
+            (``eval/trajectories``, :mod:`ndclf.rl.tensorboard`).
         env: settings passed to ``ndclf.rl.envs.make_env`` (the env's own settings dataclass
             fields, as a mapping).
         sac, ppo: algorithm settings.
@@ -334,6 +336,7 @@ class RLSettings:
     log_dir: str = "runs"
     device: str = "cpu"
     progress: bool = True
+    tb_images: bool = True
     env: dict = field(default_factory=dict)
     sac: SACSettings = field(default_factory=SACSettings)
     ppo: PPOSettings = field(default_factory=PPOSettings)
@@ -363,6 +366,7 @@ class RLSettings:
             raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
                              f"got {self.device!r}")
         check_flag(self, "progress")
+        check_flag(self, "tb_images")
         if not isinstance(self.env, dict):
             raise ValueError(f"env must be a mapping of env settings, got {self.env!r}")
         if not isinstance(self.terminal_W, TerminalWSettings):

@@ -44,11 +44,13 @@ import numpy as np
 import torch
 
 from ndclf.rl.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint, set_rng_state
+from ndclf.rl.evaluation import record_episodes
 from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
                            build_train_env, crossed, evaluate_agent, frames_per_batch)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
 from ndclf.rl.run_folder import run_lock
 from ndclf.rl.settings import RLSettings
+from ndclf.rl.tensorboard import attach as attach_board, log_evaluation
 
 Tensor = torch.Tensor
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
@@ -297,13 +299,15 @@ def _evaluate(cfg, run: _Counters, learner: Learner, eval_env, writer, total: in
               dt_env: Optional[float]) -> dict:
     """Evaluate the agent at ``run.frames``: TensorBoard ``eval/*``, a row of ``evals.csv`` and
     ``result.json`` rewritten; sets and returns ``run.final_eval``."""
-    metrics = evaluate_agent(learner.agent, eval_env, cfg.rl)
+    with record_episodes(cfg.rl.tb_images) as episodes:  # the visited states, for the picture
+        metrics = evaluate_agent(learner.agent, eval_env, cfg.rl)
     for k, v in metrics.items():
         writer.add_scalar(f"eval/{k}", v, run.frames)
     run.evals.append({"frames": run.frames, "sim_seconds": sim_seconds(run.frames, dt_env),
                       "episodes": run.episodes, "wall_time": run.wall_time(), **metrics})
     run.final_eval = metrics
     write_run_record(run_dir_for(cfg), run.evals, _record_meta(cfg, run, total, dt_env))
+    log_evaluation(writer, run.frames, episodes, metrics)  # eval/trajectories (rl.tb_images)
     return metrics
 
 
@@ -369,7 +373,8 @@ def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None
 def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> TrainResult:
     """The run itself: build; collect → update → log → evaluate → checkpoint; records out."""
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
+
+    from ndclf.progress import progress_bar
 
     rl: RLSettings = cfg.rl
     run_dir = run_dir_for(cfg)
@@ -390,13 +395,14 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
     fpb = frames_per_batch(rl)
     total = math.ceil(rl.frames / fpb) * fpb
     writer = SummaryWriter(str(run_dir), purge_step=run.frames if resume else None)
+    attach_board(writer, cfg, potential, step=run.frames)  # config text; pictures at evaluations
 
     if run.frames < total:
         collector = _collector(env, learner, rl, run.frames, total - run.frames)
         learner.set_frames(run.frames)
         log = TrainLog(writer, rl.num_envs, run.frames, run.updates)
-        bar = tqdm(total=total, initial=run.frames, disable=not rl.progress, unit="frame",
-                   desc=rl.run_name, dynamic_ncols=True)
+        bar = progress_bar(total=total, initial=run.frames, disable=not rl.progress,
+                           unit="frame", desc=rl.run_name, dynamic_ncols=True)
         try:
             for batch in collector:                                    # collect
                 before = run.frames

@@ -36,7 +36,7 @@ from ndclf.study import stats
 
 ROW_KEYS = ("system", "algo", "shaping", "combine", "gamma", "beta", "seeds", "budget_steps",
             "steps_to_criterion", "final_success_rate", "final_return")
-IGNORED_FOR_REUSE = (("rl", "log_dir"), ("rl", "progress"), ("rl", "device"))
+IGNORED_FOR_REUSE = (("rl", "log_dir"), ("rl", "progress"), ("rl", "device"), ("rl", "tb_images"))
 
 
 def system_label(cfg) -> str:
@@ -88,9 +88,9 @@ SOLVE_SECTIONS = ("solver", "subsystems", "full_grid", "reach", "fit")
 
 def comparable(config: dict) -> dict:
     """A resolved config without what does not change a run's numbers — the study section, log
-    folder, progress bar, device, and the solve/fit sections its W does not come from (a run with
-    ``rl.shaping: none`` does not depend on the solver; one with ``dclf`` reads fitted networks) —
-    for deciding whether a recorded run can be reused."""
+    folder, progress bar, device, TensorBoard images, and the solve/fit sections its W does not
+    come from (a run with ``rl.shaping: none`` does not depend on the solver; one with ``dclf``
+    reads fitted networks) — for deciding whether a recorded run can be reused."""
     c = json.loads(json.dumps(config))
     c.pop("study", None)
     for section, key in IGNORED_FOR_REUSE:

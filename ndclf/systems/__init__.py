@@ -3,7 +3,7 @@
 from ndclf.systems.base import ControlAffineSystem, FiniteControlSystem, SubsystemSpec, project
 from ndclf.systems.decomposition import (DecompositionReport, check_decomposition,
                                         find_decomposition)
-from ndclf.systems.definition import SystemDefinition, goal_definition
+from ndclf.systems.definition import StateSlice, SystemDefinition, goal_definition
 from ndclf.systems.drone import drone
 from ndclf.systems.dubins import dubins_car
 from ndclf.systems.lunar_lander import lunar_lander
@@ -14,5 +14,5 @@ from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings, settings
 __all__ = ["ControlAffineSystem", "FiniteControlSystem", "SubsystemSpec", "project",
            "dubins_car", "drone", "lunar_lander", "get_system", "SYSTEM_NAMES",
            "find_decomposition", "check_decomposition", "DecompositionReport",
-           "SystemDefinition", "goal_definition", "get_definition", "SystemSpecError",
+           "SystemDefinition", "StateSlice", "goal_definition", "get_definition", "SystemSpecError",
            "resolve_spec", "ControlTask", "GoalTask", "GoalTaskSettings", "settings_from"]

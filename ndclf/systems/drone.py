@@ -40,7 +40,7 @@ from typing import Optional
 import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
-from ndclf.systems.definition import SystemDefinition
+from ndclf.systems.definition import StateSlice, SystemDefinition
 from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
                                 settings_from)
 
@@ -192,5 +192,7 @@ class DroneTask(ControlTask):
 
 
 def make_system() -> SystemDefinition:
-    """The drone model with its RL task (DroneTask, settings DroneEnvSettings)."""
-    return SystemDefinition(drone(), task=DroneTask, env_settings=DroneEnvSettings)
+    """The drone model with its RL task (DroneTask, settings DroneEnvSettings); its pictures
+    show the x–z plane (the other states at the goal: y, velocities, angles and rates 0)."""
+    return SystemDefinition(drone(), task=DroneTask, env_settings=DroneEnvSettings,
+                            state_slice=StateSlice(axes=(0, 2)))

@@ -18,7 +18,7 @@ from typing import Optional
 import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
-from ndclf.systems.definition import SystemDefinition
+from ndclf.systems.definition import StateSlice, SystemDefinition
 from ndclf.systems.integration import wrap_periodic
 from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
                                 settings_from)
@@ -149,5 +149,7 @@ class DubinsTask(ControlTask):
 
 
 def make_system() -> SystemDefinition:
-    """The dubins car model with its RL task (DubinsTask, settings DubinsEnvSettings)."""
-    return SystemDefinition(dubins_car(), task=DubinsTask, env_settings=DubinsEnvSettings)
+    """The dubins car model with its RL task (DubinsTask, settings DubinsEnvSettings); its
+    pictures show the x₁–x₂ plane, W minimized over the heading θ."""
+    return SystemDefinition(dubins_car(), task=DubinsTask, env_settings=DubinsEnvSettings,
+                            state_slice=StateSlice(axes=(0, 1), minimize=(2,)))

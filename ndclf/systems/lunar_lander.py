@@ -55,6 +55,7 @@ import numpy as np
 import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
+from ndclf.systems.definition import StateSlice, SystemDefinition
 
 # --- Gymnasium LunarLander constants (gymnasium 1.4.0, envs/box2d/lunar_lander.py) -------------
 ENV_ID = "LunarLanderContinuous-v3"
@@ -199,6 +200,13 @@ def lunar_lander(params: LunarLanderParams = IDENTIFIED_PARAMS) -> ControlAffine
         state_lo=STATE_LO, state_hi=STATE_HI,
         decomposition=[SubsystemSpec("x_vx_theta_omega", (0, 2, 4, 5), (0, 1)),
                        SubsystemSpec("y_vy_theta_omega", (1, 3, 4, 5), (0, 1))])
+
+
+def make_system() -> SystemDefinition:
+    """The Lunar Lander model with the identified coefficients, for the registry: no task of
+    its own (its RL env is Gymnasium's Box2D one, :mod:`ndclf.rl.lunar_lander_env`); pictures
+    show the x–y plane (the other states at the goal: at rest, level)."""
+    return SystemDefinition(lunar_lander(), state_slice=StateSlice(axes=(0, 1)))
 
 
 def paper_parameters(params: LunarLanderParams = IDENTIFIED_PARAMS, mass: float = BOX2D_MASS,

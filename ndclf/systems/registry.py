@@ -26,7 +26,7 @@ from ndclf.systems.definition import SystemDefinition, as_definition
 
 _BUILT_IN: dict[str, str] = {
     "dubins": "ndclf.systems.dubins:make_system",
-    "lunar_lander": "ndclf.systems.lunar_lander:lunar_lander",
+    "lunar_lander": "ndclf.systems.lunar_lander:make_system",
     "drone": "ndclf.systems.drone:make_system",
 }
 
