@@ -31,7 +31,6 @@ TensorBoard tags (x axis: frames): ``train/env_reward``, ``train/episode_return`
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -48,6 +47,8 @@ from ndclf.rl.evaluation import record_episodes
 from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
                            build_train_env, crossed, evaluate_agent, frames_per_batch)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
+from ndclf.rl.potentials import (ShapingSourceError, check_shaping_source, load_potential,
+                                 shaping_source)
 from ndclf.rl.run_folder import run_lock
 from ndclf.rl.settings import RLSettings
 from ndclf.rl.tensorboard import attach as attach_board, log_evaluation
@@ -55,12 +56,9 @@ from ndclf.rl.tensorboard import attach as attach_board, log_evaluation
 Tensor = torch.Tensor
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
 __all__ = ["train", "TrainResult", "preflight", "run_dir_for", "shaping_source",
-           "check_shaping_source", "load_potential", "build_guide", "seed_everything", "default_env_factory",
+           "check_shaping_source", "load_potential", "build_guide", "seed_everything",
+           "default_env_factory",
            "ShapingSourceError", "REPLAY_KEYS", "EVAL_SEED_OFFSET"]
-
-
-class ShapingSourceError(FileNotFoundError):
-    """The W that ``rl.shaping`` asks for is not on disk (names the missing file and the fix)."""
 
 
 @dataclass
@@ -99,105 +97,6 @@ def run_dir_for(cfg) -> Path:
     """``<rl.log_dir>/<experiment>/<rl.run_name>``: ``<algo>-<shaping>-seed<k>``, with the
     combination inserted before the seed when ``rl.combine`` is not the shaping kind's default."""
     return Path(cfg.rl.log_dir) / cfg.experiment / cfg.rl.run_name
-
-
-def shaping_source(cfg) -> Optional[Path]:
-    """The file W is read from for ``cfg.rl.shaping`` (None for ``"none"``)."""
-    shaping = cfg.rl.shaping
-    if shaping == "none":
-        return None
-    if shaping in ("dclf", "dclf_grid", "dclf_certified"):
-        return Path(cfg.checkpoint_path) / "dclf.json"
-    if shaping == "clvf":
-        return Path(cfg.grid_dir) / "full.pt"
-    if shaping == "reach":
-        return Path(cfg.checkpoint_path) / "dclf.json"  # names the subsystems and their states
-    if shaping == "reach_full":
-        return Path(cfg.grid_dir) / "reach_full.pt"
-    raise ValueError(f"rl.shaping must be one of 'none', 'dclf', 'dclf_grid', 'clvf', "
-                     f"'dclf_certified', 'reach', 'reach_full'; got {shaping!r}")
-
-
-def _certified_level(cfg) -> float:
-    """c of ``rl.shaping: dclf_certified`` from ``<checkpoint_path>/check.json``."""
-    path = Path(cfg.checkpoint_path) / "check.json"
-    combine = cfg.rl.combine or json.loads(shaping_source(cfg).read_text()).get("combine", "sum")
-    try:
-        level = json.loads(path.read_text())["results"]["network"][combine]["certified"]["level"]
-    except (FileNotFoundError, KeyError, TypeError, json.JSONDecodeError):
-        raise ShapingSourceError(f"rl.shaping='dclf_certified' needs the certified level of the "
-                                 f"{combine!r} combination in {path}: run `ndclf check CONFIG`, "
-                                 f"or set rl.shaping=dclf") from None
-    return math.inf if level is None else float(level)
-
-
-def _reach_fix(cfg, flag: str) -> str:
-    """How to make the reach-time grids: ``ndclf solve`` writes those the config's ``reach:``
-    section asks for (``flag``: ``"subsystems"`` or ``"full"``)."""
-    reach = getattr(cfg, "reach", None)
-    if reach is not None and getattr(reach, flag, False):
-        return "run `ndclf solve CONFIG`"
-    return (f"run `ndclf solve CONFIG` with `reach: {{{flag}: true}}` in the config (or "
-            f"`ndclf control CONFIG --solve-reach`)")
-
-
-def check_shaping_source(cfg) -> None:
-    """Raise :class:`ShapingSourceError` if the files ``rl.shaping`` needs are missing."""
-    path = shaping_source(cfg)
-    if path is None or path.is_file():
-        kind = {"dclf_grid": ("", "run `ndclf solve CONFIG`"),
-                "reach": ("reach_", _reach_fix(cfg, "subsystems"))}.get(cfg.rl.shaping)
-        if kind is not None:
-            meta = json.loads(path.read_text())
-            gdir = Path(cfg.grid_dir)
-            missing = [str(gdir / f"{kind[0]}{e['name']}.pt") for e in meta.get("subsystems", [])
-                       if not (gdir / f"{kind[0]}{e['name']}.pt").is_file()]
-            if missing:
-                raise ShapingSourceError(
-                    f"rl.shaping={cfg.rl.shaping!r} needs the solved subsystem grids; missing: "
-                    f"{', '.join(missing)} ({kind[1]})")
-        if cfg.rl.shaping == "dclf_certified":
-            _certified_level(cfg)
-        return
-    fix = {"dclf": "run `ndclf fit CONFIG` (after `ndclf solve CONFIG`)",
-           "dclf_grid": "run `ndclf solve CONFIG` and `ndclf fit CONFIG`",
-           "dclf_certified": "run `ndclf fit CONFIG` and `ndclf check CONFIG`",
-           "reach": f"run `ndclf fit CONFIG` and {_reach_fix(cfg, 'subsystems')}",
-           "reach_full": ("" if getattr(cfg, "full_grid", None) is not None else
-                          "add a `full_grid:` section and ") + _reach_fix(cfg, "full"),
-           "clvf": "add a `full_grid:` section and run `ndclf solve CONFIG`"}[cfg.rl.shaping]
-    raise ShapingSourceError(f"rl.shaping={cfg.rl.shaping!r} needs {path}, which does not "
-                             f"exist: {fix}, or set rl.shaping=none")
-
-
-def load_potential(cfg) -> Optional[Callable[[Tensor], Tensor]]:
-    """W for ``cfg.rl.shaping`` (None for ``"none"``), combined by ``rl.combine`` where it
-    applies; neural/grid/control layers imported lazily."""
-    check_shaping_source(cfg)
-    shaping, combine = cfg.rl.shaping, cfg.rl.combine
-    if shaping == "none":
-        return None
-    if shaping == "dclf":
-        from ndclf.neural import load_dclf
-        return load_dclf(cfg.checkpoint_path, combine=combine)
-    if shaping == "dclf_grid":
-        from ndclf.neural import load_grid_dclf
-        return load_grid_dclf(cfg.checkpoint_path, grid_dir=cfg.grid_dir, combine=combine)
-    if shaping == "dclf_certified":
-        from ndclf.control import CertifiedW
-        from ndclf.neural import load_dclf
-        W = load_dclf(cfg.checkpoint_path, combine=combine)
-        return CertifiedW(W, _certified_level(cfg))
-    if shaping == "reach":
-        from ndclf.grid_solver.value_grid import ValueGrid
-        from ndclf.neural.dclf import GridDCLF, read_metadata
-        meta = read_metadata(cfg.checkpoint_path)
-        grids = [ValueGrid.load(Path(cfg.grid_dir) / f"reach_{e['name']}.pt") for e in meta["subsystems"]]
-        return GridDCLF(grids, [e["states"] for e in meta["subsystems"]], meta["state_dim"],
-                        combine=combine or "max", names=[e["name"] for e in meta["subsystems"]])
-    from ndclf.grid_solver.value_grid import ValueGrid
-    name = "reach_full.pt" if shaping == "reach_full" else "full.pt"
-    return ValueGrid.load(Path(cfg.grid_dir) / name)
 
 
 def build_guide(cfg, potential=None):

@@ -192,3 +192,16 @@ def test_bad_mechanism_settings_name_the_field(sets, field):
 def test_handover_is_off_by_default_and_infinite_in_the_warm_up():
     e = ExploreSettings(guide="greedy").validate()
     assert math.isinf(e.handover(0, 100)) and e.handover(100, 100) == 0.0
+
+
+# ---------------------------------------------------------------------------- the potentials table
+def test_the_potentials_table_names_exactly_the_settings_kinds():
+    import typing
+
+    from ndclf.rl.potentials import KINDS
+    from ndclf.rl.settings import SHAPINGS, default_combine
+
+    literal = typing.get_args(typing.get_type_hints(RLSettings)["shaping"])
+    assert set(literal) == set(SHAPINGS) == {"none", *KINDS}
+    for name, kind in KINDS.items():
+        assert kind.default_combine == default_combine(name), name
