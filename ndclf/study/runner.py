@@ -360,7 +360,7 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
     Returns:
         ``[(run label, error message), …]`` of runs that failed (empty when all finished).
     """
-    from tqdm.auto import tqdm
+    from ndclf.progress import progress_bar
 
     study = plan.study
     backend = backend or study.backend
@@ -370,8 +370,9 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         return failures
     from ndclf.config import save_resolved
     save_resolved(plan.cfg, plan.results_dir / "study.yaml")
-    bar = tqdm(total=plan.total, initial=len(plan.finished), unit="run", disable=not progress,
-               desc=f"study {res.system_label(plan.cfg)}", dynamic_ncols=True)
+    bar = progress_bar(total=plan.total, initial=len(plan.finished), unit="run",
+                       disable=not progress, desc=f"study {res.system_label(plan.cfg)}",
+                       dynamic_ncols=True)
 
     def on_done(spec: RunSpec, record: dict) -> None:
         res.write_run(plan.results_dir, record)
@@ -414,7 +415,8 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
     """Rows of every variant of the study with finished runs (each variant's own seeds,
     :meth:`~ndclf.study.settings.StudySettings.seeds_of`; records of other seeds are left out),
     written to ``summary.json``, ``table.md``, the PNG plots and the all-systems
-    ``../summary.json``."""
+    ``../summary.json``; and the study's TensorBoard HParams folder
+    (:func:`ndclf.study.hparams.hparams_dir`)."""
     from ndclf.study.table import markdown_table
 
     study, system = plan.study, res.system_label(plan.cfg)
@@ -459,4 +461,6 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
                         reps=study.bootstrap_reps)
     root = out.resolve().parent
     atomic_write_text(root / "summary.json", res.dump_json(res.aggregate(root)))
+    from ndclf.study.hparams import hparams_dir, write_study_hparams
+    write_study_hparams(hparams_dir(plan), rows)  # TensorBoard HParams view of the variants
     return rows
