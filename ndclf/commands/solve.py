@@ -63,11 +63,19 @@ def _write_json(path: Path, data) -> None:
 
 
 def solve_one(system, grid, settings, path: Path, check_tol: float = CHECK_TOL) -> dict:
-    """Solve, save to ``path`` and check one grid; returns its report row."""
+    """Solve, save to ``path`` and check one grid; returns its report row. TensorBoard: the
+    residual per step and the solved value slice in ``<path's folder>/../solve_logs/<name>/``
+    (:mod:`ndclf.grid_solver.tensorboard`)."""
     from ndclf.grid_solver import solve_clvf
     from ndclf.grid_solver.check import clf_check_fraction
+    from ndclf.grid_solver.tensorboard import SolveLog
 
-    result = solve_clvf(system, grid, settings=settings)
+    log = SolveLog(Path(path).parent.parent / "solve_logs" / Path(path).stem)
+    try:
+        result = solve_clvf(system, grid, settings=settings, on_residual=log.residual)
+    finally:
+        log.close()
+    log.finish(result, system)
     result.save(path)
     check = clf_check_fraction(result, system, tol=check_tol)
     return {"name": path.stem, "system": system.name, "shape": list(grid.shape),

@@ -106,8 +106,12 @@ def _compiled(step, settings: SolverSettings, grid: Grid):
 
 
 def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gamma: float,
-          settings: SolverSettings, dyn: Optional[GridDynamics] = None, label: str = "CLVF") -> ValueGrid:
-    """March one CLVF (decay rate ``gamma`` in 1/s) from V = g; returns the :class:`ValueGrid`."""
+          settings: SolverSettings, dyn: Optional[GridDynamics] = None, label: str = "CLVF", *,
+          on_residual: Optional[Callable[[int, float, float], None]] = None) -> ValueGrid:
+    """March one CLVF (decay rate ``gamma`` in 1/s) from V = g; returns the :class:`ValueGrid`.
+
+    ``on_residual(step, residual, marched_time)`` is called at every residual check (every
+    ``settings.check_interval`` steps), e.g. to log the residual per step."""
     start = time.perf_counter()
     dtype = getattr(torch, settings.dtype)
     device = torch.device(settings.device)
@@ -152,6 +156,8 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                 moving = active > 0
                 residual = float(((V - previous).abs() * active).max()) / dt if bool(moving.any()) else 0.0
                 bar.set_postfix(residual=f"{residual:.2e}", t=f"{marched:.2f}s")
+                if on_residual is not None:
+                    on_residual(iterations, residual, marched)
                 if residual < settings.tol:
                     converged = True
                     active = new_active
@@ -189,7 +195,9 @@ def _offset_target(target: Callable[[Tensor], Tensor], offset: float) -> Callabl
 
 def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
                target: Optional[Callable[[Tensor], Tensor]] = None,
-               settings: Optional[SolverSettings] = None, **overrides) -> ValueGrid:
+               settings: Optional[SolverSettings] = None, *,
+               on_residual: Optional[Callable[[int, float, float], None]] = None,
+               **overrides) -> ValueGrid:
     """Solve the CLVF of ``system`` on ``grid`` to convergence.
 
     Args:
@@ -201,6 +209,8 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
         target: g, a callable from states ``(batch, n)`` to ``(batch,)``; default the weighted norm
             of :mod:`ndclf.grid_solver.targets` (``settings.target_weights``).
         settings: :class:`SolverSettings`; ``**overrides`` replace single fields (``scheme="first"``).
+        on_residual: called as ``on_residual(step, residual, marched_time)`` at every residual
+            check of the march (see :func:`march`).
     Returns:
         the :class:`ValueGrid`; with ``settings.scis`` its ``scis_level`` is the level m of the
         smallest control-invariant set {V₀ <= m}, computed by the min-max path pass of
@@ -230,7 +240,8 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
     scis_level, scis_info = None, None
     if settings.scis:
         scis_level, _, scis_info = scis_pass(system, grid, g)
-    result = march(system, grid, g, target, settings.gamma, settings, dyn)
+    result = march(system, grid, g, target, settings.gamma, settings, dyn,
+                   on_residual=on_residual)
     if settings.gamma == 0 and not settings.scis:
         scis_level = result.min_value  # the marched V₀'s minimum (creeps upward: see scis.py)
     result.scis_level = scis_level
