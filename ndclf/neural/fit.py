@@ -344,7 +344,9 @@ def fit_subsystem(vg: ValueGrid, system, settings: Optional[FitSettings] = None,
         vg: the solved grid (its ``gamma`` is the decay rate of the decrease condition).
         system: the subsystem (a ControlAffineSystem over the grid's states).
         settings: FitSettings (validated here).
-        log_dir: TensorBoard logs and the best checkpoint go to ``<log_dir>/<name>/version_<k>/``.
+        log_dir: TensorBoard logs and the best checkpoint go to ``<log_dir>/<name>/version_<k>/``
+            (the losses and validation figures per epoch, and at the end the image ``fit/slice``
+            of the best network against the grid, :mod:`ndclf.neural.fit_images`).
         name: run name.
     """
     settings = (settings or FitSettings()).validate()
@@ -399,4 +401,7 @@ def fit_subsystem(vg: ValueGrid, system, settings: Optional[FitSettings] = None,
     metrics.update({"fit_seconds": time.perf_counter() - start, "epochs": int(trainer.current_epoch),
                     "scale": scale, "cap": cap, "decrease_tol_abs": tol_abs,
                     "epsilon": float(net.epsilon)})
+    from ndclf.neural.fit_images import log_fit_image  # fit/slice: network vs grid, decrease
+    log_fit_image(trainer.logger.experiment, net, vg, system, cap, tol_abs,
+                  step=int(trainer.global_step), title=name)
     return FitResult(net, metrics, val)
