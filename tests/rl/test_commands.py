@@ -71,16 +71,38 @@ def test_train_command_prints_final_line_and_records_config(tmp_path, capsys):
     assert capsys.readouterr().out.strip().splitlines()[-1].endswith("frames=80")
 
 
-def test_run_command_trains_on_the_embedded_default_and_prints_final_line(tmp_path, capsys):
+def test_run_command_trains_recipe_and_baseline_side_by_side(tmp_path, capsys):
     from ndclf.commands import run as run_cmd
 
     path = _write(tmp_path, BASE)
+    # both runs unshaped here (no W to make), tiny budget; the job's own overrides come first
     args = argparse.Namespace(name="dubins", config=str(path), resume=False, no_progress=True,
-                              overrides=["rl.shaping=none", "rl.frames=40", "rl.eval_every=0",
-                                         "rl.checkpoint_every=0"])
+                              only=None, overrides=["rl.shaping=none", "rl.frames=40",
+                                                    "rl.eval_every=20", "rl.checkpoint_every=0",
+                                                    f"rl.log_dir={tmp_path / 'runs'}"])
     assert run_cmd.main(args) == 0
     out = capsys.readouterr().out.strip().splitlines()
-    assert out[-2].startswith("TensorBoard logs: ")
     assert out[-1].startswith("final eval: success_rate=") and out[-1].endswith("frames=40")
-    # the embedded default is shaped SAC (the DCLF is solved/fitted or reused before training)
-    assert "rl.shaping=dclf" in run_cmd.DEFAULTS["dubins"]
+    assert any(line.strip().startswith("recipe ") for line in out)
+    assert any(line.strip().startswith("baseline ") for line in out)
+    png = tmp_path / "runs" / "main_job" / "t_comparison.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for label, gamma in (("recipe", 0.9), ("baseline", 0.99)):
+        run_dir = tmp_path / "runs" / "main_job" / label / "t" / "sac-none-seed0"
+        recorded = yaml.safe_load((run_dir / "config.yaml").read_text())["rl"]
+        assert recorded["gamma"] == gamma and recorded["frames"] == 40  # job discount, user budget
+        frames = [int(r.split(",")[0]) for r in (run_dir / "evals.csv").read_text().split()[1:]]
+        assert frames == [20, 40]
+    # the embedded recipe is the study's best: shaped by the full minimum time to reach
+    assert "rl.shaping=reach_full" in run_cmd.JOBS["dubins"].recipe
+    assert "rl.shaping=none" in run_cmd.JOBS["dubins"].baseline
+
+
+def test_steps_to_criterion_reads_the_first_meeting(tmp_path):
+    from ndclf.commands.run import steps_to_criterion
+
+    csv_path = tmp_path / "evals.csv"
+    csv_path.write_text("frames,success_rate\n1000,0.5\n2000,0.8999999762\n3000,0.95\n4000,1.0\n")
+    assert steps_to_criterion(csv_path, "success_rate", 0.9)[0] == 2000  # float32 18/20
+    assert steps_to_criterion(csv_path, "success_rate", 0.99)[0] == 4000
+    assert steps_to_criterion(csv_path, "success_rate", 1.01)[0] is None
