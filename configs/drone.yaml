@@ -68,3 +68,16 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
        baseline: ppo-none-g0.85, claim: "1.5e3 s of data"}
     - {name: ppo-dclf-g0.95, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.95},
        baseline: ppo-none-g0.95}
+    # Issue 22: the decomposed reach potential, exact here (the subsystems share no controls and
+    # each holds its own target, so maxᵢTᵢ is the drone's minimum time to the product target;
+    # `ndclf solve configs/drone.yaml --reach-only` writes the grids). β = cost_scale / dt = 5,
+    # at which β·ΔT = −0.5 per step along an optimal path weighs like the cost, as on Dubins.
+    # Screened on seeds 0-2 at the baselines' tuned discounts; SAC also with the reach-greedy
+    # guide (warm-up, then the first h steps of each episode, h 25 -> 0 at 5e4 frames).
+    - {name: ppo-reach-g0.95, overrides: {rl.algo: ppo, rl.shaping: reach, rl.gamma: 0.95,
+       rl.beta: 5.0}, baseline: ppo-none-g0.95}
+    - {name: sac-reach-g0.97, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.97,
+       rl.beta: 5.0}, baseline: sac-none-g0.97}
+    - {name: sac-reach-g0.97-guide, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.97,
+       rl.beta: 5.0, rl.explore.guide: greedy, rl.explore.handover_steps: 25,
+       rl.explore.handover_until: 50000}, baseline: sac-none-g0.97}
