@@ -114,3 +114,11 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-none-g0.99-guide, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99,
        rl.explore.guide: greedy, rl.explore.potential: reach, rl.explore.handover_steps: 150,
        rl.explore.handover_until: 10000}, baseline: sac-none-g0.99}
+    # Issue 22 diagnosis of the reach plateau (examples/diagnosis/reach_plateau.py on seed 0 at
+    # 9e3 frames): the greedy controller of maxᵢTᵢ rides the max's switching surface (52% of its
+    # steps within 0.05 s of T₁ = T₂; success 1.00), the learned policy rarely (10%; success 0.75,
+    # ΔT per step −0.13·dt against −0.89·dt). A smooth maximum (τ = 0.1 s) credits progress of
+    # both subsystems near the surface.
+    - {name: sac-reach-smoothmax-g0.9, overrides: {rl.algo: sac, rl.shaping: reach,
+       rl.combine: smoothmax, rl.combine_temperature: 0.1, rl.gamma: 0.9},
+       baseline: sac-none-g0.9}

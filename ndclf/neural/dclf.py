@@ -5,7 +5,10 @@ them onto each subsystem's states and combine the subsystem values:
 
 * ``combine="sum"``: W(x) = Σᵢ Vᵢ(zᵢ) (the paper's DCLF);
 * ``combine="max"``: W(x) = maxᵢ Vᵢ(zᵢ) (the exact CLVF for decoupled subsystems with g = maxᵢ gᵢ;
-  its gradient is that of the maximizing subsystem).
+  its gradient is that of the maximizing subsystem);
+* ``combine="smoothmax"``: W(x) = τ·log((1/S)·Σᵢ exp(Vᵢ/τ)), a smooth maximum of temperature τ
+  (``temperature``, units of V): maxᵢVᵢ − τ·log S ≤ W ≤ maxᵢVᵢ, W = 0 where every Vᵢ = 0, and
+  ∇W = Σᵢ softmaxᵢ(V/τ)·∇Vᵢ, so near the max's switching surface both subsystems count.
 
 :class:`DCLF` copies the subsystem networks' weights into stacked tensors (one slice per
 subsystem, inputs zero-padded to a common width) so that every layer is one ``torch.bmm`` for all
@@ -27,7 +30,9 @@ from ndclf.neural.model import SubsystemCLVF, apply_features
 
 Tensor = torch.Tensor
 METADATA_FILE = "dclf.json"
-COMBINATIONS = ("sum", "max")
+COMBINATIONS = ("sum", "max", "smoothmax")
+#: default temperature τ of ``combine="smoothmax"`` (units of the subsystem values)
+SMOOTHMAX_TEMPERATURE = 0.1
 
 
 def _check_combine(combine: str) -> str:
@@ -43,11 +48,20 @@ def _check_states(x: Tensor, n: int) -> None:
         raise ValueError(f"full states must have shape (batch, {n}), got {tuple(x.shape)}")
 
 
-def combine_values(values: Tensor, combine: str) -> tuple[Tensor, Tensor]:
+def combine_values(values: Tensor, combine: str,
+                   temperature: float = SMOOTHMAX_TEMPERATURE) -> tuple[Tensor, Tensor]:
     """Combine subsystem values ``(S, batch)`` into W ``(batch,)`` and the weights ``(S, batch)``
-    of each subsystem's gradient in ∇W (all ones for the sum, the one-hot argmax for the max)."""
+    of each subsystem's gradient in ∇W (all ones for the sum, the one-hot argmax for the max,
+    the softmax of V/τ for the smooth max)."""
     if combine == "sum":
         return values.sum(0), torch.ones_like(values)
+    if combine == "smoothmax":
+        if not temperature > 0:
+            raise ValueError(f"temperature must be > 0 for combine='smoothmax', got {temperature!r}")
+        scaled = values / temperature
+        w = temperature * (torch.logsumexp(scaled, 0) - torch.log(
+            torch.tensor(float(values.shape[0]), dtype=values.dtype)))
+        return w, torch.softmax(scaled, 0)
     top = values.argmax(0)
     weight = nn.functional.one_hot(top, values.shape[0]).T.to(values.dtype)
     return values.gather(0, top.unsqueeze(0))[0], weight
@@ -91,6 +105,7 @@ class DCLF(nn.Module):
                 raise ValueError(f"group {list(states[i])} has indices outside 0..{state_dim - 1}")
         self.state_dim = int(state_dim)
         self.combine = _check_combine(combine)
+        self.temperature = SMOOTHMAX_TEMPERATURE  # τ of combine='smoothmax'
         self.activation = first.activation
         self.names = list(names) if names is not None else [f"sub{i}" for i in range(len(networks))]
         self.groups = [tuple(int(j) for j in g) for g in states]
@@ -196,7 +211,7 @@ class DCLF(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """W(x) ``(batch,)`` for full states ``(batch, n)`` (autograd-differentiable)."""
-        return combine_values(self.subsystem_values(x), self.combine)[0]
+        return combine_values(self.subsystem_values(x), self.combine, self.temperature)[0]
 
     def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """``(W(x), ∇W(x))``, shapes ``(batch,)`` and ``(batch, n)``, by a hand-written backward.
@@ -212,7 +227,7 @@ class DCLF(nn.Module):
             if self.combine == "sum":
                 w = values.sum(0)
             else:
-                w, weight = combine_values(values, self.combine)
+                w, weight = combine_values(values, self.combine, self.temperature)
                 coef = coef * weight  # only the maximizing subsystem counts
             coef = coef.unsqueeze(-1)
             g = d * coef
@@ -263,6 +278,7 @@ class GridDCLF:
         self.groups = [tuple(int(j) for j in g) for g in states]
         self.state_dim = int(state_dim)
         self.combine = _check_combine(combine)
+        self.temperature = SMOOTHMAX_TEMPERATURE  # τ of combine='smoothmax'
         self.names = list(names) if names is not None else [f"sub{i}" for i in range(len(grids))]
         self.dtype = dtype
 
@@ -278,14 +294,14 @@ class GridDCLF:
 
     def __call__(self, x: Tensor) -> Tensor:
         """W(x) ``(batch,)``."""
-        return combine_values(self.subsystem_values(x), self.combine)[0]
+        return combine_values(self.subsystem_values(x), self.combine, self.temperature)[0]
 
     def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """``(W(x), ∇W(x))`` with shapes ``(batch,)`` and ``(batch, n)``."""
         _check_states(x, self.state_dim)
         pairs = [vg.value_and_grad(x[:, list(g)]) for vg, g in zip(self.grids, self.groups)]
         values = torch.stack([v for v, _ in pairs]).to(self.dtype)
-        w, weight = combine_values(values, self.combine)
+        w, weight = combine_values(values, self.combine, self.temperature)
         grad = torch.zeros(x.shape[0], self.state_dim, dtype=self.dtype, device=x.device)
         for s, ((_, gr), g) in enumerate(zip(pairs, self.groups)):
             grad[:, list(g)] += weight[s].unsqueeze(-1) * gr.to(self.dtype)
@@ -293,7 +309,9 @@ class GridDCLF:
 
     def with_combine(self, combine: str) -> "GridDCLF":
         """The same grids combined with ``combine``."""
-        return GridDCLF(self.grids, self.groups, self.state_dim, combine, self.names, self.dtype)
+        other = GridDCLF(self.grids, self.groups, self.state_dim, combine, self.names, self.dtype)
+        other.temperature = self.temperature
+        return other
 
 
 # ---------------------------------------------------------------------------- loading

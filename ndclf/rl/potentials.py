@@ -191,4 +191,7 @@ def load_potential(cfg) -> Optional[Callable[[Tensor], Tensor]]:
     check_shaping_source(cfg)
     if cfg.rl.shaping == "none":
         return None
-    return kind_of(cfg.rl.shaping).load(cfg, cfg.rl.combine)
+    W = kind_of(cfg.rl.shaping).load(cfg, cfg.rl.combine)
+    if getattr(W, "combine", None) == "smoothmax":
+        W.temperature = float(cfg.rl.combine_temperature)
+    return W

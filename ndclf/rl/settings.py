@@ -19,7 +19,7 @@ from ndclf.validation import check_choice, check_flag, check_integer, check_numb
 
 ALGOS = ("sac", "ppo")
 SHAPINGS = ("none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full")
-COMBINES = ("sum", "max")
+COMBINES = ("sum", "max", "smoothmax")
 
 
 def default_combine(shaping: str) -> str:
@@ -284,9 +284,12 @@ class RLSettings:
             ``reach: {subsystems: true}``, or ``ndclf control CONFIG --solve-reach``; maxᵢTᵢ is
             a lower bound of the full time), i.e. the potential −T; ``"reach_full"``: the
             full-system time to reach ``<grid_dir>/reach_full.pt`` (``reach: {full: true}``).
-        combine: how subsystem values combine into W: ``"sum"`` or ``"max"`` (None: the
-            combination recorded at fit time for the DCLF kinds, ``"max"`` for ``"reach"``);
-            lets a study vary it without refitting.
+        combine: how subsystem values combine into W: ``"sum"``, ``"max"`` or ``"smoothmax"``
+            (τ·log of the mean of exp(Vᵢ/τ), τ = ``combine_temperature``; None: the combination
+            recorded at fit time for the DCLF kinds, ``"max"`` for ``"reach"``); lets a study
+            vary it without refitting.
+        combine_temperature: τ of the smooth maximum, in units of the subsystem values (reach
+            times: s), > 0.
         beta: weight β of the shaping term (units of reward per unit of W).
         shaping_mode: ``"difference"``: r − β(W(x') − W(x)); ``"potential"``:
             r − β(γ·W(x') − W(x)) (potential-based, preserves the optimal policy).
@@ -318,7 +321,8 @@ class RLSettings:
     algo: Literal["sac", "ppo"] = "sac"
     shaping: Literal["none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach",
                      "reach_full"] = "none"
-    combine: Optional[Literal["sum", "max"]] = None
+    combine: Optional[Literal["sum", "max", "smoothmax"]] = None
+    combine_temperature: float = 0.1
     beta: float = 1.0
     shaping_mode: Literal["difference", "potential"] = "difference"
     clip: Optional[float] = None
@@ -347,6 +351,7 @@ class RLSettings:
         check_choice(self, "shaping", SHAPINGS)
         if self.combine is not None:
             check_choice(self, "combine", COMBINES)
+        check_number(self, "combine_temperature", 0.0, lo_open=True, finite=True)
         check_number(self, "beta", 0.0)
         if not math.isfinite(self.beta):
             raise ValueError(f"beta must be finite, got {self.beta!r}")
