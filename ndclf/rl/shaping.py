@@ -41,7 +41,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Unbounded
 from torchrl.envs.transforms import Transform
 
-from ndclf.rl.settings import TerminalWSettings
+from ndclf.rl.settings import BetaScheduleSettings, TerminalWSettings
 
 Tensor = torch.Tensor
 
@@ -71,6 +71,23 @@ def _terminal(terminal_W) -> TerminalWSettings:
         return terminal_W.validate()
     except ValueError as exc:
         raise ValueError(f"terminal_W.{exc}") from None
+
+
+def _schedule(schedule):
+    """A validated :class:`BetaScheduleSettings` from None (no schedule), an instance or a
+    mapping of its fields; a constant schedule is None (nothing to scale)."""
+    if schedule is None:
+        return None
+    if isinstance(schedule, dict):
+        schedule = BetaScheduleSettings(**schedule)
+    if not isinstance(schedule, BetaScheduleSettings):
+        raise ValueError(f"schedule must be a BetaScheduleSettings or a mapping {{kind: constant | "
+                         f"linear | exponential, until: <frames>}}, got {schedule!r}")
+    try:
+        schedule.validate()
+    except ValueError as exc:
+        raise ValueError(f"schedule.{exc}") from None
+    return None if schedule.kind == "constant" else schedule
 
 
 def terminal_value(w_next: Tensor, terminated: Tensor, success: Optional[Tensor] = None,
@@ -213,6 +230,10 @@ class DCLFShaping(Transform):
         W: callable ``(B, n) -> (B,)``. If it is an ``nn.Module`` it becomes a submodule.
         beta, mode, gamma, clip, terminal_W: see :func:`shaping_term`.
         state_key: key of the model state (same as ``set_keys(state=...)``).
+        schedule: a :class:`~ndclf.rl.settings.BetaScheduleSettings` (or a mapping of its
+            fields) scaling the term by s(t), t the transitions this transform has shaped
+            (None: constant). ``ndclf train`` leaves it None and applies ``rl.beta_schedule``
+            where the reward is consumed instead (the replay buffer keeps the unscaled term).
     """
 
     @dataclass
@@ -242,8 +263,10 @@ class DCLFShaping(Transform):
 
     def __init__(self, W: Callable[[Tensor], Tensor], *, beta: float = 1.0,
                  mode: str = "difference", gamma: float = 0.99, clip: Optional[float] = None,
-                 state_key: str = "state", terminal_W=None):
+                 state_key: str = "state", terminal_W=None, schedule=None):
         check_shaping_args(mode, beta, clip)
+        self.schedule = _schedule(schedule)
+        self.frames = 0  # env transitions shaped so far (all batch entries), for ``schedule``
         keys = self._AcceptedKeys(state=state_key)
         super().__init__(in_keys=self._read_keys(keys), out_keys=self._written_keys(keys))
         self.tensor_keys = keys
@@ -316,6 +339,9 @@ class DCLFShaping(Transform):
             failure=None if failure is None else failure.reshape(shape),
             terminal_W=self.terminal_W)
         term = term.reshape(reward.shape).to(reward.dtype)
+        if self.schedule is not None:
+            term = term * self.schedule.factor(self.frames)
+            self.frames += w.numel()
         next_tensordict.update({k.env_reward: reward, k.shaping: term, k.reward: reward + term,
                                 k.W: w_next, k.delta_W: delta})
         return next_tensordict
@@ -381,14 +407,18 @@ class DCLFShapingWrapper(gym.Wrapper):
             when present, else the observation.
         success_fn: ``(observation, reward, info) -> bool``, called on terminating steps only:
             True for a success, False for a failure (for envs that write no flags).
+        schedule: a :class:`~ndclf.rl.settings.BetaScheduleSettings` (or a mapping) scaling the
+            term by s(t), t the steps this wrapper has shaped (None: constant).
     """
 
     def __init__(self, env, W: Callable[[Tensor], Tensor], *, beta: float = 1.0,
                  mode: str = "difference", gamma: float = 0.99, clip: Optional[float] = None,
                  state_fn: Optional[Callable] = None, terminal_W=None,
-                 success_fn: Optional[Callable] = None):
+                 success_fn: Optional[Callable] = None, schedule=None):
         super().__init__(env)
         check_shaping_args(mode, beta, clip)
+        self.schedule = _schedule(schedule)
+        self.frames = 0  # steps shaped so far, for ``schedule``
         self.W, self.beta, self.mode, self.gamma, self.clip = W, float(beta), mode, float(gamma), clip
         self.terminal_W = _terminal(terminal_W)
         self.state_fn = state_fn or (lambda obs, info: info.get("state", obs))
@@ -427,6 +457,9 @@ class DCLFShapingWrapper(gym.Wrapper):
                                    beta=self.beta, mode=self.mode, gamma=self.gamma,
                                    clip=self.clip, success=success, failure=failure,
                                    terminal_W=self.terminal_W)
+        if self.schedule is not None:
+            term = term * self.schedule.factor(self.frames)
+            self.frames += 1
         info = dict(info, env_reward=float(reward), shaping=float(term), W=float(w_next),
                     delta_W=float(delta))
         self._w = w_next

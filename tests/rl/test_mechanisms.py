@@ -205,3 +205,39 @@ def test_the_potentials_table_names_exactly_the_settings_kinds():
     assert set(literal) == set(SHAPINGS) == {"none", *KINDS}
     for name, kind in KINDS.items():
         assert kind.default_combine == default_combine(name), name
+
+
+def test_the_transform_and_the_gym_wrapper_follow_a_schedule():
+    import gymnasium as gym
+
+    from ndclf.rl.shaping import DCLFShaping, DCLFShapingWrapper
+
+    W = lambda x: x[:, 0].abs()  # noqa: E731
+    t = DCLFShaping(W, beta=1.0, schedule={"kind": "linear", "until": 8})
+    x, xn = torch.full((4, 1), 1.0), torch.full((4, 1), 0.5)
+    terms = []
+    for _ in range(3):  # 4 transitions per step: s = 1, 0.5, 0 (t = 0, 4, 8)
+        td = TensorDict(state=x.clone(), batch_size=[4])
+        td["next"] = TensorDict(state=xn.clone(), reward=torch.zeros(4, 1),
+                                terminated=torch.zeros(4, 1, dtype=torch.bool), batch_size=[4])
+        terms.append(t._step(td, td["next"])["shaping"][0].item())
+    assert terms == pytest.approx([0.5, 0.25, 0.0])
+
+    class Line(gym.Env):
+        observation_space = gym.spaces.Box(-10, 10, (1,))
+        action_space = gym.spaces.Box(-1, 1, (1,))
+
+        def reset(self, seed=None, options=None):
+            self.x = 2.0
+            return torch.tensor([self.x]).numpy(), {}
+
+        def step(self, a):
+            self.x -= 0.5
+            return torch.tensor([self.x]).numpy(), 0.0, False, False, {}
+
+    env = DCLFShapingWrapper(Line(), W, beta=1.0, schedule={"kind": "linear", "until": 2})
+    env.reset()
+    rewards = [env.step([0.0])[1] for _ in range(3)]
+    assert rewards == pytest.approx([0.5, 0.25, 0.0])
+    with pytest.raises(ValueError, match="schedule.until"):
+        DCLFShaping(W, schedule={"kind": "linear", "until": 0})
