@@ -196,7 +196,8 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
     ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
     if title:
         ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+    # a fixed layout: tight_layout would draw the figure once more (~2x the cost of a picture)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.9)
     return fig
 
 
