@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -45,6 +46,8 @@ def _type_name(tp) -> str:
     origin = typing.get_origin(tp)
     if origin is Union or origin is types.UnionType:
         return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if tp is type(None):
+        return "null"
     if origin is typing.Literal:
         return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
     if origin in (list, tuple, Sequence):
@@ -53,6 +56,18 @@ def _type_name(tp) -> str:
     if origin is dict:
         return "mapping"
     return getattr(tp, "__name__", str(tp))
+
+
+#: numbers YAML 1.1 (PyYAML) reads as strings: no dot before the exponent (``1e5``, ``3E-4``)
+_YAML11_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
+
+
+def yaml11_number(value: Any) -> Any:
+    """``value`` as a float where it is a string YAML 1.1 failed to read as a number (``"1e5"``,
+    which YAML 1.2 and JSON read as 100000.0), else unchanged."""
+    if isinstance(value, str) and _YAML11_NUMBER.match(value.strip()):
+        return float(value)
+    return value
 
 
 def _coerce(value: Any, tp, where: str) -> Any:
@@ -105,6 +120,8 @@ def _coerce(value: Any, tp, where: str) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true or false, got {value!r}")
         return value
+    if tp in (int, float):
+        value = yaml11_number(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
@@ -357,6 +374,9 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
                           f"{type(exc).__name__}: {exc}") from exc
     system = definition.system
     cfg.__dict__["_system_name"] = system.name
+    from ndclf.systems import SYSTEM_NAMES
+    if cfg.system not in SYSTEM_NAMES:  # a user's own model: checked once, here, for every command
+        check_own_system(system, f"{where}.system ({cfg.system})")
     _check_devices(cfg, where)
     _check_env_settings(cfg, definition, where)
     known = {s.name for s in system.decomposition}
@@ -384,6 +404,55 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
         _check_box(cfg.full_grid, system, list(range(n)), f"{where}.full_grid")
     _check_reach(cfg, system, where)
     return cfg
+
+
+def check_own_system(system, where: str = "system", samples: int = 128) -> None:
+    """A user's model checked before any command uses it: the goal finite and inside the state
+    box; f(x) of shape ``(N, n)`` and G(x) of shape ``(N, n, m)``, both finite, on ``samples``
+    states uniform in the box (seeded); the declared decomposition self-contained
+    (:func:`~ndclf.systems.decomposition.check_decomposition`, whose message names the coupling).
+
+    Raises:
+        ConfigError: naming what is wrong (``where`` prefixes it).
+    """
+    import torch
+
+    from ndclf.systems.base import ControlAffineSystem
+    from ndclf.systems.decomposition import check_decomposition
+
+    goal = system.goal.double()
+    if not bool(torch.isfinite(goal).all()):
+        raise ConfigError(f"{where}: goal must be finite, got {goal.tolist()}")
+    lo, hi = system.state_lo, system.state_hi
+    if lo is not None and hi is not None:
+        out = [i for i in range(system.state_dim)
+               if not (float(lo[i]) <= float(goal[i]) <= float(hi[i]))]
+        if out:
+            i = out[0]
+            raise ConfigError(f"{where}: goal {goal.tolist()} lies outside the state box on "
+                              f"state {i} ({float(goal[i])} not in [{float(lo[i])}, "
+                              f"{float(hi[i])}]); allowed: a goal inside state_lo..state_hi")
+    if not isinstance(system, ControlAffineSystem):
+        return
+    x = system.sample_states(samples, generator=torch.Generator().manual_seed(0))
+    for label, fn in (("drift f(x)", system.drift), ("control_matrix G(x)",
+                                                     system.control_matrix)):
+        try:
+            with torch.no_grad():
+                val = fn(x)
+        except (ValueError, TypeError, RuntimeError, IndexError) as exc:
+            raise ConfigError(f"{where}: {label} fails on states of shape {tuple(x.shape)}: "
+                              f"{exc}") from None
+        bad = ~torch.isfinite(val.double()).reshape(samples, -1).all(dim=-1)
+        if bool(bad.any()):
+            k = int(bad.nonzero()[0])
+            raise ConfigError(f"{where}: {label} is not finite (NaN or inf) at state "
+                              f"{[round(v, 6) for v in x[k].tolist()]} of the state box")
+    if system.decomposition:
+        try:
+            check_decomposition(system, system.decomposition)
+        except ValueError as exc:
+            raise ConfigError(f"{where}: the declared decomposition is refused: {exc}") from None
 
 
 def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
@@ -459,6 +528,23 @@ def _check_devices(cfg: ExperimentConfig, where: str) -> None:
     _check_device(cfg.solver.device, f"{where}.solver.device")
 
 
+def _env_numbers(cls, env: dict) -> dict:
+    """``rl.env`` with YAML 1.1's number strings (``"1e5"``) read as numbers for the number
+    fields of ``cls`` (the settings dataclass the section is checked against)."""
+    hints = typing.get_type_hints(cls)
+    out = {}
+    for key, value in dict(env or {}).items():
+        tp = hints.get(key)
+        args = set(typing.get_args(tp)) | {tp}
+        if args & {int, float}:
+            value = yaml11_number(value)
+            if int in args and float not in args and isinstance(value, float) \
+                    and value.is_integer():
+                value = int(value)
+        out[key] = value
+    return out
+
+
 def _check_env_settings(cfg: ExperimentConfig, definition, where: str) -> None:
     """``rl.env`` against the system's task settings (field-level messages)."""
     if cfg.system == "lunar_lander":
@@ -468,8 +554,12 @@ def _check_env_settings(cfg: ExperimentConfig, definition, where: str) -> None:
     else:
         return  # no RL task: `ndclf train` says so; solve/fit/check do not need one
     from ndclf.systems.task import settings_from
+    from ndclf.validation import check_finite_fields
+    env = _env_numbers(cls, cfg.rl.env)
+    cfg.rl.env.update(env)  # "1e5" (YAML 1.1's string) as the number it is
     try:
-        settings_from(cls, dict(cfg.rl.env), where=f"{where}.rl.env")
+        resolved = settings_from(cls, dict(env), where=f"{where}.rl.env")
+        check_finite_fields(resolved)
     except (ValueError, TypeError) as exc:
         msg = str(exc)
         if msg.startswith(f"{where}.rl.env"):

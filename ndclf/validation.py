@@ -1,7 +1,10 @@
 """Checks shared by the settings dataclasses of every layer (no dependencies beyond the stdlib).
 
 Each check reads ``getattr(obj, name)`` and raises ``ValueError`` naming the field and what is
-allowed; the config loader prefixes the section path (``rl.sac.batch_size``).
+allowed; the config loader prefixes the section path (``rl.sac.batch_size``). One finiteness
+rule: a float setting is finite (no NaN, no ±inf) unless its field documents what inf means
+and its check passes ``allow_inf=True``; :func:`check_finite_fields` applies the rule to every
+float field of a dataclass at once (the env settings of a config).
 """
 
 from __future__ import annotations
@@ -11,11 +14,14 @@ from dataclasses import asdict, fields
 
 
 def check_number(obj, name: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open=False,
-                 hi_open=False, allow_none=False, finite=False) -> None:
-    """A real number (not bool, not NaN; finite if asked) in the interval given by lo, hi."""
+                 hi_open=False, allow_none=False, finite=True, allow_inf=False) -> None:
+    """A real number (not bool, not NaN) in the interval given by lo, hi, and finite: ±inf is
+    refused unless ``allow_inf`` (only for a field whose docstring says what inf means).
+    ``finite=False`` is the old spelling of ``allow_inf=True``."""
     v = getattr(obj, name)
     if v is None and allow_none:
         return
+    finite = finite and not allow_inf
     if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (
             finite and not math.isfinite(v)):
         raise ValueError(f"{name} must be a {'finite ' if finite else ''}number, got {v!r}")
@@ -68,3 +74,21 @@ def replace_validated(obj, label: str, **overrides):
     values = asdict(obj)
     values.update(overrides)
     return type(obj)(**values).validate()
+
+
+def check_finite_fields(obj, where: str = "", allow_inf=()) -> None:
+    """Every float of the dataclass ``obj`` is finite: its float fields and the floats inside
+    list/tuple fields (``start_lo: [-2, -2, 0, 0]``); ``allow_inf`` names fields exempted.
+
+    Raises:
+        ValueError: ``"<where><field> must be finite, got inf"`` for the first one that is not.
+    """
+    for f in fields(obj):
+        if f.name in allow_inf:
+            continue
+        v = getattr(obj, f.name)
+        items = v if isinstance(v, (list, tuple)) else [v]
+        for i, x in enumerate(items):
+            if isinstance(x, float) and not math.isfinite(x):
+                at = f"{f.name}[{i}]" if isinstance(v, (list, tuple)) else f.name
+                raise ValueError(f"{where}{at} must be finite, got {x!r}")

@@ -19,8 +19,12 @@ a subsystem's target is its projection |xᵢ| ≤ goal_radius); ``ndclf solve CO
 same grids when the config's ``reach:`` section asks for them (``reach: {subsystems: true,
 full: true}``).
 
-Writes ``results/<system>/control.json`` (a list, one object per variant) and
-``results/<system>/control.csv``; ``--json PATH`` writes the list there too.
+Writes ``results/<system>/control.json`` (a list, one object per variant and controller) and
+``results/<system>/control.csv``; ``--json PATH`` writes the list there too. Rows are merged
+into what the files hold (:func:`merge_rows`): a row is replaced only by its recomputation (same
+experiment, variant, controller, episodes, seed, γ and ``--set`` overrides), every other row is
+kept. Arguments, output paths and each W (its system and state dimension) are checked before any
+rollout.
 """
 
 from __future__ import annotations
@@ -33,10 +37,13 @@ import time
 from pathlib import Path
 
 VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
+#: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
+SEED_LIMIT = 2 ** 62
 CONTROLLERS = ("qp", "greedy")
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
-          "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds")
+          "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
+          "experiment", "seed")
 
 
 def add_arguments(parser) -> None:
@@ -109,9 +116,13 @@ def load_variant(cfg, variant: str):
         if missing:
             raise FileNotFoundError(f"{', '.join(missing)} do not exist (run `ndclf solve CONFIG` "
                                     f"with `reach: {{subsystems: true}}`, or --solve-reach)")
+        # maxᵢ Tᵢ unless rl.combine says otherwise, as for `rl.shaping: reach` (with separate
+        # controls the greedy controller of the sum descends every Tᵢ at once; that of the max
+        # moves only the slowest subsystem and leaves the others at the control box's centre)
+        combine = getattr(cfg.rl, "combine", None) or "max"
         W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
-                     meta["state_dim"], combine="max")
-        return W, gamma, "max"
+                     meta["state_dim"], combine=combine)
+        return W, gamma, combine
     raise ValueError(f"--W: unknown variant {variant!r}; allowed: {', '.join(VARIANTS)}")
 
 
@@ -196,8 +207,9 @@ def extra_metrics(env, smap, controller, W, gamma: float, dt: float, seed: int,
             "extra_success_rate": float(success.float().mean())}
 
 
-def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
-    """One row of the results (see :data:`FIELDS`)."""
+def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=None) -> dict:
+    """One row of the results (see :data:`FIELDS`); ``loaded``: the variant's
+    ``(W, gamma, combine)`` already loaded and checked (:func:`load_checked`)."""
     import torch
 
     from ndclf.study.results import system_label
@@ -209,7 +221,7 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
     from ndclf.rl.train import EVAL_SEED_OFFSET
 
     start = time.perf_counter()
-    W, gamma, combine = load_variant(cfg, variant)
+    W, gamma, combine = loaded if loaded is not None else load_variant(cfg, variant)
     if getattr(args, "gamma", None) is not None:
         gamma = float(args.gamma)
     seed = (cfg.rl.seed if args.seed is None else args.seed) + EVAL_SEED_OFFSET
@@ -234,60 +246,182 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args) -> dict:
     return {"system": system_label(cfg), "variant": variant, "controller": controller_kind,
             "episodes": args.episodes, **metrics, **extra, "certified_level": level,
             "start_certified_fraction": covered, "gamma": gamma,
-            "seconds": time.perf_counter() - start}
+            "seconds": time.perf_counter() - start, "experiment": cfg.experiment,
+            "seed": cfg.rl.seed if args.seed is None else args.seed,
+            "overrides": list(getattr(args, "overrides", []) or [])}
+
+
+def row_key(row: dict) -> tuple:
+    """What makes two rows the same measurement: experiment, W variant, controller, episodes,
+    seed, γ and the ``--set`` overrides. Rows written before these were recorded lack
+    ``experiment`` (then the system's name), ``seed`` (then 0, the default ``rl.seed``) and
+    ``overrides`` (then none)."""
+    return (row.get("experiment") or row.get("system"), row.get("variant"),
+            row.get("controller"), row.get("episodes"),
+            row.get("seed") or 0,
+            None if row.get("gamma") is None else round(float(row["gamma"]), 12),
+            json.dumps(list(row.get("overrides") or [])))
+
+
+def merge_rows(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old`` with each row that ``new`` recomputed (same :func:`row_key`) replaced in place
+    and the other new rows appended: a row is never dropped unless it was recomputed."""
+    fresh = {row_key(r): r for r in new}
+    out = [fresh.pop(row_key(r), r) for r in old]
+    return out + [r for r in new if row_key(r) in fresh]
+
+
+def _read_rows(path: Path) -> list[dict]:
+    """The rows of an existing results JSON (a list of objects), [] if there is none.
+
+    Raises:
+        ValueError: the file exists but is not such a list (it is then left alone)."""
+    if not path.exists():
+        return []
+    try:
+        rows = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path} exists but is not readable JSON ({exc}); move it away or "
+                         f"pass another --out-dir / --json") from None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise ValueError(f"{path} exists but is not a list of result rows; move it away or "
+                         f"pass another --out-dir / --json")
+    return rows
+
+
+def _csv_text(rows: list[dict]) -> str:
+    import io
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: row.get(k) for k in FIELDS})
+    return buf.getvalue()
 
 
 def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> None:
-    """``control.json`` (list) and ``control.csv`` in ``folder``, written atomically."""
+    """Merge ``rows`` into ``folder/control.json`` and ``control.csv`` (and into ``extra_json``
+    when given) by :func:`merge_rows`, each written atomically; rows not recomputed are kept.
+
+    Raises:
+        ValueError: an existing file is not a list of rows (checked before anything is written).
+    """
     from ndclf.files import atomic_write_text
     from ndclf.neural.checkpoint import json_safe
 
+    targets = [folder / "control.json"] + ([Path(extra_json)] if extra_json else [])
+    merged = {p: merge_rows(_read_rows(p), rows) for p in targets}  # all read before any write
     folder.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(json_safe(rows), indent=1)
-    atomic_write_text(folder / "control.json", text)
-    if extra_json:
-        atomic_write_text(Path(extra_json), text)
-    tmp = folder / "control.csv.tmp"
-    with tmp.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: row.get(k) for k in FIELDS})
-    tmp.replace(folder / "control.csv")
+    for p, out in merged.items():
+        atomic_write_text(p, json.dumps(json_safe(out), indent=1))
+    atomic_write_text(folder / "control.csv", _csv_text(merged[folder / "control.json"]))
+
+
+def _writable(path: Path, what: str) -> None:
+    """Refuse a results path that cannot be written (before any work): a folder in its place,
+    a parent that is a file, or a folder (its nearest existing one) where no file can be
+    created (ValueError naming ``what``)."""
+    import os
+    import tempfile
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a folder; give a file path")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{what} {path}: {parent} is not a folder")
+    try:  # the one sure test, also for root and read-only file systems: write a file there
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot write in {parent} "
+                         f"({exc.strerror or exc})") from None
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{what} {path} is not writable")
+
+
+def check_arguments(args) -> None:
+    """The command line checked before any work (ValueError naming the flag and the allowed
+    values)."""
+    if isinstance(args.episodes, bool) or args.episodes < 1:
+        raise ValueError(f"--episodes must be an integer >= 1, got {args.episodes}")
+    if not (args.slack_weight > 0 and math.isfinite(args.slack_weight)):
+        raise ValueError(f"--slack-weight must be a finite number > 0, got {args.slack_weight}")
+    if args.gamma is not None and not (math.isfinite(args.gamma) and args.gamma >= 0):
+        raise ValueError(f"--gamma must be a finite decay rate >= 0 (1/s), got {args.gamma}")
+    if args.seed is not None and not 0 <= args.seed < SEED_LIMIT:
+        raise ValueError(f"--seed must be an integer in [0, 2**62), got {args.seed}")
+    unknown = [v for v in (args.variants or []) if v not in VARIANTS]
+    if unknown:
+        raise ValueError(f"--W: unknown variant(s) {', '.join(unknown)}; allowed: "
+                         f"{', '.join(VARIANTS)}")
+    if args.json:
+        _writable(Path(args.json), "--json")
+
+
+def load_checked(cfg, system, variant: str):
+    """``(W, gamma, combine)`` of ``variant``, checked against the config's system: W made for
+    the same system and state dimension (ValueError naming the file otherwise);
+    FileNotFoundError where its files are missing."""
+    W, gamma, combine = load_variant(cfg, variant)
+    meta = getattr(W, "metadata", None)
+    name = meta.get("system") if isinstance(meta, dict) else None
+    if name and name != system.name:
+        raise ValueError(f"--W {variant}: W in {cfg.checkpoint_path} was made for system "
+                         f"{name!r}, but the config's system is {system.name!r}; point "
+                         f"checkpoint_dir at {system.name}'s networks")
+    dim = getattr(W, "state_dim", None)
+    if dim is None and hasattr(W, "grid"):
+        dim = W.grid.ndim
+    if dim is not None and int(dim) != system.state_dim:
+        raise ValueError(f"--W {variant}: W takes {int(dim)}-dimensional states, but system "
+                         f"{system.name!r} has {system.state_dim}")
+    if not (math.isfinite(gamma) and gamma >= 0):
+        raise ValueError(f"--W {variant}: the decay rate γ read with W is {gamma!r}; pass --gamma")
+    return W, gamma, combine
 
 
 def main(args) -> int:
-    """Entry point of ``ndclf control``."""
+    """Entry point of ``ndclf control``: arguments, W files and output paths are checked before
+    any rollout; results are merged into the existing ones (:func:`write_results`)."""
     import torch
 
     from ndclf.config import load_config
     from ndclf.study.results import system_label
     from ndclf.systems import get_system
 
-    if args.episodes < 1:
-        print("ndclf control: --episodes must be >= 1", file=sys.stderr)
-        return 2
-    if not (args.slack_weight > 0 and math.isfinite(args.slack_weight)):
-        print("ndclf control: --slack-weight must be a finite number > 0", file=sys.stderr)
+    try:
+        check_arguments(args)
+    except ValueError as exc:
+        print(f"ndclf control: {exc}", file=sys.stderr)
         return 2
     variants = args.variants or list(VARIANTS)
-    unknown = [v for v in variants if v not in VARIANTS]
-    if unknown:
-        print(f"ndclf control: --W: unknown variant(s) {', '.join(unknown)}; allowed: "
-              f"{', '.join(VARIANTS)}", file=sys.stderr)
-        return 2
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)
+    folder = Path(args.out_dir) / system_label(cfg)
+    try:
+        for p in [folder / "control.json", folder / "control.csv"]:
+            _writable(p, "--out-dir")
+        for p in [folder / "control.json"] + ([Path(args.json)] if args.json else []):
+            _read_rows(p)  # an existing file that is not a list of rows: refused now
+    except ValueError as exc:
+        print(f"ndclf control: {exc}", file=sys.stderr)
+        return 2
     if args.solve_reach:
         solve_reach_grids(cfg, system)
-    rows = []
-    for variant, kind in [(v, c) for v in variants for c in (args.controller or CONTROLLERS)]:
+    loaded = {}
+    for variant in variants:  # every W loaded and checked before any rollout
         try:
-            row = run_variant(cfg, system, variant, kind, args)
+            loaded[variant] = load_checked(cfg, system, variant)
         except FileNotFoundError as exc:
             print(f"{variant}: skipped ({exc})")
-            continue
+        except ValueError as exc:
+            print(f"ndclf control: {exc}", file=sys.stderr)
+            return 2
+    rows = []
+    for variant, kind in [(v, c) for v in loaded for c in (args.controller or CONTROLLERS)]:
+        row = run_variant(cfg, system, variant, kind, args, loaded=loaded[variant])
         rows.append(row)
         print(f"{system_label(cfg)} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
@@ -296,5 +430,5 @@ def main(args) -> int:
     if not rows:
         print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
         return 1
-    write_results(rows, Path(args.out_dir) / system_label(cfg), args.json)
+    write_results(rows, folder, args.json)
     return 0

@@ -14,6 +14,9 @@ from __future__ import annotations
 import json
 import sys
 
+#: seeds are below 2**62 (the env draws its per-reset generator seeds below 2**62)
+SEED_LIMIT = 2 ** 62
+
 
 def add_arguments(parser) -> None:
     """Arguments of ``ndclf scale``."""
@@ -23,7 +26,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--episodes", type=int, default=20,
                         help="random-action episodes measured (default 20)")
     parser.add_argument("--seed", type=int, default=0,
-                        help="seed of the start states and the actions (default 0)")
+                        help="seed of the start states and the actions, in [0, 2**62) "
+                             "(default 0)")
     parser.add_argument("--json", default=None, metavar="PATH", help="also write the figures here")
 
 
@@ -55,8 +59,22 @@ def main(args) -> int:
     from ndclf.rl.scale import shaping_scale
 
     if args.episodes < 1:
-        print("ndclf scale: --episodes must be >= 1", file=sys.stderr)
+        print(f"ndclf scale: --episodes must be an integer >= 1, got {args.episodes}",
+              file=sys.stderr)
         return 2
+    if not 0 <= args.seed < SEED_LIMIT:  # larger seeds would alias others in the env's generator
+        print(f"ndclf scale: --seed must be an integer in [0, 2**62), got {args.seed}",
+              file=sys.stderr)
+        return 2
+    if args.json:
+        from pathlib import Path
+
+        from ndclf.commands.control import _writable
+        try:
+            _writable(Path(args.json), "--json")
+        except ValueError as exc:
+            print(f"ndclf scale: {exc}", file=sys.stderr)
+            return 2
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.overrides)
     W = load_shaping_potential(cfg)  # ConfigError naming the file, as for `ndclf train`

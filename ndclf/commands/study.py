@@ -3,7 +3,7 @@ statistics, table and plots.
 
     ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
         [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
-        [--report-only] [--readme README.md]
+        [--report-only] [--readme README.md] [--rebuild]
 
 Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
 ``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
@@ -19,6 +19,15 @@ its own ``seeds`` (a variant with ``first_seed: 100, seeds: 10`` runs, and repor
 100 … 109 whatever ``--seeds`` says; one with only ``first_seed`` runs K seeds from there).
 Stopping it (Ctrl-C, SIGTERM, SIGHUP) terminates the running runs' worker processes with it
 (exit code 130 / 143 / 129); a worker whose driver is killed outright ends itself.
+
+Nothing is lost and nothing stale is reused: every record is validated and its fingerprint (W's
+files, the system's source, the resolved env settings) compared when the study is planned; a bad
+or stale record is refused, named with its reason, and ``--rebuild`` re-runs exactly those. Each
+run holds its run folder's lock while it reads, clears and trains in it, so two studies on one
+folder wait for each other's runs instead of clearing them (and neither reports the other's runs
+as failed). ``--report-only`` and ``--readme`` never replace a table with an empty one ("no
+records for …", exit 2); with ``--results DIR`` nothing is written outside DIR (no all-systems
+summary). ``--set rl.seed=…`` is refused: seeds come from ``--seeds`` and the config.
 """
 
 from __future__ import annotations
@@ -34,7 +43,9 @@ def add_arguments(parser) -> None:
                         help="override a config value for every run (repeatable); a variant's "
                              "own overrides still win")
     parser.add_argument("--variants", nargs="+", metavar="NAME",
-                        help="run only these variants (default: all of study.variants)")
+                        help="run, and show in the printed and --readme table, only these "
+                             "variants (default: all of study.variants; a name given twice "
+                             "counts once); summary.json and table.md keep every variant")
     parser.add_argument("--seeds", type=int, metavar="K",
                         help="seeds per variant (study.seeds); a variant that names its own "
                              "`seeds` keeps them (one with only `first_seed` runs K from there)")
@@ -54,6 +65,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--readme", metavar="FILE",
                         help="also paste the table into this Markdown file, between the lines "
                              "'<!-- study-table: SYSTEM -->' and '<!-- /study-table: SYSTEM -->'")
+    parser.add_argument("--rebuild", action="store_true",
+                        help="re-run exactly the runs whose records are bad (unreadable, "
+                             "invalid) or stale (other settings, or a fingerprint of W, the "
+                             "system or the env settings that differs); without it they are "
+                             "refused, each named with its reason")
 
 
 def main(args) -> int:
@@ -63,12 +79,18 @@ def main(args) -> int:
 
     overrides = list(args.overrides)
     for flag, key in ((args.seeds, "study.seeds"), (args.workers, "study.workers"),
-                      (args.backend, "study.backend"), (args.results, "study.results_dir")):
+                      (args.backend, "study.backend")):
         if flag is not None:
             overrides.append(f"{key}={flag}")
     if args.address and (args.backend or "ray") != "ray":
         raise ConfigError("--address is for --backend ray only")
-    plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only)
+    if args.rebuild and args.report_only:
+        raise ConfigError("--rebuild re-runs bad and stale records; --report-only runs nothing: "
+                          "give one of them")
+    plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only,
+                      rebuild=args.rebuild, results_dir=args.results)
+    if args.report_only and not plan.finished:
+        raise ConfigError(_no_records(plan))  # nothing to report: no table is replaced
     if args.readme:
         _readme(args.readme, plan)  # checked now, so that a bad file fails before any run
     if args.address and plan.study.backend != "ray":
@@ -76,7 +98,15 @@ def main(args) -> int:
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
           f"finished (in {plan.results_dir}), {len(plan.pending)} to run"
           + (f" ({len(plan.extended)} recorded at a smaller rl.frames: continued to the new budget)"
-             if plan.extended else ""), file=sys.stderr)
+             if plan.extended else "")
+          + (f" ({len(plan.rebuilt)} replacing bad or stale records)" if plan.rebuilt else ""),
+          file=sys.stderr)
+    for (name, seed), why in sorted(plan.rebuilt.items()):
+        print(f"  rebuild {name}/seed{seed}: {why}", file=sys.stderr)
+    if plan.legacy:
+        print(f"note: {plan.legacy} record(s) have no fingerprint (written before fingerprints "
+              f"existed): accepted as legacy, their W files and system source unchecked",
+              file=sys.stderr)
     try:
         failures = [] if args.report_only else execute(plan, address=args.address,
                                                        progress=not args.no_progress)
@@ -89,8 +119,15 @@ def main(args) -> int:
               f"when the same command runs again", file=sys.stderr)
         return 128 + code
     rows = summarize(plan, plots=not args.no_plots)
+    from ndclf.study.results import pick_rows
     from ndclf.study.table import markdown_table, paste_table
-    table = markdown_table(rows)
+    shown = pick_rows(rows, args.variants)
+    for label, msg in failures:
+        print(f"run {label} failed: {msg}", file=sys.stderr)
+    if not shown:  # every run failed, or none is recorded: no table is written or pasted
+        print(_no_records(plan), file=sys.stderr)
+        return 1
+    table = markdown_table(shown)
     print(table, end="")
     print(f"results: {plan.results_dir}")
     if args.readme:
@@ -99,9 +136,15 @@ def main(args) -> int:
         path, text = _readme(args.readme, plan)  # read again: it may have changed meanwhile
         atomic_write_text(path, paste_table(text, system_label(plan.cfg), table))
         print(f"table pasted into {path}")
-    for label, msg in failures:
-        print(f"run {label} failed: {msg}", file=sys.stderr)
     return 1 if failures else 0
+
+
+def _no_records(plan) -> str:
+    """The refusal when there is nothing to report (names the system, folder and variants)."""
+    from ndclf.study.results import system_label
+    names = ", ".join(v.name for v in plan.variants)
+    return (f"no records for {system_label(plan.cfg)} in {plan.results_dir} (variants {names}); "
+            f"nothing was written (run the study first, or check --results)")
 
 
 def _readme(path: str, plan):

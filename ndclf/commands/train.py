@@ -95,7 +95,7 @@ def _check_potential(cfg, W) -> None:
 def preflight_checks(cfg, resume: bool = False, overwrite: bool = False):
     """Every check before anything is written; returns ``(run_dir, W)`` (W None unshaped)."""
     from ndclf.config import ConfigError, field_message, to_dict
-    from ndclf.rl.run_folder import RunFolderError, check_run_folder
+    from ndclf.rl.run_folder import RunFolderError, check_run_folder, run_config
     from ndclf.rl.train import ShapingSourceError, preflight, run_dir_for
 
     try:
@@ -107,7 +107,7 @@ def preflight_checks(cfg, resume: bool = False, overwrite: bool = False):
     W = load_shaping_potential(cfg)
     run_dir = run_dir_for(cfg)
     try:
-        check_run_folder(run_dir, to_dict(cfg), resume=resume, overwrite=overwrite)
+        check_run_folder(run_dir, run_config(cfg, to_dict), resume=resume, overwrite=overwrite)
     except RunFolderError as exc:
         raise ConfigError(str(exc)) from exc
     return run_dir, W
@@ -121,18 +121,35 @@ def _rl_fields():
 
 
 def record(cfg, run_dir, overwrite: bool = False) -> None:
-    """Write the resolved config (after an ``overwrite``, into an emptied folder)."""
-    from ndclf.config import save_resolved
-    from ndclf.rl.run_folder import clear_run_folder, holds_run
+    """Write the resolved config with its fingerprint (:func:`ndclf.rl.run_folder.run_config`)
+    as ``config.yaml``; after an ``overwrite``, into an emptied folder. Both happen holding the
+    run folder's lock (re-entrant: a caller that holds it already keeps it), so a folder is
+    never cleared under a run another process is writing.
 
-    if overwrite and holds_run(run_dir):
-        clear_run_folder(run_dir)
-    save_resolved(cfg, run_dir / "config.yaml")
+    Raises:
+        ConfigError: another live process holds the folder's lock.
+    """
+    import yaml
+
+    from ndclf.config import ConfigError, to_dict
+    from ndclf.files import atomic_write_text
+    from ndclf.rl.run_folder import (RunFolderError, clear_run_folder, holds_run, run_config,
+                                     run_lock)
+
+    try:
+        with run_lock(run_dir):
+            if overwrite and holds_run(run_dir):
+                clear_run_folder(run_dir)
+            atomic_write_text(run_dir / "config.yaml",
+                              yaml.safe_dump(run_config(cfg, to_dict), sort_keys=False))
+    except RunFolderError as exc:
+        raise ConfigError(str(exc)) from exc
 
 
 def prepare(cfg, resume: bool = False, overwrite: bool = False):
     """Preflight checks (as :class:`ConfigError`) and the resolved config record; returns the
-    run folder. (Without the lock: :func:`run_training` holds it around training.)"""
+    run folder. The lock is held only while recording (:func:`record`): a caller that goes on
+    to train holds it around both (:func:`run_training`, the study's worker)."""
     run_dir, _ = preflight_checks(cfg, resume, overwrite)
     record(cfg, run_dir, overwrite)
     return run_dir
@@ -152,9 +169,10 @@ def run_training(cfg, resume: bool = False, overwrite: bool = False) -> int:
         raise ConfigError(str(exc)) from exc
     try:
         from ndclf.config import to_dict
-        from ndclf.rl.run_folder import check_run_folder
+        from ndclf.rl.run_folder import check_run_folder, run_config
         try:  # again under the lock: another process may have finished a run meanwhile
-            check_run_folder(run_dir, to_dict(cfg), resume=resume, overwrite=overwrite)
+            check_run_folder(run_dir, run_config(cfg, to_dict), resume=resume,
+                             overwrite=overwrite)
         except RunFolderError as exc:
             raise ConfigError(str(exc)) from exc
         record(cfg, run_dir, overwrite)

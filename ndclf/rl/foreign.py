@@ -18,6 +18,8 @@ With ``library="torchrl"`` the result is ``TransformedEnv(GymEnv(env_id), Compos
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Callable, Optional
 
 import torch
@@ -103,6 +105,94 @@ class ObservationState(Transform):
         return observation_spec
 
 
+def _real(name: str, value, lo: float, hi: float = math.inf, *, lo_open=False,
+          allow_none=False) -> Optional[float]:
+    """``value`` as a float if it is a finite real number in the range, else ValueError naming
+    ``name`` (a bool, a string such as ``"10"``, NaN and ±inf are refused)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a finite number, got {value!r} "
+                         f"({type(value).__name__})")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if (v <= lo if lo_open else v < lo) or v > hi:
+        raise ValueError(f"{name} must be in {'(' if lo_open else '['}{lo}, {hi}"
+                         f"{']' if math.isfinite(hi) else ')'}, got {value!r}")
+    return v
+
+
+def check_arguments(*, W, state_fn, beta, mode, library, gamma, clip, success_fn=None,
+                    scale_actions=False) -> tuple[float, float, Optional[float]]:
+    """The arguments of :func:`make_shaped_env` checked before any env is built; returns
+    ``(beta, gamma, clip)`` as floats (clip None or a float).
+
+    Raises:
+        ValueError: ``library`` or ``mode`` not one of the allowed ones; ``beta`` not a finite
+            number >= 0; ``gamma`` not a finite number in [0, 1]; ``clip`` not None or a
+            finite number > 0 (each message names the argument and what is allowed).
+        TypeError: ``W`` or ``state_fn`` not callable, ``success_fn`` neither None nor
+            callable, ``scale_actions`` not a bool.
+    """
+    from ndclf.rl.shaping import MODES
+
+    if library not in LIBRARIES:
+        raise ValueError(f"library must be one of {', '.join(map(repr, LIBRARIES))}; got "
+                         f"{library!r}")
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
+    if not callable(W):
+        raise TypeError("W must be a callable states (B, n) -> (B,)")
+    if not callable(state_fn):
+        raise TypeError("state_fn must be a callable observation -> state")
+    if success_fn is not None and not callable(success_fn):
+        raise TypeError("success_fn must be a callable (observation, reward) -> bool or None")
+    if not isinstance(scale_actions, bool):
+        raise TypeError(f"scale_actions must be true or false, got {scale_actions!r}")
+    return (_real("beta", beta, 0.0), _real("gamma", gamma, 0.0, 1.0),
+            _real("clip", clip, 0.0, lo_open=True, allow_none=True))
+
+
+def _never_success(obs, reward, info) -> bool:
+    """Without ``success_fn`` every termination is a failure."""
+    return False
+
+
+_SHAPED_GYM_ENV = None
+
+
+def shaped_gym_env_class():
+    """``ShapedGymEnv``: :class:`~ndclf.rl.shaping.DCLFShapingWrapper` that records its
+    constructor arguments, as Gymnasium's own wrappers do, so ``env.spec`` lists it and
+    ``env.spec.make()`` rebuilds the shaped env (``gymnasium.utils.env_checker.check_env``
+    needs both); what :func:`make_shaped_env` returns with ``library="gymnasium"``. Built once,
+    on first use (the shaping module and Gymnasium load lazily); also importable as
+    ``ndclf.rl.foreign.ShapedGymEnv``."""
+    global _SHAPED_GYM_ENV
+    if _SHAPED_GYM_ENV is None:
+        import gymnasium as gym
+
+        from ndclf.rl.shaping import DCLFShapingWrapper
+
+        class ShapedGymEnv(DCLFShapingWrapper, gym.utils.RecordConstructorArgs):
+            __doc__ = shaped_gym_env_class.__doc__
+
+            def __init__(self, env, W, **kwargs):
+                gym.utils.RecordConstructorArgs.__init__(self, W=W, **kwargs)
+                DCLFShapingWrapper.__init__(self, env, W, **kwargs)
+
+        ShapedGymEnv.__qualname__ = "ShapedGymEnv"  # found by name (module __getattr__)
+        _SHAPED_GYM_ENV = ShapedGymEnv
+    return _SHAPED_GYM_ENV
+
+
+def __getattr__(name: str):
+    if name == "ShapedGymEnv":
+        return shaped_gym_env_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _state_dim(env_id: str, state_fn: StateFn, env_kwargs: dict) -> int:
     import gymnasium as gym
     probe = gym.make(env_id, **env_kwargs)
@@ -139,15 +229,15 @@ def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: Sta
             first ``reset(seed=...)`` (gymnasium).
         **env_kwargs: passed to ``GymEnv`` / ``gymnasium.make``.
     Raises:
-        ValueError: unknown ``library`` or mode, bad beta/clip, a ``state_fn`` of the wrong shape.
+        ValueError: unknown ``library`` or mode; beta, gamma or clip not a finite number in its
+            range (:func:`check_arguments`, naming the argument); a ``state_fn`` of the wrong
+            shape. TypeError: W, state_fn or success_fn not callable.
     """
-    from ndclf.rl.shaping import DCLFShaping, DCLFShapingWrapper, check_shaping_args
+    from ndclf.rl.shaping import DCLFShaping, check_shaping_args
 
-    if library not in LIBRARIES:
-        raise ValueError(f"library must be one of {', '.join(map(repr, LIBRARIES))}; got "
-                         f"{library!r}")
-    if not callable(W):
-        raise TypeError("W must be a callable states (B, n) -> (B,)")
+    beta, gamma, clip = check_arguments(W=W, state_fn=state_fn, beta=beta, mode=mode,
+                                        library=library, gamma=gamma, clip=clip,
+                                        success_fn=success_fn, scale_actions=scale_actions)
     check_shaping_args(mode, beta, clip)
     state_dim = _state_dim(env_id, state_fn, env_kwargs)
     if library == "gymnasium":
@@ -163,10 +253,9 @@ def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: Sta
             lambda obs, reward, info: bool(success_fn(
                 torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0),
                 torch.tensor([[float(reward)]]))))
-        wrapped = DCLFShapingWrapper(env, W, beta=beta, mode=mode, gamma=gamma, clip=clip,
-                                     state_fn=gym_state, terminal_W=terminal_W,
-                                     success_fn=gym_success if gym_success else
-                                     (lambda obs, reward, info: False))
+        wrapped = shaped_gym_env_class()(env, W, beta=beta, mode=mode, gamma=gamma, clip=clip,
+                               state_fn=gym_state, terminal_W=terminal_W,
+                               success_fn=gym_success if gym_success else _never_success)
         if seed is not None:
             wrapped.reset(seed=seed)
         return wrapped

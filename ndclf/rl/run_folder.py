@@ -7,7 +7,9 @@
 * :func:`check_run_folder` — a folder that already holds a trained run (``checkpoint.pt`` or
   ``result.json``) is refused unless ``resume`` (continue it) or ``overwrite`` (replace it).
 * :func:`config_changes` — on resume, the resolved config must equal the saved ``config.yaml``
-  except for a larger (or equal) ``rl.frames`` and the cosmetic ``rl.progress``.
+  except for a larger (or equal) ``rl.frames`` and the cosmetic ``rl.progress``; and its
+  fingerprint (W's files, the system's source, the resolved env settings: :func:`run_config`)
+  must match.
 
 All checks only read; :func:`clear_run_folder` (for ``overwrite``) is the one function that
 deletes, and the command calls it only after every check passed.
@@ -121,11 +123,25 @@ def _flatten(data: Any, prefix: tuple = ()) -> dict:
     return {prefix: data}
 
 
+def run_config(cfg, to_dict) -> dict:
+    """What a run folder's ``config.yaml`` holds: the resolved config (``to_dict(cfg)``) and
+    ``fingerprint`` (:func:`ndclf.rl.fingerprint.run_fingerprint`: W's file hashes, the system's
+    source, the resolved env settings), the same dict its resume is compared with."""
+    from ndclf.rl.fingerprint import run_fingerprint
+    return {**to_dict(cfg), "fingerprint": run_fingerprint(cfg)}
+
+
 def config_changes(saved: dict, new: dict) -> list[str]:
     """Differences between two resolved configs that a resume may not make, as
-    ``"rl.gamma: 0.9 -> 0.99"`` lines (empty: the resume is allowed)."""
+    ``"rl.gamma: 0.9 -> 0.99"`` lines (empty: the resume is allowed). The ``fingerprint``
+    entries are compared by :func:`~ndclf.rl.fingerprint.fingerprint_changes` (a saved config
+    without one, from before fingerprints, is legacy: accepted)."""
+    from ndclf.rl.fingerprint import fingerprint_changes
+    changes = [f"fingerprint {c}" for c in fingerprint_changes(saved.get("fingerprint"),
+                                                                new.get("fingerprint"))]
+    saved = {k: v for k, v in saved.items() if k != "fingerprint"}
+    new = {k: v for k, v in new.items() if k != "fingerprint"}
     a, b = _flatten(saved), _flatten(new)
-    changes = []
     for key in sorted(set(a) | set(b), key=str):
         old, cur = a.get(key, "<absent>"), b.get(key, "<absent>")
         if old == cur:

@@ -44,6 +44,7 @@ import torch
 
 from ndclf.rl.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint, set_rng_state
 from ndclf.rl.evaluation import record_episodes
+from ndclf.rl.fingerprint import run_fingerprint
 from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
                            build_train_env, crossed, evaluate_agent, frames_per_batch)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
@@ -186,12 +187,13 @@ def _resume(run_dir: Path, learner: Learner, env, rl: RLSettings) -> _Counters:
 
 
 def _record_meta(cfg, run: _Counters, total: int, dt_env: Optional[float]) -> dict:
-    """The ``result.json`` fields (see :mod:`ndclf.rl.records`) of the run so far."""
+    """The ``result.json`` fields (see :mod:`ndclf.rl.records`) of the run so far, with the
+    run's fingerprint (:func:`ndclf.rl.fingerprint.run_fingerprint`, computed once per run)."""
     return {"run": cfg.rl.run_name, "experiment": cfg.experiment, "system": cfg.system,
             "frames": run.frames, "total_frames": total, "finished": run.frames >= total,
             "updates": run.updates, "episodes": run.episodes, "wall_time": run.wall_time(),
             "sim_seconds": sim_seconds(run.frames, dt_env), "dt": dt_env,
-            "final_eval": run.final_eval}
+            "final_eval": run.final_eval, "fingerprint": run_fingerprint(cfg)}
 
 
 def _evaluate(cfg, run: _Counters, learner: Learner, eval_env, writer, total: int,

@@ -27,6 +27,7 @@ written only for variants with at least one finished run.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -68,13 +69,134 @@ def write_run(results_dir: Path, record: dict) -> None:
 
 
 def read_run(results_dir: Path, variant: str, seed: int) -> Optional[dict]:
-    """The finished run's record, or None if it is absent, unreadable or not finished."""
-    _, json_path = run_paths(results_dir, variant, seed)
+    """The run's record if it is there and valid (:func:`load_run`), else None (absent or bad:
+    :func:`load_run` says which, and why)."""
+    return load_run(results_dir, variant, seed)[0]
+
+
+def load_run(results_dir: Path, variant: str, seed: int) -> tuple[Optional[dict], Optional[str]]:
+    """``(record, None)`` for a valid record, ``(None, None)`` where there is none, and
+    ``(None, reason)`` for a bad one: unreadable, not JSON, or failing :func:`record_problem`
+    (the JSON against the schema, the CSV against the JSON)."""
+    csv_path, json_path = run_paths(results_dir, variant, seed)
+    if not json_path.exists():
+        return None, None
     try:
         rec = json.loads(json_path.read_text())
-    except (OSError, ValueError):
-        return None
-    return rec if rec.get("result", {}).get("finished") else None
+    except OSError as exc:
+        return None, f"unreadable ({exc.strerror or exc})"
+    except ValueError as exc:
+        return None, f"not valid JSON ({exc})"
+    try:
+        csv_text = csv_path.read_text()
+    except OSError:
+        csv_text = None
+    problem = record_problem(rec, variant, seed, csv_text)
+    return (None, problem) if problem else (rec, None)
+
+
+def _number(x, *, finite=True) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and (
+        not finite or math.isfinite(x))
+
+
+def _integer(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+#: evaluation metrics a record must hold, finite, and the range of each
+REQUIRED_METRICS = {"success_rate": (0.0, 1.0), "mean_return": (-math.inf, math.inf)}
+
+
+def record_problem(rec, variant: str, seed: int, csv_text: Optional[str]) -> Optional[str]:
+    """What is wrong with a run record (None: nothing), checked against one schema.
+
+    The JSON: a mapping with ``variant`` (= the folder's name), ``seed`` (an integer, = the
+    file's), ``system`` (text), ``config`` (with ``rl``: ``algo``, ``shaping``, finite
+    ``gamma``, ``beta``, and ``seed`` = the file's where present) and ``result``: ``finished``
+    true, ``total_frames`` > 0, finite ``wall_time``, ``dt`` null or finite > 0, and ``evals``:
+    a non-empty list, frames strictly increasing up to the run's frames, episodes integers,
+    ``success_rate`` in [0, 1] and ``mean_return`` finite, every other value a finite number
+    or null; ``fingerprint`` absent (legacy) or a mapping. The CSV (``seed<k>.csv``): present,
+    with the JSON's evaluations, value for value (:data:`~ndclf.rl.records.EVAL_FIELDS`).
+    """
+    from ndclf.rl.records import EVAL_FIELDS, evals_from_csv
+
+    if not isinstance(rec, dict):
+        return f"not a JSON object (got {type(rec).__name__})"
+    missing = [k for k in ("variant", "seed", "system", "config", "result") if k not in rec]
+    if missing:
+        return f"missing key(s) {', '.join(missing)}"
+    if rec["variant"] != variant:
+        return f"variant is {rec['variant']!r}, but the record is in the folder of {variant!r}"
+    if not _integer(rec["seed"]) or rec["seed"] != seed:
+        return f"seed is {rec['seed']!r}, but the file is seed{seed}.json"
+    if not isinstance(rec["system"], str):
+        return f"system must be text, got {rec['system']!r}"
+    rl = rec["config"].get("rl") if isinstance(rec["config"], dict) else None
+    if not isinstance(rl, dict):
+        return "config.rl is missing or not a mapping"
+    for key in ("algo", "shaping"):
+        if not isinstance(rl.get(key), str):
+            return f"config.rl.{key} must be text, got {rl.get(key)!r}"
+    for key in ("gamma", "beta"):
+        if not _number(rl.get(key)):
+            return f"config.rl.{key} must be a finite number, got {rl.get(key)!r}"
+    if "seed" in rl and rl["seed"] != seed:
+        return f"config.rl.seed is {rl['seed']!r}, but the file is seed{seed}.json"
+    if rec.get("fingerprint") is not None and not isinstance(rec["fingerprint"], dict):
+        return f"fingerprint must be a mapping, got {type(rec['fingerprint']).__name__}"
+    r = rec["result"]
+    if not isinstance(r, dict):
+        return "result is not a mapping"
+    if r.get("finished") is not True:
+        return "result.finished is not true (the run did not finish)"
+    if not _integer(r.get("total_frames")) or r["total_frames"] < 1:
+        return f"result.total_frames must be an integer >= 1, got {r.get('total_frames')!r}"
+    if not _number(r.get("wall_time")) or r["wall_time"] < 0:
+        return f"result.wall_time must be a finite number >= 0, got {r.get('wall_time')!r}"
+    if r.get("dt") is not None and not (_number(r["dt"]) and r["dt"] > 0):
+        return f"result.dt must be null or a finite number > 0, got {r.get('dt')!r}"
+    evals = r.get("evals")
+    if not isinstance(evals, list) or not evals:
+        return "result.evals is missing or empty (no evaluation recorded)"
+    last = -1
+    for i, e in enumerate(evals):
+        where = f"result.evals[{i}]"
+        if not isinstance(e, dict):
+            return f"{where} is not a mapping"
+        if not _integer(e.get("frames")) or e["frames"] <= last:
+            return f"{where}.frames must be an integer above the previous one, got " \
+                   f"{e.get('frames')!r}"
+        last = e["frames"]
+        if not _integer(e.get("episodes")) or e["episodes"] < 0:
+            return f"{where}.episodes must be an integer >= 0, got {e.get('episodes')!r}"
+        for key, (lo, hi) in REQUIRED_METRICS.items():
+            v = e.get(key)
+            if not _number(v) or not lo <= v <= hi:
+                return f"{where}.{key} must be a finite number in [{lo}, {hi}], got {v!r}"
+        for key, v in e.items():
+            if v is not None and not _number(v):
+                return f"{where}.{key} must be a finite number or null, got {v!r}"
+    frames = r.get("frames", last)
+    if frames != last or last < r["total_frames"]:
+        return f"the last evaluation is at {last} frames, the run ended at {frames} of " \
+               f"{r['total_frames']}"
+    if csv_text is None:
+        return "the CSV beside it is missing"
+    try:
+        rows = evals_from_csv(csv_text)
+    except (ValueError, TypeError) as exc:
+        return f"the CSV is not readable ({exc})"
+    if len(rows) != len(evals):
+        return f"the CSV has {len(rows)} evaluations, the JSON {len(evals)}"
+    for i, (a, b) in enumerate(zip(rows, evals)):
+        for key in EVAL_FIELDS:
+            x, y = a.get(key), b.get(key)
+            if (x is None) != (y is None) or (x is not None and not math.isclose(
+                    x, y, rel_tol=1e-9, abs_tol=1e-12)):
+                return f"the CSV's {key} at evaluation {i} is {x!r}, the JSON's {y!r}"
+    return None
 
 
 #: the config sections that define W, per ``rl.shaping`` (the networks of ``dclf`` are files in
@@ -248,6 +370,26 @@ def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
         c["label"] = label
         r["stats"].setdefault("comparisons", []).append(c)
         out.append(c)
+    return out
+
+
+def pick_rows(rows: list[dict], names: Optional[list[str]]) -> list[dict]:
+    """The rows of the variants ``names`` (all rows if None), in the rows' order, as copies whose
+    comparisons are only those between picked variants (the report of ``--variants``)."""
+    if not names:
+        return rows
+    keep = set(names)
+    out = []
+    for r in rows:
+        if r["variant"] not in keep:
+            continue
+        r = json.loads(json.dumps(r))
+        st = r.get("stats", {})
+        if "comparisons" in st:
+            st["comparisons"] = [c for c in st["comparisons"] if c["against"] in keep]
+        if st.get("vs_baseline", {}).get("baseline") not in keep:
+            st.pop("vs_baseline", None)
+        out.append(r)
     return out
 
 

@@ -27,6 +27,7 @@ import json
 import os
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -42,7 +43,9 @@ class RunSpec:
     Attributes:
         config_path: the experiment YAML (absolute); overrides: all ``key=value`` overrides of
             the run; variant, seed: what it is; cwd: the driver's working directory (relative
-            paths in the config resolve against it); gpus: GPUs a Ray task asks for.
+            paths in the config resolve against it); gpus: GPUs a Ray task asks for;
+            rebuild: the run replaces a bad or stale record (``--rebuild``), and its run folder
+            where that holds a checkpoint of other settings.
     """
 
     config_path: str
@@ -51,6 +54,7 @@ class RunSpec:
     seed: int
     cwd: str
     gpus: float = 0.0
+    rebuild: bool = False
 
     @property
     def label(self) -> str:
@@ -71,6 +75,13 @@ class StudyPlan:
     finished: dict = field(default_factory=dict)  # (variant, seed) -> record
     #: pending runs whose record was made at a smaller ``rl.frames`` (continued, not refused)
     extended: set = field(default_factory=set)
+    #: pending runs that replace a bad or stale record (``--rebuild``): (variant, seed) -> why
+    rebuilt: dict = field(default_factory=dict)
+    #: finished records without a fingerprint (written before fingerprints): accepted as they are
+    legacy: int = 0
+    #: write the all-systems ``<results>/../summary.json`` (not when ``--results`` names the
+    #: folder: nothing is written outside it)
+    aggregate: bool = True
 
     @property
     def study(self):
@@ -88,25 +99,71 @@ class StudyPlan:
 def _can_resume(cfg, run_dir: Path) -> bool:
     """Whether ``run_dir`` holds a checkpoint of a run that ``cfg`` may resume: the same
     settings, or a larger ``rl.frames`` (the resume rule of ``ndclf train --resume``)."""
+    return not _resume_conflicts(cfg, run_dir)
+
+
+def _resume_conflicts(cfg, run_dir: Path) -> list[str]:
+    """Why ``cfg`` may not resume the checkpoint in ``run_dir`` (empty: it may): no checkpoint,
+    no readable ``config.yaml``, or the settings and fingerprint changes that are not allowed."""
     import yaml
 
     from ndclf.config import to_dict
     from ndclf.rl.checkpoint import has_checkpoint
-    from ndclf.rl.run_folder import config_changes
-    if not has_checkpoint(run_dir) or not (run_dir / "config.yaml").is_file():
-        return False
+    from ndclf.rl.run_folder import config_changes, run_config
+    if not has_checkpoint(run_dir):
+        return ["no checkpoint"]
     try:
         old = yaml.safe_load((run_dir / "config.yaml").read_text())
     except (OSError, yaml.YAMLError):
-        return False
-    return isinstance(old, dict) and not config_changes(res.comparable(old),
-                                                        res.comparable(to_dict(cfg)))
+        return ["config.yaml missing or unreadable"]
+    if not isinstance(old, dict):
+        return ["config.yaml is not a mapping"]
+    new = run_config(cfg, to_dict)
+    return config_changes({**res.comparable(old), "fingerprint": old.get("fingerprint")},
+                          {**res.comparable(new), "fingerprint": new["fingerprint"]})
+
+
+#: seconds between two tries at a run folder's lock held by another process
+LOCK_POLL = 5.0
+
+
+@contextmanager
+def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL):
+    """Hold the run folder's lock for the block, waiting while another live process holds it
+    (another study or ``ndclf train`` on the same run: once it is done, this one finds the run
+    finished or resumable instead of clearing it under a writer). Says once that it waits."""
+    from ndclf.rl.run_folder import RunFolderError, run_lock
+    said = False
+    while True:
+        try:
+            lock = run_lock(run_dir)
+            lock.__enter__()
+        except RunFolderError as exc:
+            if not said:
+                print(f"[{label}] waiting: {exc}", file=sys.stderr, flush=True)
+                said = True
+            time.sleep(poll)
+            continue
+        break
+    try:
+        yield
+    finally:
+        lock.__exit__(None, None, None)
 
 
 def run_one(spec: RunSpec) -> dict:
     """Train one run (resuming it from its checkpoint where possible) and return its record
-    ``{"variant", "seed", "system", "config", "result", "resumed"}`` (``result``: the run's
-    ``result.json``, evaluation curve included). One thread."""
+    ``{"variant", "seed", "system", "config", "result", "resumed", "fingerprint"}``
+    (``result``: the run's ``result.json``, evaluation curve included; ``fingerprint``: W's
+    files, the system's source and the resolved env settings it ran with). One thread.
+
+    The run folder's lock is taken first, waiting while another process holds it, and held
+    while the folder is read, cleared (a run killed before its first checkpoint) and trained in.
+
+    Raises:
+        RuntimeError: the run folder holds a checkpoint of other settings (and not
+            ``spec.rebuild``), or the run did not finish.
+    """
     os.environ["OMP_NUM_THREADS"] = "1"
     import torch
     torch.set_num_threads(1)
@@ -117,20 +174,36 @@ def run_one(spec: RunSpec) -> dict:
     from ndclf.rl.records import read_result
     from ndclf.rl.train import run_dir_for, train
 
+    from ndclf.rl.fingerprint import run_fingerprint
+
     cfg = load_config(spec.config_path, list(spec.overrides))
     run_dir = run_dir_for(cfg)
-    resume = _can_resume(cfg, run_dir)
-    # a run killed before its first checkpoint has nothing to resume: start it afresh; one with
-    # a checkpoint of other settings is left alone (``ndclf train`` refuses, naming the folder)
-    fresh = not resume and not (run_dir / "checkpoint.pt").is_file()
-    prepare(cfg, resume, overwrite=fresh and run_dir.exists())
-    train(cfg, resume=resume)
-    result = read_result(run_dir)
+    # Everything below holds the run folder's lock: it is read, cleared and trained in by one
+    # process at a time (another study on the same folder waits, then finds the run done).
+    with _wait_for_lock(run_dir, spec.label):
+        conflicts = _resume_conflicts(cfg, run_dir)
+        resume = not conflicts
+        done = read_result(run_dir) if resume else None
+        if done is not None and done.get("finished") and \
+                int(done.get("total_frames", 0)) >= cfg.rl.frames:
+            result = done  # finished meanwhile (e.g. by a study running beside this one)
+        else:
+            # a run killed before its first checkpoint has nothing to resume: start it afresh;
+            # one with a checkpoint of other settings is replaced only with --rebuild
+            if not resume and (run_dir / "checkpoint.pt").is_file() and not spec.rebuild:
+                raise RuntimeError(
+                    f"{spec.label}: run folder {run_dir} holds a checkpoint of other settings "
+                    f"({'; '.join(conflicts[:4])}); pass --rebuild to replace it, or give this "
+                    f"study run folders of its own (--set study.log_dir=DIR)")
+            prepare(cfg, resume, overwrite=not resume and run_dir.exists())
+            train(cfg, resume=resume)
+            result = read_result(run_dir)
     if result is None or not result.get("finished"):
         raise RuntimeError(f"{spec.label}: train returned but {run_dir}/result.json is not "
                            f"marked finished")
     return {"variant": spec.variant, "seed": spec.seed, "system": res.system_label(cfg),
-            "config": to_dict(cfg), "result": result, "resumed": resume}
+            "config": to_dict(cfg), "result": result, "resumed": resume,
+            "fingerprint": result.get("fingerprint") or run_fingerprint(cfg)}
 
 
 def _init_worker() -> None:
@@ -216,19 +289,41 @@ def _preflight_message(cfg) -> Optional[str]:
 
 def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                variant_names: Optional[Sequence[str]] = None,
-               preflight_runs: bool = True) -> StudyPlan:
+               preflight_runs: bool = True, *, rebuild: bool = False,
+               results_dir: Optional[str] = None) -> StudyPlan:
     """Load, check and plan a study (see the module docstring); writes nothing.
 
-    ``preflight_runs=False`` skips the checks that only matter for running (the files W is read
-    from, the env settings): for reporting on recorded runs, e.g. on a machine without the grids.
+    Every record of the planned variants' seeds is read and validated
+    (:func:`~ndclf.study.results.load_run`) and compared with the run it stands for: its
+    settings (:func:`~ndclf.study.results.comparable`) and its fingerprint (W's files, the
+    system's source, the resolved env settings; a record without one is legacy and accepted,
+    counted in ``plan.legacy``). A bad or stale record is refused, naming its path and why,
+    unless ``rebuild``: then exactly those runs are pending again (``plan.rebuilt``).
+
+    Args:
+        preflight_runs: False skips the checks that only matter for running (the files W is
+            read from, the env settings): for reporting on recorded runs, e.g. on a machine
+            without the grids.
+        rebuild: re-run the bad and stale records instead of refusing them.
+        results_dir: the results folder given on the command line (``--results``): it wins
+            over ``study.results_dir``, and nothing is written outside it (no all-systems
+            ``../summary.json``).
 
     Raises:
-        ConfigError: no ``study:`` section, an unknown variant name, a run config that fails
-            validation or preflight (naming the variant), or a recorded result whose settings
-            differ from the current ones (naming the keys).
+        ConfigError: no ``study:`` section, an unknown variant name, ``rl.seed`` (or another
+            key the runner sets) in the overrides, a run config that fails validation or
+            preflight (naming the variant), or bad or stale records (without ``rebuild``).
     """
     from ndclf.config import ConfigError, load_config, to_dict
+    from ndclf.rl.fingerprint import fingerprint_changes, run_fingerprint
+    from ndclf.study.settings import RESERVED_KEYS
 
+    for o in cli_overrides:
+        key = o.split("=", 1)[0].strip()
+        if key in RESERVED_KEYS:
+            raise ConfigError(f"--set {o}: {key} is set by the study for every run (seeds come "
+                              f"from --seeds, study.seeds, study.first_seed and a variant's own "
+                              f"seeds / first_seed; run folders from study.log_dir)")
     path = str(Path(config_path).resolve())
     cfg = load_config(path, list(cli_overrides))
     if cfg.study is None:
@@ -239,12 +334,15 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
         variants = study.select(list(variant_names) if variant_names else None)
     except KeyError as exc:
         raise ConfigError(f"--variants: {exc.args[0]}") from exc
-    results_dir = Path(study.results_dir or Path("results") / res.system_label(cfg))
+    folder = results_dir or study.results_dir
+    results = Path(folder or Path("results") / res.system_label(cfg))
     log_root = Path(study.log_dir or Path(cfg.rl.log_dir) / "study")
     plan = StudyPlan(config_path=config_path, cfg=cfg, variants=variants,
-                     results_dir=results_dir, log_root=log_root)
+                     results_dir=results, log_root=log_root, aggregate=results_dir is None)
     cwd = os.getcwd()
+    refused: list[str] = []
     for v in variants:
+        now_fp = None
         for i, seed in enumerate(study.seeds_of(v)):  # the variant's own seeds, if it names any
             ov = run_overrides(cfg, v, seed, cli_overrides, log_root)
             try:
@@ -252,26 +350,47 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
             except ConfigError as exc:
                 raise ConfigError(f"study variant {v.name!r}: {exc}") from exc
             # settings other than the seed are the same for every seed: check them once
-            if i == 0 and preflight_runs:
-                msg = _preflight_message(run_cfg)
-                if msg:
-                    raise ConfigError(f"study variant {v.name!r}: {msg}")
-            rec = res.read_run(results_dir, v.name, seed)
+            if i == 0:
+                if preflight_runs:
+                    msg = _preflight_message(run_cfg)
+                    if msg:
+                        raise ConfigError(f"study variant {v.name!r}: {msg}")
+                now_fp = run_fingerprint(run_cfg)
+            json_path = res.run_paths(results, v.name, seed)[1]
+            rec, problem = res.load_run(results, v.name, seed)
+            why = f"bad record: {problem}" if problem else None
             now = to_dict(run_cfg)
-            if rec is not None and res.budget_raised(rec["config"], now):
-                plan.extended.add((v.name, seed))  # continued to the raised budget below
-            elif rec is not None:
-                diff = res.config_differences(res.comparable(rec["config"]), res.comparable(now))
-                if diff:
-                    raise ConfigError(
-                        f"study variant {v.name!r} seed {seed}: the recorded result in "
-                        f"{res.run_paths(results_dir, v.name, seed)[1]} was run with other "
-                        f"settings ({', '.join(diff[:8])}); rename the variant, use another "
-                        f"--results folder, or delete that record to rerun it")
-                plan.finished[(v.name, seed)] = rec
+            if rec is not None:
+                changed = fingerprint_changes(rec.get("fingerprint"), now_fp)
+                if changed:
+                    why = f"stale: its fingerprint differs ({'; '.join(changed[:6])})"
+                elif res.budget_raised(rec["config"], now):
+                    plan.extended.add((v.name, seed))  # continued to the raised budget below
+                else:
+                    diff = res.config_differences(res.comparable(rec["config"]),
+                                                  res.comparable(now))
+                    if diff:
+                        why = f"stale: it was run with other settings ({', '.join(diff[:8])})"
+                    else:
+                        plan.finished[(v.name, seed)] = rec
+                        plan.legacy += rec.get("fingerprint") is None
+                        continue
+            if why and not rebuild:
+                refused.append(f"{json_path}: {why}")
                 continue
+            if why:
+                plan.rebuilt[(v.name, seed)] = why
             gpus = 1.0 if str(run_cfg.rl.device).startswith("cuda") else 0.0
-            plan.pending.append(RunSpec(path, tuple(ov), v.name, seed, cwd, gpus))
+            plan.pending.append(RunSpec(path, tuple(ov), v.name, seed, cwd, gpus,
+                                        rebuild=bool(why)))
+    if refused:
+        raise ConfigError(
+            f"study {cfg.experiment}: {len(refused)} record(s) cannot be used:\n  "
+            + "\n  ".join(refused[:20]) + ("\n  …" if len(refused) > 20 else "")
+            + "\npass --rebuild to re-run exactly these runs (each record is replaced when its "
+              "new run finishes; a run folder holding a checkpoint of other settings is replaced "
+              "too), rename the variant, or use another --results folder with run folders of "
+              "its own (--set study.log_dir=DIR)")
     # seed-major order: a study stopped part-way has covered every variant on its first seeds
     plan.pending.sort(key=lambda spec: spec.seed)
     return plan
@@ -413,18 +532,28 @@ def _variant_entry(study, v) -> dict:
 
 def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
     """Rows of every variant of the study with finished runs (each variant's own seeds,
-    :meth:`~ndclf.study.settings.StudySettings.seeds_of`; records of other seeds are left out),
-    written to ``summary.json``, ``table.md``, the PNG plots and the all-systems
-    ``../summary.json``; and the study's TensorBoard HParams folder
-    (:func:`ndclf.study.hparams.hparams_dir`)."""
+    :meth:`~ndclf.study.settings.StudySettings.seeds_of`; records of other seeds are left out,
+    and bad ones of variants not planned this time, each named on stderr), written to
+    ``summary.json``, ``table.md``, the PNG plots, the all-systems ``../summary.json`` (only
+    where ``--results`` did not name the folder: ``plan.aggregate``) and the study's
+    TensorBoard HParams folder (:func:`ndclf.study.hparams.hparams_dir`). Nothing is written
+    when there is no row: an empty table never replaces one."""
     from ndclf.study.table import markdown_table
 
     study, system = plan.study, res.system_label(plan.cfg)
     rows, curves, finals = [], {}, {}
     for v in study.variants:  # every variant of the study, also those not run this time
-        recs = [r for r in (plan.finished.get((v.name, s)) or res.read_run(plan.results_dir,
-                                                                           v.name, s)
-                            for s in study.seeds_of(v)) if r is not None]
+        recs = []
+        for seed in study.seeds_of(v):
+            rec = plan.finished.get((v.name, seed))
+            if rec is None:
+                rec, problem = res.load_run(plan.results_dir, v.name, seed)
+                if problem:  # not planned this time (or its rebuild failed): left out, and said
+                    print(f"study {system}: left out of the report: "
+                          f"{res.run_paths(plan.results_dir, v.name, seed)[1]}: {problem}",
+                          file=sys.stderr)
+            if rec is not None:
+                recs.append(rec)
         if not recs:
             continue
         row = res.variant_row(system, v, recs, study.criterion, reps=study.bootstrap_reps,
@@ -432,6 +561,8 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         rows.append(row)
         curves[v.name] = [r["result"]["evals"] for r in sorted(recs, key=lambda r: r["seed"])]
         finals[v.name] = row["final_metric"]
+    if not rows:  # never replace a results table with an empty one
+        return rows
     comparisons = res.add_comparisons(rows, study.bootstrap_reps, study.comparisons)
     out = plan.results_dir
     atomic_write_text(out / "summary.json", res.dump_json(rows))
@@ -459,8 +590,9 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
                                     bands=bands)
         pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
                         reps=study.bootstrap_reps)
-    root = out.resolve().parent
-    atomic_write_text(root / "summary.json", res.dump_json(res.aggregate(root)))
+    if plan.aggregate:  # not with --results: nothing is written outside that folder
+        root = out.resolve().parent
+        atomic_write_text(root / "summary.json", res.dump_json(res.aggregate(root)))
     from ndclf.study.hparams import hparams_dir, write_study_hparams
     write_study_hparams(hparams_dir(plan), rows)  # TensorBoard HParams view of the variants
     return rows

@@ -34,6 +34,8 @@ from typing import Literal, Optional
 from ndclf.validation import check_choice, check_integer, check_number
 
 METRICS = ("success_rate", "mean_return")
+#: the values each criterion metric can take (a threshold outside can never be met, or always is)
+METRIC_RANGES = {"success_rate": (0.0, 1.0), "mean_return": (-math.inf, math.inf)}
 REPORTABLE = ("success_rate", "mean_return", "final_distance", "episode_length")
 BACKENDS = ("local", "ray")
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
@@ -60,9 +62,8 @@ class CriterionSettings:
     def validate(self) -> "CriterionSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
         check_choice(self, "metric", METRICS)
-        check_number(self, "threshold")
-        if not math.isfinite(self.threshold):
-            raise ValueError(f"threshold must be finite, got {self.threshold!r}")
+        lo, hi = METRIC_RANGES[self.metric]
+        check_number(self, "threshold", lo, hi)  # finite, and within the metric's range
         for i, m in enumerate(self.report):
             if m not in REPORTABLE:
                 raise ValueError(f"report[{i}]: got {m!r}; allowed values: "
@@ -196,6 +197,11 @@ class StudySettings:
         for i, o in enumerate(self.overrides):
             if not isinstance(o, str) or "=" not in o:
                 raise ValueError(f"overrides[{i}]: expected 'key=value', got {o!r}")
+            key = o.split("=", 1)[0].strip()
+            if key in RESERVED_KEYS or key == "study" or key.startswith("study."):
+                raise ValueError(f"overrides[{i}]: key {key!r} is not allowed (the runner sets "
+                                 f"{', '.join(RESERVED_KEYS)}; seeds come from study.seeds, "
+                                 f"study.first_seed and a variant's own seeds)")
         return self
 
     @property
@@ -220,7 +226,8 @@ class StudySettings:
         raise KeyError(f"no variant {name!r}; allowed: {', '.join(v.name for v in self.variants)}")
 
     def select(self, names: Optional[list[str]]) -> list[VariantSettings]:
-        """The variants named (all if ``names`` is None), in the order given."""
+        """The variants named (all if ``names`` is None), in the order given, each once (a name
+        given twice is kept at its first place)."""
         if not names:
             return list(self.variants)
-        return [self.variant(n) for n in names]
+        return [self.variant(n) for n in dict.fromkeys(names)]

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
 import typing
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Union
@@ -48,11 +49,21 @@ from ndclf.systems.integration import rk4_step, wrap_periodic
 Tensor = torch.Tensor
 
 
+def _tuple_field(tp) -> bool:
+    """Whether the annotation ``tp`` is a tuple, or an optional one (``Optional[tuple[...]]``)."""
+    if tp is tuple or typing.get_origin(tp) is tuple:
+        return True
+    if typing.get_origin(tp) in (Union, getattr(types, "UnionType", Union)):
+        return any(_tuple_field(a) for a in typing.get_args(tp) if a is not type(None))
+    return False
+
+
 def settings_from(cls, settings: Union[None, Mapping[str, Any], Any], where: str = "rl.env"):
     """A settings dataclass ``cls`` from ``None`` (defaults), an instance, or a plain mapping.
 
     Mapping keys must be fields of ``cls``: an unknown key raises ValueError naming it and the
-    allowed keys. Lists are accepted for tuple fields. ``validate()`` is called on the result.
+    allowed keys. Lists are accepted for tuple fields, optional ones included. ``validate()`` is
+    called on the result.
     """
     if settings is None:
         obj = cls()
@@ -67,8 +78,8 @@ def settings_from(cls, settings: Union[None, Mapping[str, Any], Any], where: str
         hints = typing.get_type_hints(cls)
         kwargs = {}
         for key, value in settings.items():
-            if typing.get_origin(hints[key]) is tuple and isinstance(value, list):
-                value = tuple(value)
+            if _tuple_field(hints[key]) and isinstance(value, list):
+                value = tuple(value)  # YAML and JSON give lists
             kwargs[key] = value
         obj = cls(**kwargs)
     else:
