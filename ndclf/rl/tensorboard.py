@@ -141,7 +141,7 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
                       w_label: Optional[str] = None, size=None):
     """The picture of :data:`TRAJECTORY_TAG`: the episodes of ``batches`` (a list of
     :class:`~ndclf.rl.evaluation.EpisodeBatch`) on ``view``, over ``levels = (xs, ys, Z)`` from
-    :func:`slice_values` when given. Returns a matplotlib Figure of ``size`` pixels (default
+    :func:`slice_values` when given; the axes span ``view.extent`` and every drawn episode. Returns a matplotlib Figure of ``size`` pixels (default
     :data:`ndclf.figures.IMAGE_SIZE`)."""
     from matplotlib.lines import Line2D
 
@@ -164,6 +164,7 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
             fig.colorbar(filled, ax=ax, shrink=0.85, label=w_label or view.w_label)
     counts = {k: 0 for k in OUTCOME_COLOURS}
     drawn = 0
+    x0, x1, y0, y1 = view.extent
     for batch in batches:
         for states, outcome in zip(batch.episodes(), _outcomes(batch)):
             counts[outcome] += 1
@@ -171,6 +172,8 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
                 continue
             drawn += 1
             s = states.numpy()
+            x0, x1 = min(x0, float(s[:, i].min())), max(x1, float(s[:, i].max()))
+            y0, y1 = min(y0, float(s[:, j].min())), max(y1, float(s[:, j].max()))
             colour = OUTCOME_COLOURS[outcome]
             ax.plot(s[:, i], s[:, j], color=colour, linewidth=1.3, alpha=0.9)
             ax.plot(s[0, i], s[0, j], "o", color=colour, markeredgecolor="black",
@@ -178,7 +181,9 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
             ax.plot(s[-1, i], s[-1, j], "x", color=colour, markersize=5)
     ax.plot(view.goal[i], view.goal[j], "*", color="gold", markeredgecolor="black",
             markersize=15, zorder=5)
-    x0, x1, y0, y1 = view.extent
+    if (x0, x1, y0, y1) != view.extent:  # an episode left the view: show it, and a margin
+        dx, dy = 0.02 * (x1 - x0), 0.02 * (y1 - y0)
+        x0, x1, y0, y1 = x0 - dx, x1 + dx, y0 - dy, y1 + dy
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ratio = (x1 - x0) / max(y1 - y0, 1e-12)
