@@ -262,6 +262,24 @@ def _combine(rl: dict) -> Optional[str]:
     return rl.get("combine") or "sum"
 
 
+def mechanism_keys(rl: dict) -> dict:
+    """The row keys that say how a run used W besides ``shaping``/``combine``/``beta``, each only
+    when not the default: ``shaping_mode`` (``"potential"``), ``beta_schedule`` (``{kind,
+    until}``), ``explore`` (the guide's settings), ``combine_temperature`` (smooth max)."""
+    out = {}
+    if rl.get("shaping_mode", "difference") != "difference":
+        out["shaping_mode"] = rl["shaping_mode"]
+    sched = rl.get("beta_schedule") or {}
+    if sched.get("kind", "constant") != "constant":
+        out["beta_schedule"] = {"kind": sched["kind"], "until": sched.get("until")}
+    explore = rl.get("explore") or {}
+    if explore.get("guide", "none") != "none":
+        out["explore"] = dict(explore)
+    if rl.get("combine") == "smoothmax":
+        out["combine_temperature"] = rl.get("combine_temperature")
+    return out
+
+
 def variant_row(system: str, variant, records: list[dict], criterion, *, reps: int = 2000,
                 config_path: str = "CONFIG") -> dict:
     """The summary row of one variant from its finished run records (see the module docstring).
@@ -304,6 +322,7 @@ def variant_row(system: str, variant, records: list[dict], criterion, *, reps: i
         "claim": variant.claim,
         "command": f"ndclf study {config_path} --variants {variant.name}",
     }
+    row.update(mechanism_keys(rl))
     st = {}
     p, lo, hi = stats.iqm_interval(stats.censored(steps, budget), reps)
     st["steps_to_criterion_iqm"] = {"point": p, "ci": [lo, hi], "censored_at_budget":

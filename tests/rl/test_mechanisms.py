@@ -241,3 +241,17 @@ def test_the_transform_and_the_gym_wrapper_follow_a_schedule():
     assert rewards == pytest.approx([0.5, 0.25, 0.0])
     with pytest.raises(ValueError, match="schedule.until"):
         DCLFShaping(W, schedule={"kind": "linear", "until": 0})
+
+
+def test_summary_rows_name_the_mechanisms_only_when_not_the_defaults():
+    from ndclf.study.results import mechanism_keys
+
+    defaults = RLSettings().to_dict()
+    assert mechanism_keys(defaults) == {}
+    rl = RLSettings(shaping="reach", combine="smoothmax", shaping_mode="potential",
+                    beta_schedule=BetaScheduleSettings("linear", 100),
+                    explore=ExploreSettings(guide="greedy")).validate().to_dict()
+    keys = mechanism_keys(rl)
+    assert keys["shaping_mode"] == "potential"
+    assert keys["beta_schedule"] == {"kind": "linear", "until": 100}
+    assert keys["explore"]["guide"] == "greedy" and keys["combine_temperature"] == 0.1
