@@ -3,8 +3,9 @@
 :func:`plan_study` loads the config, builds every run's config (study overrides, then the
 command line's ``--set``, then the variant's overrides, then ``rl.seed`` / ``rl.log_dir`` /
 ``rl.progress``), checks all of them before anything runs (bad settings, missing W files, a
-recorded result whose settings differ from the current ones: :class:`~ndclf.config.ConfigError`),
-and sorts the runs into finished (a ``runs/<variant>/seed<k>.json`` in the results folder: this
+recorded result that is bad or stale: :class:`~ndclf.config.ConfigError` naming each record
+and why, unless ``--rebuild``), and sorts the runs into finished (a valid
+``runs/<variant>/seed<k>.json`` in the results folder whose settings and fingerprint match: this
 is the record a fresh clone has) and pending. A record that differs only by a smaller
 ``rl.frames`` is pending too: raising a study's budget continues its runs (from their
 checkpoints where the run folders still hold them) instead of refusing them. :func:`execute`
@@ -16,9 +17,12 @@ runs the pending ones on
   Workers return the run's record to the driver, which writes the result files, so the results
   folder is on the driver's machine whatever the cluster.
 
-Each worker resumes a killed run from its checkpoint (``train(cfg, resume=True)``) when the run
-folder holds one written with the same settings, else starts it afresh. :func:`summarize` then
-writes ``summary.json``, ``table.md``, the plots and the all-systems ``../summary.json``.
+Each worker takes the run folder's lock first (waiting while another process, e.g. a second
+study on the same folder, holds it), then resumes a killed run from its checkpoint
+(``train(cfg, resume=True)``) when the run folder holds one written with the same settings and
+fingerprint, returns a run finished meanwhile as it is, else starts it afresh.
+:func:`summarize` then writes ``summary.json``, ``table.md``, the plots and the all-systems
+``../summary.json``.
 """
 
 from __future__ import annotations
@@ -96,14 +100,9 @@ class StudyPlan:
 
 
 # ---------------------------------------------------------------------------- the worker
-def _can_resume(cfg, run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a checkpoint of a run that ``cfg`` may resume: the same
-    settings, or a larger ``rl.frames`` (the resume rule of ``ndclf train --resume``)."""
-    return not _resume_conflicts(cfg, run_dir)
-
-
 def _resume_conflicts(cfg, run_dir: Path) -> list[str]:
-    """Why ``cfg`` may not resume the checkpoint in ``run_dir`` (empty: it may): no checkpoint,
+    """Why ``cfg`` may not resume the checkpoint in ``run_dir`` (empty: it may, the resume rule
+    of ``ndclf train --resume``: the same settings, or a larger ``rl.frames``): no checkpoint,
     no readable ``config.yaml``, or the settings and fingerprint changes that are not allowed."""
     import yaml
 
