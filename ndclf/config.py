@@ -347,6 +347,12 @@ def _check_solver_overrides(cfg: ExperimentConfig, grid: SubsystemGridConfig, wh
 def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig:
     SolverSettings, FitSettings, RLSettings = _section_types()
     data = dict(data)
+    # a run folder's config.yaml records its fingerprint (ndclf.rl.fingerprint) beside the
+    # config; loading that file as a config reads the config and leaves the record aside
+    fingerprint = data.pop("fingerprint", None)
+    if fingerprint is not None and not isinstance(fingerprint, dict):
+        raise ConfigError(f"{where}.fingerprint: the record of a run folder's config.yaml "
+                          f"is a mapping, got {fingerprint!r}")
     sections = {}
     for key, cls in (("solver", SolverSettings), ("fit", FitSettings), ("rl", RLSettings)):
         if key in data and data[key] is None:

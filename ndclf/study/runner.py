@@ -309,20 +309,18 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
             ``../summary.json``).
 
     Raises:
-        ConfigError: no ``study:`` section, an unknown variant name, ``rl.seed`` (or another
-            key the runner sets) in the overrides, a run config that fails validation or
+        ConfigError: no ``study:`` section, an unknown variant name, ``rl.seed`` in the
+            command line's overrides, a run config that fails validation or
             preflight (naming the variant), or bad or stale records (without ``rebuild``).
     """
     from ndclf.config import ConfigError, load_config, to_dict
     from ndclf.rl.fingerprint import fingerprint_changes, run_fingerprint
-    from ndclf.study.settings import RESERVED_KEYS
 
-    for o in cli_overrides:
-        key = o.split("=", 1)[0].strip()
-        if key in RESERVED_KEYS:
-            raise ConfigError(f"--set {o}: {key} is set by the study for every run (seeds come "
+    for o in cli_overrides:  # rl.log_dir is honoured (the run folders' root derives from it)
+        if o.split("=", 1)[0].strip() == "rl.seed":
+            raise ConfigError(f"--set {o}: rl.seed is set by the study for every run (seeds come "
                               f"from --seeds, study.seeds, study.first_seed and a variant's own "
-                              f"seeds / first_seed; run folders from study.log_dir)")
+                              f"seeds / first_seed)")
     path = str(Path(config_path).resolve())
     cfg = load_config(path, list(cli_overrides))
     if cfg.study is None:

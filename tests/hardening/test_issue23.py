@@ -306,6 +306,7 @@ def test_config_yaml_holds_the_resolved_env_and_the_fingerprint(tmp_path):
     fp = saved["fingerprint"]
     assert fp["env"]["max_steps"] == 10 and fp["env"]["dt"] == 0.01  # ... and resolved
     assert fp["system"]["file"] == "twin.py" and len(fp["system"]["source"]) == 64
+    assert load_config(run / "config.yaml").rl.env == {"max_steps": 10}  # still a config
 
 
 @pytest.mark.parametrize("edit, match", [
