@@ -16,6 +16,26 @@ fit:
   hidden: [64, 64]
   max_time: null                  # no wall-clock cap: the fit depends only on the config and seed
   max_epochs: 80                  # ~1.5-2 min per subsystem on one loaded CPU core
+reach:                            # minimum time to reach (issue 22 item 2): `ndclf solve configs/drone.yaml --reach-only`
+  # Per-axis targets from the landing task's success (ndclf.systems.drone.reach_targets): the
+  # largest LQR ellipsoid each subsystem can hold inside |p| <= 0.99*0.1/sqrt(3) m,
+  # |v| <= 0.99*0.2/sqrt(3) m/s, attitude and rates bounded by the ellipsoid (holding rate < 0 is
+  # checked on 4000 boundary points). The product of the three implies success, and the
+  # subsystems share no states or controls, so max_i T_i is the drone's exact minimum time to it.
+  subsystems: true                # <grid_dir>/reach_<subsystem>.pt, read by rl.shaping: reach
+  horizon: 6.0                    # s (episodes are 5 s); nodes not reached by then get T = 6
+  stay_in_box: true               # no path through states the env terminates in (|vz| > 3 m/s ...)
+  grids:
+    # 4D: ENO2 + TVD-RK2 in float32 (first order at 31 nodes doubles T; ENO2 is within ~15%
+    # of the closed form on z at 31 nodes, for the same cost), 21 attitude/rate nodes (dt is set
+    # by θ's spacing, θ' = -8θ + ω): a few minutes per grid. Inside the state box, where
+    # stay_in_box changes nothing.
+    - {name: x_vx_thx_wx, shape: [31, 31, 21, 21], solver: {scheme: eno2, rk_order: 2, dtype: float32}}
+    - {name: y_vy_thy_wy, shape: [31, 31, 21, 21], solver: {scheme: eno2, rk_order: 2, dtype: float32}}
+    # 2D: WENO5 + RK3 on a box one node-gap past |vz| <= 3 (nodes on z = -1, 0, 4 and vz = 0, ±3),
+    # so the constraint bites: T(z, 0) matches the state-constrained bang-bang time within 0.01 s
+    - {name: z_vz, shape: [105, 111], lo: [-1.1, -3.3], hi: [4.1, 3.3],
+       solver: {scheme: weno5, rk_order: 3}}
 rl:
   algo: sac
   shaping: dclf

@@ -25,6 +25,23 @@ fit:
   hidden: [64, 64]
   max_time: null                  # no wall-clock cap: the fit depends only on the config and seed
   max_epochs: 80                  # ~1.5-2 min per subsystem on one loaded CPU core
+reach:                            # minimum time to reach (issue 22 item 2): `ndclf solve configs/lunar_lander.yaml --reach-only`
+  # Targets consistent with a gentle touchdown on the pad (ndclf.systems.lunar_lander.reach_targets):
+  # the largest LQR ellipsoid each 4D subsystem can hold around the model's hover, inside
+  # |x| <= 1 m, |y| <= 0.3 m, |vx|, |vy| <= 0.5 m/s, |θ| <= 0.2 rad, |ω| <= 0.5 rad/s (smaller
+  # sets fall inside one grid cell, where the front never starts). The subsystems share θ, ω and
+  # both controls: max_i T_i is only a lower bound of the full time.
+  subsystems: true                # <grid_dir>/reach_<subsystem>.pt, read by rl.shaping: reach
+  horizon: 8.0                    # s; nodes not reached by then get T = 8
+  # Paths stay in the model's state box; the grids reach one node past it on every side, so the
+  # box edge is a wall rather than the grid's extrapolated edge (through which, without it, a
+  # spurious front came in and set T(x, 0, 0, 0) ≈ 3.5 s for every x from 0.5 to 8 m).
+  stay_in_box: true
+  grids:                          # ENO2 + TVD-RK2 in float32, spacings 0.5 m, 0.5 m/s, 0.1 rad, 0.2 rad/s
+    - {name: x_vx_theta_omega, shape: [35, 23, 23, 23], lo: [-8.5, -5.5, -1.1, -2.2],
+       hi: [8.5, 5.5, 1.1, 2.2], solver: {scheme: eno2, dtype: float32}}
+    - {name: y_vy_theta_omega, shape: [27, 27, 23, 23], lo: [-1.5, -8.5, -1.1, -2.2],
+       hi: [11.5, 4.5, 1.1, 2.2], solver: {scheme: eno2, dtype: float32}}
 rl:
   algo: sac
   shaping: dclf

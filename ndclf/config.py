@@ -245,41 +245,97 @@ class SubsystemGridConfig:
 
 
 @dataclass
+class ReachTargetConfig:
+    """One entry of ``reach.targets``: the reach target of subsystem ``name``.
+
+    The target is the largest LQR sublevel set around ``centre`` inside the box
+    |zᵢ| ≤ ``half_widths[i]`` that the subsystem can hold
+    (:func:`ndclf.grid_solver.reach.holdable_ellipsoid`); ``null`` half-widths leave a state free.
+    ``centre`` (an equilibrium, default the system's built-in one or its goal) and ``control``
+    (the control holding it, default the system's built-in one) are in the subsystem's state and
+    control order. Every key but ``name`` falls back to the system's built-in target (drone,
+    lunar_lander); a system without one needs ``half_widths`` and ``control``.
+    """
+
+    name: str
+    half_widths: Optional[list[Optional[float]]] = None
+    centre: Optional[list[float]] = None
+    control: Optional[list[float]] = None
+
+    def validate(self) -> None:
+        """Raise ValueError naming the bad field and its allowed values."""
+        import math
+        if self.half_widths is not None:
+            bad = [w for w in self.half_widths if w is not None and not (
+                math.isfinite(w) and w > 0)]
+            if bad or all(w is None for w in self.half_widths):
+                raise ValueError(f"half_widths must be finite numbers > 0 or null, at least one "
+                                 f"a number; got {self.half_widths!r}")
+        for key in ("centre", "control"):
+            val = getattr(self, key)
+            if val is not None and not all(math.isfinite(v) for v in val):
+                raise ValueError(f"{key} must be finite numbers, got {val!r}")
+
+
+@dataclass
 class ReachGridsConfig:
     """The ``reach:`` section: which minimum-time-to-reach grids ``ndclf solve`` writes.
 
     ``subsystems: true`` solves ``<grid_dir>/reach_<name>.pt`` for every entry of
-    ``subsystems:`` (on that entry's grid), which ``rl.shaping: reach`` and
-    ``ndclf control --W reach`` read; ``full: true`` solves ``<grid_dir>/reach_full.pt`` on the
-    ``full_grid:`` (``rl.shaping: reach_full``, ``--W reach_full``). ``horizon`` is the longest
-    time marched, s (``solve_reach_time``'s ``horizon``). The targets are the task's goal
-    set (Dubins: ‖p‖ ≤ ``rl.env.goal_radius``; a subsystem's target is its projection
-    |xᵢ| ≤ goal_radius); both flags default to false (``ndclf solve`` then writes no reach grid).
+    ``subsystems:`` (on that entry's grid, or on the entry of ``grids`` with its name), which
+    ``rl.shaping: reach`` and ``ndclf control --W reach`` read; ``full: true`` solves
+    ``<grid_dir>/reach_full.pt`` on the ``full_grid:`` (``rl.shaping: reach_full``,
+    ``--W reach_full``). ``horizon`` is the longest time marched, s (``solve_reach_time``'s
+    ``horizon``); both flags default to false (``ndclf solve`` then writes no reach grid).
+
+    Targets: Dubins ‖p‖ ≤ ``rl.env.goal_radius`` on the full grid, its projection
+    |xᵢ| ≤ goal_radius on a subsystem (a lower bound: the car cannot stop). Drone and Lunar
+    Lander: per-subsystem sets that each subsystem can hold, built from the task's success
+    (``ndclf.systems.drone.reach_targets``, ``ndclf.systems.lunar_lander.reach_targets``); the
+    full target is their product. ``targets`` (a list of :class:`ReachTargetConfig`) replaces
+    fields of those per subsystem, or defines them for a system without built-in ones.
+    ``grids`` (entries as in ``subsystems:``: name, shape, lo, hi, solver) gives a subsystem a
+    reach grid other than its CLVF grid. ``stay_in_box: true`` makes T the minimum time to reach
+    without leaving the system's state box (where the RL envs terminate; reach-avoid,
+    :func:`ndclf.grid_solver.reach.box_constraint`): it bites only on a reach grid whose box is
+    larger than the state box (``grids`` lo/hi), nodes outside then never count as reached.
     """
 
     subsystems: bool = False
     full: bool = False
     horizon: float = 30.0
+    stay_in_box: bool = False
+    grids: list[SubsystemGridConfig] = field(default_factory=list)
+    targets: list[ReachTargetConfig] = field(default_factory=list)
 
     def validate(self) -> None:
         """Raise ValueError naming the bad field and its allowed values."""
         import math
-        for name in ("subsystems", "full"):
+        for name in ("subsystems", "full", "stay_in_box"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, float)) or not (
                 self.horizon > 0 and math.isfinite(self.horizon)):
             raise ValueError(f"horizon must be a finite number of seconds > 0, got "
                              f"{self.horizon!r}")
+        for key in ("grids", "targets"):
+            names = [e.name for e in getattr(self, key)]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"{key}: subsystem(s) {', '.join(dup)} listed more than once")
 
     @property
     def any(self) -> bool:
         """Whether any reach grid is asked for."""
         return self.subsystems or self.full
 
+    def grid_for(self, spec: "SubsystemGridConfig") -> "SubsystemGridConfig":
+        """The reach grid of a ``subsystems:`` entry: its ``grids`` entry, else ``spec``."""
+        return next((g for g in self.grids if g.name == spec.name), spec)
+
 
 #: systems whose task defines the goal set the reach grids target (``ndclf.commands.solve``)
-REACH_SYSTEMS = ("dubins",)
+REACH_SYSTEMS = ("dubins", "drone", "lunar_lander")
 
 
 def _section_types():
@@ -462,16 +518,52 @@ def check_own_system(system, where: str = "system", samples: int = 128) -> None:
 
 
 def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
-    """``reach:`` flags against what the config can solve (a task goal set, the grids)."""
-    for flag in ("subsystems", "full"):
-        if getattr(cfg.reach, flag) and system.name not in REACH_SYSTEMS:
-            raise ConfigError(f"{where}.reach.{flag}: reach targets are defined for the "
-                              f"{', '.join(REACH_SYSTEMS)} task(s) only, not {system.name!r}; "
-                              f"allowed: false")
-    if cfg.reach.subsystems and not cfg.subsystems:
+    """``reach:`` flags, grids and targets against what the config can solve (a task goal set or
+    targets for every subsystem, the grids)."""
+    reach = cfg.reach
+    known = [s.name for s in cfg.subsystems]
+    for key in ("grids", "targets"):
+        for i, entry in enumerate(getattr(reach, key)):
+            if entry.name not in known:
+                raise ConfigError(f"{where}.reach.{key}[{i}].name: {entry.name!r} is not in "
+                                  f"`subsystems:`; allowed: {', '.join(known) or '(none)'}")
+    if reach.targets and system.name == "dubins":
+        raise ConfigError(f"{where}.reach.targets: the Dubins car's reach targets are the goal "
+                          f"ball and its projections (it cannot stop, so no set is holdable); "
+                          f"allowed: leave `targets` out")
+    for i, t in enumerate(reach.targets):
+        spec = system.subsystem_spec(t.name)
+        for key, n, what in (("half_widths", len(spec.states), "state"),
+                             ("centre", len(spec.states), "state"),
+                             ("control", len(spec.controls) if spec.controls else None, "control")):
+            val = getattr(t, key)
+            if val is not None and n is not None and len(val) != n:
+                raise ConfigError(f"{where}.reach.targets[{i}].{key}: needs {n} entries (one per "
+                                  f"{what} of {t.name}), got {len(val)}")
+    for i, g in enumerate(reach.grids):
+        k = len(system.subsystem_spec(g.name).states)
+        for key in ("shape", "lo", "hi"):
+            val = getattr(g, key)
+            if val is not None and len(val) != k:
+                raise ConfigError(f"{where}.reach.grids[{i}].{key}: needs {k} entries (one per "
+                                  f"state of {g.name}), got {len(val)}")
+        _check_solver_overrides(cfg, g, f"{where}.reach.grids[{i}].solver")
+        _check_box(g, system, list(system.subsystem_spec(g.name).states),
+                   f"{where}.reach.grids[{i}]")
+    if reach.any and system.name not in REACH_SYSTEMS:
+        have = {t.name for t in reach.targets if t.half_widths is not None
+                and t.control is not None}
+        missing = [n for n in known if n not in have]
+        if missing or not known:
+            flag = "subsystems" if reach.subsystems else "full"
+            raise ConfigError(f"{where}.reach.{flag}: reach targets are built in for the "
+                              f"{', '.join(REACH_SYSTEMS)} task(s) only, not {system.name!r}: "
+                              f"give `reach.targets` entries with half_widths and control for "
+                              f"{', '.join(missing) or 'every subsystem'}; allowed: false")
+    if reach.subsystems and not cfg.subsystems:
         raise ConfigError(f"{where}.reach.subsystems: true needs a `subsystems:` list (the reach "
                           f"grids use its grids); allowed: false")
-    if cfg.reach.full and cfg.full_grid is None:
+    if reach.full and cfg.full_grid is None:
         raise ConfigError(f"{where}.reach.full: true needs a `full_grid:` section (the reach grid "
                           f"uses its grid); allowed: false")
 

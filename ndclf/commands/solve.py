@@ -8,7 +8,9 @@ to-reach grids the config's ``reach:`` section asks for (``reach_<subsystem>.pt`
 ``<output_dir>/solve_report.json`` (one row per grid: converged, residual, iterations, CLF-check
 fraction (None for a reach grid, which is no CLF), wall time), and prints the rows as a table.
 ``--only NAME`` picks grids by file stem (``x1_theta``, ``full``, ``reach_x1_theta``,
-``reach_full``).
+``reach_full``); ``--reach-only`` keeps the reach grids alone (the CLVF grids of a system whose
+networks are shipped need not be solved again). A reach row also records its target (for a
+holdable ellipsoid: centre, matrix, extents, the LQR weight and the holding rate, < 0).
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ def add_arguments(parser) -> None:
                         metavar="KEY=VALUE", help="override a config value (e.g. solver.gamma=0.5)")
     parser.add_argument("--only", action="append", default=None, metavar="NAME",
                         help="solve only this subsystem (repeatable; 'full' for the full grid)")
+    parser.add_argument("--reach-only", action="store_true",
+                        help="solve only the reach-time grids the `reach:` section asks for (not "
+                             "the CLVF grids, e.g. when their networks are already fitted)")
     parser.add_argument("--check-tol", type=float, default=CHECK_TOL,
                         help="tolerance of the CLF check min_u ∇V·f + γV <= tol (V/s, default "
                              f"{CHECK_TOL})")
@@ -87,50 +92,149 @@ def solve_one(system, grid, settings, path: Path, check_tol: float = CHECK_TOL) 
             "wall_time": result.wall_time, "path": str(path)}
 
 
-def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
-    """The reach-time grids of a config: ``(name, system, grid spec, target)`` per grid.
+class LazyTarget:
+    """A reach target built on first use (a holdable ellipsoid takes seconds to size, and
+    ``ndclf solve --only`` may not need it): ``target(z)`` builds it, ``describe()`` its
+    report entry (``to_dict()`` of the built target, if it has one)."""
 
-    Targets (in state units, ≤ 0 on the goal set): Dubins ‖p‖ − goal_radius on the full grid,
-    and on a subsystem its projection maxᵢ|xᵢ| − goal_radius over its non-periodic states (the
-    goal radius from ``rl.env``). ``subsystems``/``full`` pick the subsystem grids (one per
-    ``subsystems:`` entry) and the ``full_grid``; raises ValueError for a system without a
-    reach target.
-    """
-    from ndclf.config import REACH_SYSTEMS
+    def __init__(self, build, where: str):
+        self._build, self.where, self._target = build, where, None
+
+    def get(self):
+        """The built target (a callable ``(batch, k) -> (batch,)``)."""
+        if self._target is None:
+            from ndclf.config import ConfigError
+            try:
+                self._target = self._build()
+            except ValueError as exc:
+                raise ConfigError(f"{self.where}: {exc}") from exc
+        return self._target
+
+    def __call__(self, z):
+        return self.get()(z)
+
+    def describe(self) -> dict | None:
+        """The target's ``to_dict()`` (None for a plain function)."""
+        target = self.get()
+        return target.to_dict() if hasattr(target, "to_dict") else None
+
+
+def builtin_reach_targets(cfg, system) -> dict | None:
+    """The system's own per-subsystem target specs (``{name: {"half_widths", "centre",
+    "control"}}``, from its task's success set), or None for a system without them."""
     from ndclf.rl.envs import make_env_settings
 
-    if system.name not in REACH_SYSTEMS:
-        raise ValueError(f"reach targets are defined for the {', '.join(REACH_SYSTEMS)} task(s) "
-                         f"only, not {system.name!r}")
-    r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
-    jobs = []
-    if subsystems:
+    if system.name == "drone":
+        from ndclf.systems.drone import reach_targets
+    elif system.name == "lunar_lander":
+        import importlib
+        reach_targets = importlib.import_module("ndclf.systems.lunar_lander").reach_targets
+    else:
+        return None
+    return reach_targets(make_env_settings(cfg.system, cfg.rl.env))
+
+
+def subsystem_reach_targets(cfg, system) -> dict:
+    """``{name: target}`` for every ``subsystems:`` entry (targets ≤ 0 on the goal set).
+
+    Dubins: the projection maxᵢ|xᵢ| − goal_radius of the goal ball on the subsystem's
+    non-periodic states. Otherwise the holdable ellipsoid
+    (:func:`ndclf.grid_solver.reach.holdable_ellipsoid`) of the system's built-in spec
+    (:func:`builtin_reach_targets`) with the fields of ``reach.targets`` replaced, as a
+    :class:`LazyTarget`; the centre defaults to the system's goal.
+    """
+    if system.name == "dubins":
+        from ndclf.rl.envs import make_env_settings
+        r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
+        out = {}
         for spec in cfg.subsystems:
             sub = system.subsystem(spec.name)
             pos = [i for i, p in enumerate(sub.periodic) if not p]
-            jobs.append((f"reach_{spec.name}", sub, spec,
-                         lambda z, pos=pos: z[:, pos].abs().amax(-1) - r))
+            out[spec.name] = lambda z, pos=pos: z[:, pos].abs().amax(-1) - r
+        return out
+    from ndclf.grid_solver.reach import holdable_ellipsoid
+
+    builtin = builtin_reach_targets(cfg, system) or {}
+    given = {t.name: (i, t) for i, t in enumerate(cfg.reach.targets)}
+    out = {}
+    for spec in cfg.subsystems:
+        sub = system.subsystem(spec.name)
+        fields = dict(builtin.get(spec.name, {}))
+        fields.setdefault("centre", sub.goal.tolist())
+        where = "reach.targets"
+        if spec.name in given:
+            i, entry = given[spec.name]
+            where = f"reach.targets[{i}]"
+            fields.update({k: getattr(entry, k) for k in ("half_widths", "centre", "control")
+                           if getattr(entry, k) is not None})
+        if "half_widths" not in fields or "control" not in fields:
+            from ndclf.config import ConfigError
+            raise ConfigError(f"reach.targets: {spec.name!r} needs half_widths and control "
+                              f"({system.name!r} has no built-in reach target)")
+        out[spec.name] = LazyTarget(partial(holdable_ellipsoid, sub, **fields),
+                                    f"{where} ({spec.name})")
+    return out
+
+
+def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
+    """The reach-time grids of a config: ``(name, system, grid spec, target)`` per grid.
+
+    Targets (≤ 0 on the goal set) from :func:`subsystem_reach_targets`; on the full grid,
+    Dubins ‖p‖ − goal_radius, other systems the product of the subsystem targets
+    (:func:`ndclf.grid_solver.reach.product_target`). A subsystem's grid is its
+    ``reach.grids`` entry, else its ``subsystems:`` entry. ``subsystems``/``full`` pick the
+    subsystem grids and the ``full_grid``; raises ValueError for a system without reach targets.
+    """
+    from ndclf.config import REACH_SYSTEMS
+
+    if system.name not in REACH_SYSTEMS and not cfg.reach.targets:
+        raise ValueError(f"reach targets are built in for the {', '.join(REACH_SYSTEMS)} task(s) "
+                         f"only, not {system.name!r} (give `reach.targets` in the config)")
+    targets = subsystem_reach_targets(cfg, system)
+    jobs = []
+    if subsystems:
+        for spec in cfg.subsystems:
+            jobs.append((f"reach_{spec.name}", system.subsystem(spec.name),
+                         cfg.reach.grid_for(spec), targets[spec.name]))
     if full and cfg.full_grid is not None:
-        pos = [i for i, p in enumerate(system.periodic) if not p]
-        jobs.append(("reach_full", system, cfg.full_grid,
-                     lambda x, pos=pos: x[:, pos].norm(dim=-1) - r))
+        if system.name == "dubins":
+            from ndclf.rl.envs import make_env_settings
+            r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
+            pos = [i for i, p in enumerate(system.periodic) if not p]
+            target = lambda x, pos=pos: x[:, pos].norm(dim=-1) - r  # noqa: E731
+        else:
+            from ndclf.grid_solver.reach import product_target
+            names = [spec.name for spec in cfg.subsystems]
+            lazy = [targets[n] for n in names]
+            target = product_target(lazy, [system.subsystem_spec(n).states for n in names])
+        jobs.append(("reach_full", system, cfg.full_grid, target))
     return jobs
 
 
-def solve_reach_one(system, spec, settings, target, path: Path, horizon: float = 30.0) -> dict:
+def solve_reach_one(system, spec, settings, target, path: Path, horizon: float = 30.0,
+                    stay_in_box: bool = False) -> dict:
     """Solve and save one reach-time grid (:func:`~ndclf.grid_solver.solve_reach_time` on the
-    grid of ``spec``, its solver settings without the CLVF target offset); its report row."""
+    grid of ``spec``, its solver settings without the CLVF target offset; with ``stay_in_box``
+    the system's state box is a reach-avoid constraint); its report row (with ``target``: the
+    target's description where it has one, e.g. a holdable ellipsoid's centre, extents and
+    holding rate)."""
     from ndclf.grid_solver import solve_reach_time
+    from ndclf.grid_solver.reach import box_constraint
 
     settings = settings.replace(target_offset=0.0, progress=False, compile=False)
     grid = grid_for(system, spec)
-    vg = solve_reach_time(system, grid, target=target, horizon=horizon, settings=settings)
+    vg = solve_reach_time(system, grid, target=target, horizon=horizon, settings=settings,
+                          constraint=box_constraint(system) if stay_in_box else None)
     vg.save(path)
+    describe = getattr(target, "describe", None)
     return {"name": path.stem, "system": system.name, "shape": list(grid.shape),
             "kind": "reach_time", "converged": vg.converged, "residual": vg.residual,
             "iterations": vg.iterations, "marched_time": vg.extras.get("marched_time"),
             "horizon": horizon, "unreached_fraction": vg.extras.get("unreached_fraction"),
-            "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path)}
+            "stay_in_box": stay_in_box,
+            "constrained_fraction": vg.extras.get("constrained_fraction"),
+            "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path),
+            "target": describe() if describe is not None else None}
 
 
 def format_table(rows: list[dict]) -> str:
@@ -172,7 +276,13 @@ def main(args) -> int:
                                                    full=cfg.reach.full):
             grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
             jobs.append((name, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
-                                       horizon=cfg.reach.horizon)))
+                                       horizon=cfg.reach.horizon,
+                                       stay_in_box=cfg.reach.stay_in_box)))
+    if getattr(args, "reach_only", False):
+        if not cfg.reach.any:
+            raise ConfigError("--reach-only: the config's `reach:` section asks for no reach grid "
+                              "(set reach.subsystems and/or reach.full to true)")
+        jobs = [job for job in jobs if job[0].startswith("reach_")]
     if args.only:
         known = [job[0] for job in jobs]
         unknown = sorted(set(args.only) - set(known))

@@ -196,3 +196,36 @@ def make_system() -> SystemDefinition:
     show the x–z plane (the other states at the goal: y, velocities, angles and rates 0)."""
     return SystemDefinition(drone(), task=DroneTask, env_settings=DroneEnvSettings,
                             state_slice=StateSlice(axes=(0, 2)))
+
+
+# ---------------------------------------------------------------------------- reach targets
+#: fraction of the success tolerances the per-axis reach targets use (float32 rounding of a
+#: state on the product target's corner must not leave the success set)
+REACH_TARGET_MARGIN = 0.99
+
+
+def reach_targets(settings: Optional[DroneEnvSettings] = None) -> dict:
+    """Per-subsystem reach targets whose product implies the landing task's success.
+
+    Returns ``{name: {"half_widths": [...], "centre": [...], "control": [...]}}`` in each
+    subsystem's state order, (x, vx, θx, ωx), (y, vy, θy, ωy), (z, vz): every axis gets
+    |p| ≤ μ·position_tolerance/√3 and |v| ≤ μ·velocity_tolerance/√3 (μ =
+    :data:`REACH_TARGET_MARGIN`), so a state with all three axes inside has
+    ‖(x, y, z)‖ ≤ position_tolerance and ‖(vx, vy, vz)‖ ≤ velocity_tolerance
+    (:meth:`DroneTask.success`). Attitude and rates are left free (None): the holdable set built
+    inside the box (``ndclf.grid_solver.reach.holdable_ellipsoid``) bounds them as its
+    Lyapunov shape dictates. Centre: the hover, every state 0, held by zero tilt commands and
+    thrust u₃ = g/k_T. The subsystems share no states or controls, so with targets they can hold
+    the minimum time to the product is exactly the max of theirs.
+
+    Args:
+        settings: the task settings (default :class:`DroneEnvSettings`); uses
+            ``position_tolerance`` (m) and ``velocity_tolerance`` (m/s).
+    """
+    s = settings_from(DroneEnvSettings, settings)
+    p = REACH_TARGET_MARGIN * float(s.position_tolerance) / math.sqrt(3.0)
+    v = REACH_TARGET_MARGIN * float(s.velocity_tolerance) / math.sqrt(3.0)
+    tilt = {"half_widths": [p, v, None, None], "centre": [0.0] * 4, "control": [0.0]}
+    return {"x_vx_thx_wx": dict(tilt), "y_vy_thy_wy": dict(tilt),
+            "z_vz": {"half_widths": [p, v], "centre": [0.0, 0.0],
+                     "control": [GRAVITY / K_T]}}

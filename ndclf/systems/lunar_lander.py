@@ -319,3 +319,61 @@ def control_to_action(control):
     a0 = where(u1 == 0.5, full(u1, _ON_MARGIN), a0)
     a1 = where(m2 == 0.5, sign(u2) * (0.5 + _ON_MARGIN), a1)
     return lib.stack([a0, a1], -1) if lib is torch else np.stack([a0, a1], axis=-1)
+
+
+# --------------------------------------------------------------------------- reach targets
+#: the gentle touchdown the reach targets ask for (see :func:`reach_targets`): height above the
+#: rest height, m; speed per axis, m/s; tilt, rad; turn rate, rad/s. Chosen, not measured against
+#: Box2D: a lander this low, slow and level drops onto its legs (0.6 m springs) without touching
+#: the ground with its body and comes to rest. Smaller sets fall inside one grid cell (the 4D
+#: grids' spacings are 0.5 m, 0.5 m/s, 0.1 rad, 0.2 rad/s), where the reach front does not start.
+LANDING_HEIGHT = 0.3
+LANDING_SPEED = 0.5
+LANDING_TILT = 0.2
+LANDING_SPIN = 0.5
+
+
+def hover_equilibrium(params: LunarLanderParams = IDENTIFIED_PARAMS) -> tuple[float, float, float]:
+    """``(θ*, u₁*, u₂*)``: the hover of the model, v̇x = v̇y = ω̇ = 0 at ω = 0 (rad, throttles).
+
+    ω̇ = b₁u₁ + b₂u₂ = 0 gives u₂ = κu₁ with κ = −b₁/b₂; v̇x = 0 then gives tan θ* = a₂κ/a₁, and
+    v̇y = 0 gives u₁* = g/(a₁ cos θ* + a₂κ sin θ*). With the identified b₁ ≈ 0.006 (zero within
+    noise) θ* = 1.7e-4 rad and u₂* = 6.5e-4: the hover is level to within a hundredth of a
+    degree, but only this point is an exact equilibrium of the model.
+    """
+    p = params
+    kappa = -p.main_ang_accel / p.side_ang_accel
+    theta = math.atan2(p.side_accel * kappa, p.main_accel)
+    u1 = p.gravity / (p.main_accel * math.cos(theta) + p.side_accel * kappa * math.sin(theta))
+    return theta, u1, kappa * u1
+
+
+def reach_targets(settings, params: LunarLanderParams = IDENTIFIED_PARAMS) -> dict:
+    """Reach targets of the two subsystems, consistent with the env's success (at rest on the
+    pad): ``{name: {"half_widths": [...], "centre": [...], "control": [u₁, u₂]}}``, in the
+    subsystem's state order (x, vx, θ, ω) and (y, vy, θ, ω).
+
+    Both are boxes of half-widths around the hover (:func:`hover_equilibrium`), inside which
+    ``ndclf.grid_solver.reach.holdable_ellipsoid`` builds the set each subsystem can hold:
+    |x| ≤ pad_half_width/2 (the body over the pad's middle half, its feet 0.67 m either side on
+    the pad), |y| ≤ :data:`LANDING_HEIGHT`, |vx|, |vy| ≤ :data:`LANDING_SPEED`,
+    |θ| ≤ :data:`LANDING_TILT`, |ω| ≤ :data:`LANDING_SPIN`: a gentle touchdown over the pad, not
+    a guarantee of Box2D's at-rest flag. The model has no ground, so "landed" is "hovering at the
+    rest height"; the subsystems share θ, ω and both controls, so the max of their times to
+    reach is a lower bound of the time to the product.
+
+    Args:
+        settings: the env settings (``ndclf.rl.lunar_lander_env.LunarLanderEnvSettings``: uses
+            ``pad_half_width``, m).
+        params: the model coefficients (the equilibrium's).
+    """
+    theta, u1, u2 = hover_equilibrium(params)
+    centre = [0.0, 0.0, theta, 0.0]
+    return {
+        "x_vx_theta_omega": {"half_widths": [0.5 * float(settings.pad_half_width), LANDING_SPEED,
+                                             LANDING_TILT, LANDING_SPIN],
+                             "centre": centre, "control": [u1, u2]},
+        "y_vy_theta_omega": {"half_widths": [LANDING_HEIGHT, LANDING_SPEED, LANDING_TILT,
+                                             LANDING_SPIN],
+                             "centre": centre, "control": [u1, u2]},
+    }

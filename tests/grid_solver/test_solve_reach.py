@@ -1,6 +1,6 @@
 """``ndclf solve`` writes the reach-time grids the config's ``reach:`` section asks for.
 
-Mutations tried (each fails a test here): ``ndclf solve`` ignoring ``reach:`` (no reach files);
+Mutations tried (each fails a test here): ``--reach-only`` keeping the CLVF jobs; ``ndclf solve`` ignoring ``reach:`` (no reach files);
 a reach flag solving the other kind (``subsystems`` and ``full`` swapped); the subsystem target
 without the goal radius (T = 0 only at x1 = 0, T(-2, θ=0) ≈ 2.0 instead of 1.8); ``reach:``
 without its ``validate()`` (a negative horizon accepted).
@@ -103,7 +103,81 @@ def test_reach_section_needs_its_grids_and_a_reach_task():
         config_from_dict({**base, "reach": {"full": True}}, where="tiny")
     with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: true needs a `subsystems:`"):
         config_from_dict({**base, "subsystems": [], "reach": {"subsystems": True}}, where="tiny")
-    with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: reach targets .* not 'drone'"):
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: true needs a `subsystems:`"):
         config_from_dict({"experiment": "d", "system": "drone", "reach": {"subsystems": True}},
                          where="tiny")
     assert config_from_dict(base, where="tiny").reach.any is False
+
+
+PENDULUM = str(__import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "pendulum"
+               / "pendulum.py") + ":make_system"
+
+
+@pytest.mark.parametrize("reach, match", [
+    ({"stay_in_box": "no"}, r"tiny\.reach\.stay_in_box: expected true or false"),
+    ({"targets": [{"name": "nope", "half_widths": [0.1, 0.1, None, None]}]},
+     r"tiny\.reach\.targets\[0\]\.name: 'nope' is not in `subsystems:`; allowed: x_vx_thx_wx"),
+    ({"targets": [{"name": "x_vx_thx_wx", "half_widths": [0.1, 0.1]}]},
+     r"tiny\.reach\.targets\[0\]\.half_widths: needs 4 entries \(one per state of x_vx_thx_wx\)"),
+    ({"targets": [{"name": "x_vx_thx_wx", "half_widths": [-0.1, 0.1, None, None]}]},
+     r"tiny\.reach\.targets\[0\]\.half_widths: half_widths must be finite numbers > 0 or null"),
+    ({"targets": [{"name": "x_vx_thx_wx", "half_widths": [None, None, None, None]}]},
+     r"at least one a number"),
+    ({"targets": [{"name": "x_vx_thx_wx", "control": [0.0, 1.0]}]},
+     r"tiny\.reach\.targets\[0\]\.control: needs 1 entries \(one per control of x_vx_thx_wx\)"),
+    ({"targets": [{"name": "x_vx_thx_wx", "colour": 1}]},
+     r"tiny\.reach\.targets\[0\]: unknown key\(s\) 'colour'; allowed keys: name, half_widths, "
+     r"centre, control"),
+    ({"targets": [{"name": "x_vx_thx_wx"}, {"name": "x_vx_thx_wx"}]},
+     r"tiny\.reach\.targets: targets: subsystem\(s\) x_vx_thx_wx listed more than once"),
+    ({"grids": [{"name": "x_vx_thx_wx", "shape": [11, 11]}]},
+     r"tiny\.reach\.grids\[0\]\.shape: needs 4 entries"),
+    ({"grids": [{"name": "x_vx_thx_wx", "shape": [11, 11, 11, 2]}]},
+     r"tiny\.reach\.grids\[0\]\.shape: every entry must be >= 3"),
+    ({"grids": [{"name": "x_vx_thx_wx", "shape": [11] * 4, "solver": {"scheme": "sixth"}}]},
+     r"tiny\.reach\.grids\[0\]\.solver: .*scheme"),
+])
+def test_reach_targets_and_grids_are_validated(reach, match):
+    data = {"experiment": "tiny", "system": "drone", "solver": SOLVER,
+            "subsystems": [{"name": "x_vx_thx_wx", "shape": [11] * 4}], "reach": reach}
+    with pytest.raises(ConfigError, match=match):
+        config_from_dict(data, where="tiny")
+
+
+def test_reach_targets_scope():
+    # Dubins: no targets (its set is the goal ball); a system without built-in targets needs
+    # half_widths and control for every subsystem; the built-in ones need nothing
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.targets: the Dubins car's reach targets"):
+        config_from_dict({"experiment": "tiny", "system": "dubins", "solver": SOLVER,
+                          "subsystems": [{"name": "x1_theta", "shape": [11, 12]}],
+                          "reach": {"subsystems": True,
+                                    "targets": [{"name": "x1_theta", "half_widths": [0.1, None]}]}},
+                         where="tiny")
+    from ndclf.systems import get_system
+    assert get_system(PENDULUM).decomposition[0].name == "theta_omega"
+    base = {"experiment": "tiny", "system": PENDULUM, "solver": SOLVER,
+            "subsystems": [{"name": "theta_omega", "shape": [11, 11]}]}
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.subsystems: reach targets are built in "
+                                           r".* give `reach\.targets` entries with half_widths "
+                                           r"and control for theta_omega"):
+        config_from_dict({**base, "reach": {"subsystems": True}}, where="tiny")
+    cfg = config_from_dict({**base, "reach": {"subsystems": True, "targets": [
+        {"name": "theta_omega", "half_widths": [0.1, 0.2], "control": [0.0]}]}}, where="tiny")
+    assert cfg.reach.targets[0].half_widths == [0.1, 0.2]
+    cfg = config_from_dict({"experiment": "tiny", "system": "drone", "solver": SOLVER,
+                            "subsystems": [{"name": "z_vz", "shape": [11, 11]}],
+                            "reach": {"subsystems": True, "stay_in_box": True,
+                                      "grids": [{"name": "z_vz", "shape": [13, 13]}]}},
+                           where="tiny")
+    assert cfg.reach.grid_for(cfg.subsystems[0]).shape == [13, 13]
+
+
+def test_reach_only_solves_the_reach_grids_alone(tmp_path):
+    path = _config(tmp_path, reach={"subsystems": True})
+    assert _run([str(path), "--reach-only"]) == 0
+    grids = tmp_path / "out" / "grids"
+    assert sorted(p.name for p in grids.iterdir()) == ["reach_x1_theta.pt"]
+    path = _config(tmp_path)
+    with pytest.raises(ConfigError, match=r"--reach-only: the config's `reach:` section asks for "
+                                           r"no reach grid"):
+        _run([str(path), "--reach-only"])
