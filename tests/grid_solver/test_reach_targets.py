@@ -157,3 +157,20 @@ def test_drone_z_grid_matches_the_state_constrained_bang_bang_time(drone_targets
     T = vg(torch.stack([z0, torch.zeros_like(z0)], -1))
     exact = torch.tensor([bang_bang(float(z)) for z in z0], dtype=torch.float64)
     assert float((T - exact).abs().max()) < 0.02, (T, exact)
+
+
+def test_a_set_that_cannot_be_held_is_refused():
+    # the drone's x axis: with cheap control (ρ = 1e-4) the LQR ellipse inside the box is
+    # tilted so that on part of its boundary no admissible tilt command points inward (holding
+    # rate ≈ +49 /s): refused; with ρ = 1e4 it is held
+    from ndclf.grid_solver.reach import holdable_ellipsoid
+    from ndclf.systems.drone import reach_targets
+
+    sub = get_system("drone").subsystem("x_vx_thx_wx")
+    spec = reach_targets()["x_vx_thx_wx"]
+    with pytest.raises(ValueError, match="can be held"):
+        holdable_ellipsoid(sub, **spec, weights=(1e-4,))
+    held = holdable_ellipsoid(sub, **spec, weights=(1e4,))
+    assert held.info["holding_rate"] < 0 and held.info["rho"] == 1e4
+    loose = EllipsoidTarget(held.centre, held.matrix)  # same set: the rate is the set's own
+    assert holding_rate(sub, loose) == pytest.approx(held.info["holding_rate"])
