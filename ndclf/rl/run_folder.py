@@ -30,6 +30,10 @@ import yaml
 #: prefix -> rule); the ``study:`` section only plans runs (a study's overrides land in ``rl``)
 RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any", ("rl", "tb_images"): "any",
              ("study",): "any"}
+#: sections that are free-form mappings, not settings dataclasses: a key present on one side
+#: only is a change there (elsewhere it is a setting added to the code since the run started,
+#: whose default keeps the run's behaviour, the project's rule for extending configs)
+FREE_FORM = (("rl", "env"), ("full_grid", "solver"))
 #: files whose presence marks a run that trained
 RUN_MARKERS = ("checkpoint.pt", "result.json")
 
@@ -133,7 +137,9 @@ def run_config(cfg, to_dict) -> dict:
 
 def config_changes(saved: dict, new: dict) -> list[str]:
     """Differences between two resolved configs that a resume may not make, as
-    ``"rl.gamma: 0.9 -> 0.99"`` lines (empty: the resume is allowed). The ``fingerprint``
+    ``"rl.gamma: 0.9 -> 0.99"`` lines (empty: the resume is allowed). A setting on one side
+    only (added to the code after the run started) is not a change, except in the free-form
+    sections :data:`FREE_FORM` (``rl.env``: a key typed on one side only). The ``fingerprint``
     entries are compared by :func:`~ndclf.rl.fingerprint.fingerprint_changes` (a saved config
     without one, from before fingerprints, is legacy: accepted)."""
     from ndclf.rl.fingerprint import fingerprint_changes
@@ -146,6 +152,8 @@ def config_changes(saved: dict, new: dict) -> list[str]:
         old, cur = a.get(key, "<absent>"), b.get(key, "<absent>")
         if old == cur:
             continue
+        if (key not in a or key not in b) and not any(key[:len(p)] == p for p in FREE_FORM):
+            continue  # a setting the code added (or dropped) since: its default keeps the run
         rule = RESUMABLE.get(key, RESUMABLE.get(key[:1]))
         if rule == "any":
             continue

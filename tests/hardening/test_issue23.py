@@ -331,6 +331,16 @@ def test_resume_refuses_changed_env_settings(tmp_path):
     preflight_checks(load_config(path), resume=True)  # unchanged: resumable
 
 
+def test_a_setting_added_to_the_code_since_does_not_block_a_resume():
+    from ndclf.rl.run_folder import config_changes
+    saved = {"solver": {"tol": 1e-3}, "rl": {"gamma": 0.9, "env": {}}}
+    now = {"solver": {"tol": 1e-3, "boundary": "linear"}, "rl": {"gamma": 0.9, "env": {}}}
+    assert config_changes(saved, now) == []  # a new solver setting, at its default
+    typed = {"solver": {"tol": 1e-3}, "rl": {"gamma": 0.9, "env": {"max_steps": 10}}}
+    assert config_changes(saved, typed) == ["rl.env: {} -> '<absent>'",
+                                            "rl.env.max_steps: '<absent>' -> 10"]
+
+
 def test_a_legacy_run_folder_without_fingerprint_still_resumes(tmp_path):
     from ndclf.commands.train import preflight_checks
     path, run = _own_trained_folder(tmp_path)
