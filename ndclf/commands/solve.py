@@ -231,6 +231,10 @@ def solve_reach_one(system, spec, settings, target, path: Path, horizon: float =
             "kind": "reach_time", "converged": vg.converged, "residual": vg.residual,
             "iterations": vg.iterations, "marched_time": vg.extras.get("marched_time"),
             "horizon": horizon, "unreached_fraction": vg.extras.get("unreached_fraction"),
+            # the march ran to the horizon: T is exact below it and capped at it elsewhere (the
+            # contract of a finite horizon, not a failure to converge)
+            "reached_horizon": (not vg.converged and vg.extras.get("marched_time", 0.0)
+                                >= horizon - 0.5 * vg.extras.get("dt", 0.0)),
             "stay_in_box": stay_in_box,
             "constrained_fraction": vg.extras.get("constrained_fraction"),
             "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path),
@@ -243,10 +247,17 @@ def format_table(rows: list[dict]) -> str:
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['name']:<16} {'x'.join(map(str, r['shape'])):<18} "
-                     f"{'yes' if r['converged'] else 'NO':<5} {r['residual']:>9.2e} "
+                     f"{_converged(r):<5} {r['residual']:>9.2e} "
                      f"{r['iterations']:>7d} {_percent(r.get('clf_check_fraction')):>7} "
                      f"{r['wall_time']:>8.1f}")
     return "\n".join(lines)
+
+
+def _converged(row: dict) -> str:
+    """``yes``, ``NO``, or ``hzn`` for a reach grid whose march ran to its horizon."""
+    if row["converged"]:
+        return "yes"
+    return "hzn" if row.get("reached_horizon") else "NO"
 
 
 def _percent(x) -> str:
@@ -254,7 +265,8 @@ def _percent(x) -> str:
 
 
 def main(args) -> int:
-    """Solve every subsystem grid of the config; 0 if all converged, 1 otherwise."""
+    """Solve every subsystem grid of the config; 0 if all converged (a reach grid also when its
+    march ran to the horizon), 1 otherwise."""
     from ndclf.config import ConfigError, load_config
     from ndclf.systems import get_system
 
@@ -303,4 +315,4 @@ def main(args) -> int:
     _write_json(cfg.output_path / "solve_report.json", report)
     print(format_table(rows))
     print(f"report: {cfg.output_path / 'solve_report.json'}")
-    return 0 if all(r["converged"] for r in rows) else 1
+    return 0 if all(r["converged"] or r.get("reached_horizon") for r in rows) else 1

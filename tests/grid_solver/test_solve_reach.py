@@ -181,3 +181,14 @@ def test_reach_only_solves_the_reach_grids_alone(tmp_path):
     with pytest.raises(ConfigError, match=r"--reach-only: the config's `reach:` section asks for "
                                            r"no reach grid"):
         _run([str(path), "--reach-only"])
+
+
+def test_a_reach_march_that_runs_to_its_horizon_is_no_failure(tmp_path, capsys):
+    # horizon 0.5 s on a 6 m box: most nodes stay unreached and V is still moving when the march
+    # stops; the values are exact below the horizon and capped at it, so `ndclf solve` exits 0
+    path = _config(tmp_path, reach={"subsystems": True, "horizon": 0.5})
+    assert _run([str(path), "--reach-only"]) == 0
+    (row,) = json.loads((tmp_path / "out" / "solve_report.json").read_text())["grids"]
+    assert row["converged"] is False and row["reached_horizon"] is True
+    assert row["unreached_fraction"] > 0.5
+    assert "hzn" in capsys.readouterr().out
