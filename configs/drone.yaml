@@ -92,8 +92,11 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     # each holds its own target, so maxᵢTᵢ is the drone's minimum time to the product target;
     # `ndclf solve configs/drone.yaml --reach-only` writes the grids). β = cost_scale / dt = 5,
     # at which β·ΔT = −0.5 per step along an optimal path weighs like the cost, as on Dubins.
-    # Screened on seeds 0-2 at the baselines' tuned discounts; SAC also with the reach-greedy
-    # guide (warm-up, then the first h steps of each episode, h 25 -> 0 at 5e4 frames).
+    # Screened on seeds 0-2 at the baselines' tuned discounts. The guided variant below is
+    # declared but NOT run: at the task's 10 Hz no bang-bang controller of the reach W lands
+    # (results/drone/control_reach.json: greedy of the max 0.00, of the sum 0.03; the sum's greedy
+    # lands 100% only at 100 Hz), so a greedy guide would fill the buffer with crashes; a smooth
+    # guide (the saturated LQR, or a QP with a smooth W) is the next step.
     - {name: ppo-reach-g0.95, overrides: {rl.algo: ppo, rl.shaping: reach, rl.gamma: 0.95,
        rl.beta: 5.0}, baseline: ppo-none-g0.95}
     - {name: sac-reach-g0.97, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.97,
