@@ -92,7 +92,7 @@ def _check_potential(cfg, W) -> None:
                           f"{system.name!r} has {system.state_dim}")
 
 
-def preflight_checks(cfg, resume: bool = False, overwrite: bool = False):
+def preflight_checks(cfg, resume: bool = False, overwrite: bool = False, view=None):
     """Every check before anything is written; returns ``(run_dir, W)`` (W None unshaped)."""
     from ndclf.config import ConfigError, field_message, to_dict
     from ndclf.rl.run_folder import RunFolderError, check_run_folder, run_config
@@ -107,7 +107,8 @@ def preflight_checks(cfg, resume: bool = False, overwrite: bool = False):
     W = load_shaping_potential(cfg)
     run_dir = run_dir_for(cfg)
     try:
-        check_run_folder(run_dir, run_config(cfg, to_dict), resume=resume, overwrite=overwrite)
+        check_run_folder(run_dir, run_config(cfg, to_dict), resume=resume, overwrite=overwrite,
+                         view=view)
     except RunFolderError as exc:
         raise ConfigError(str(exc)) from exc
     return run_dir, W
@@ -146,11 +147,12 @@ def record(cfg, run_dir, overwrite: bool = False) -> None:
         raise ConfigError(str(exc)) from exc
 
 
-def prepare(cfg, resume: bool = False, overwrite: bool = False):
+def prepare(cfg, resume: bool = False, overwrite: bool = False, view=None):
     """Preflight checks (as :class:`ConfigError`) and the resolved config record; returns the
     run folder. The lock is held only while recording (:func:`record`): a caller that goes on
-    to train holds it around both (:func:`run_training`, the study's worker)."""
-    run_dir, _ = preflight_checks(cfg, resume, overwrite)
+    to train holds it around both (:func:`run_training`, the study's worker). ``view``: what a
+    resume compares (:func:`ndclf.rl.run_folder.check_run_folder`)."""
+    run_dir, _ = preflight_checks(cfg, resume, overwrite, view)
     record(cfg, run_dir, overwrite)
     return run_dir
 

@@ -165,13 +165,16 @@ def config_changes(saved: dict, new: dict) -> list[str]:
 
 
 def check_run_folder(run_dir: str | os.PathLike, resolved: dict, *, resume: bool,
-                     overwrite: bool) -> None:
+                     overwrite: bool, view=None) -> None:
     """Refuse what would lose or falsify a record (module docstring); reads only.
 
     Args:
         run_dir: the run folder. resolved: the new resolved config as plain data.
         resume: continue the run (needs its checkpoint and an unchanged config).
         overwrite: replace an existing run.
+        view: ``config -> config``, the part of both configs a resume compares (None: all; the
+            study passes :func:`ndclf.study.results.comparable`, which leaves out the sections
+            the run's W does not come from).
     Raises:
         RunFolderError: naming the folder, the conflicting fields or the flag to pass.
     """
@@ -190,7 +193,11 @@ def check_run_folder(run_dir: str | os.PathLike, resolved: dict, *, resume: bool
             saved = yaml.safe_load(saved_path.read_text())
         except yaml.YAMLError as exc:
             raise RunFolderError(f"--resume: {saved_path} is not valid YAML ({exc})") from None
-        changes = config_changes(saved if isinstance(saved, dict) else {}, resolved)
+        saved = saved if isinstance(saved, dict) else {}
+        if view is not None:  # compare only what the run's numbers depend on
+            saved = {**view(saved), "fingerprint": saved.get("fingerprint")}
+            resolved = {**view(resolved), "fingerprint": resolved.get("fingerprint")}
+        changes = config_changes(saved, resolved)
         if changes:
             raise RunFolderError(
                 f"--resume: the config differs from the run's saved {saved_path} (a resume may "

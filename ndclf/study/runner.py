@@ -194,7 +194,8 @@ def run_one(spec: RunSpec) -> dict:
                     f"{spec.label}: run folder {run_dir} holds a checkpoint of other settings "
                     f"({'; '.join(conflicts[:4])}); pass --rebuild to replace it, or give this "
                     f"study run folders of its own (--set study.log_dir=DIR)")
-            prepare(cfg, resume, overwrite=not resume and run_dir.exists())
+            prepare(cfg, resume, overwrite=not resume and run_dir.exists(),
+                    view=res.comparable)  # the resume rule of _resume_conflicts
             train(cfg, resume=resume)
             result = read_result(run_dir)
     if result is None or not result.get("finished"):

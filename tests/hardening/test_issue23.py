@@ -341,6 +341,22 @@ def test_a_setting_added_to_the_code_since_does_not_block_a_resume():
                                             "rl.env.max_steps: '<absent>' -> 10"]
 
 
+def test_a_study_resumes_across_a_change_its_W_does_not_depend_on(tmp_path):
+    from ndclf.commands.train import record
+    from ndclf.rl.run_folder import RunFolderError, check_run_folder, run_config
+    from ndclf.rl.train import run_dir_for
+    shutil.copytree(ROOT / "checkpoints" / "dubins", tmp_path / "ck")
+    cfg = load_config(_cfg(tmp_path), ["rl.shaping=dclf"])  # W: the fitted networks
+    run = run_dir_for(cfg)
+    record(cfg, run)
+    (run / "checkpoint.pt").write_bytes(b"a checkpoint")
+    later = load_config(_cfg(tmp_path), ["rl.shaping=dclf", "solver.tol=0.01"])
+    now = run_config(later, to_dict)
+    with pytest.raises(RunFolderError, match=r"solver\.tol"):  # ndclf train --resume: all
+        check_run_folder(run, now, resume=True, overwrite=False)
+    check_run_folder(run, now, resume=True, overwrite=False, view=res.comparable)  # a study
+
+
 def test_a_legacy_run_folder_without_fingerprint_still_resumes(tmp_path):
     from ndclf.commands.train import preflight_checks
     path, run = _own_trained_folder(tmp_path)
