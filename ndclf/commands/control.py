@@ -81,7 +81,8 @@ def solve_reach_grids(cfg, system) -> list[Path]:
     out = []
     for name, sys_, spec, target in jobs:
         path = cfg.grid_dir / f"{name}.pt"
-        row = solve_reach_one(sys_, spec, cfg.solver_for(spec), target, path, cfg.reach.horizon)
+        row = solve_reach_one(sys_, spec, cfg.solver_for(spec), target, path, cfg.reach.horizon,
+                              stay_in_box=cfg.reach.stay_in_box)
         print(f"{name}: {tuple(row['shape'])} converged={row['converged']} iterations="
               f"{row['iterations']} unreached={row['unreached_fraction']:.4f} "
               f"{row['wall_time']:.1f}s -> {path}")
