@@ -1,6 +1,8 @@
 """``ndclf bench grid``: the grid CLVF solver against hj_reachability, in one run.
 
-For each problem (2D Dubins (x₁, θ), 3D Dubins, 4D drone (x, vx, θx, ωx)) and scheme order
+Two kinds of rows.
+
+**Throughput** (``--problems``). For each problem (2D Dubins (x₁, θ), 3D Dubins, 4D drone (x, vx, θx, ωx)) and scheme order
 (first order + forward Euler = hj "low"; WENO5 + TVD-RK3 = hj "very_high") both solvers march the
 same CLVF from V = g for the same number of steps of the same time step (per-node Lax-Friedrichs bounds,
 linear-extrapolation boundaries, V ← max(V, g), the same pinned nodes) and we print point-updates
@@ -9,7 +11,26 @@ per second (grid points × steps / s), their ratio and the max difference of the
 hj_reachability has no CLVF mode: γV is added to its Hamiltonian (a dynamics subclass) and
 max(V, g) plus the pins are its value post-processor. Both run on one CPU thread (XLA's thread
 pool is switched off before jax is imported) so that the ratio compares implementations, not core
-counts. Needs the optional bench extra: ``pip install hj-reachability jax jaxlib``.
+counts. Each row also gives the peak memory of one ndclf step (:func:`step_memory`): the bytes
+of the arrays the march holds (V, g, the pins, the dynamics, the time steps) plus the largest
+amount allocated at once during the step, in bytes and in grid-sized arrays (bytes / (points ·
+itemsize)), eager and compiled. These rows need the optional bench extra: ``pip install
+hj-reachability jax jaxlib``; without it they are skipped.
+
+**Convergence** (``--converge``), on ndclf's default settings:
+
+* ``product4d``: two independent double integrators (ẋᵢ = vᵢ, v̇ᵢ = uᵢ, |uᵢ| <= 1, each on
+  [−3, 3] × [−2.5, 2.5]) with the target max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖), γ = 0.2, on 31⁴ (17⁴
+  with ``--quick``). Its exact CLVF is max(V₂(x₁, v₁), V₂(x₂, v₂)) with V₂ the 2D CLVF, here
+  solved on a 2D grid of 4 × 5 times finer spacing whose nodes include the 4D grid's (and on a
+  2 × 3 times finer one, to show the reference's own error). Reported: wall and CPU seconds to
+  converge, steps per stage, the error against that reference (max and RMS relative to
+  max V), peak memory of a final-grid step; and beside it hj_reachability marching the same
+  CLVF cold at its ``very_high`` accuracy with the same residual test, up to
+  ``--hj-max-seconds``.
+* ``di2d``: the double integrator of issue 26 on [−3, 3] × [−2.5, 2.5] at 121 × 101, γ = 0.2
+  and 0.5: converged or not, steps, time, the nodes the stall fallback moved to a lower
+  scheme, the diverged nodes.
 """
 
 from __future__ import annotations
@@ -24,6 +45,9 @@ from pathlib import Path
 import torch
 
 PROBLEMS = ("dubins2d", "dubins3d", "drone4d")
+CONVERGE = ("product4d", "di2d")
+#: the box of each double integrator of the convergence cases: (x, v) in [−3, 3] × [−2.5, 2.5]
+DI_LO, DI_HI = (-3.0, -2.5), (3.0, 2.5)
 SCHEMES = {"first": ("first", 1, "low"), "weno5": ("weno5", 3, "very_high")}
 GAMMA = 0.2
 
@@ -38,6 +62,10 @@ def add_arguments(parser) -> None:
                         help="time steps to time per solver (default: by problem size)")
     parser.add_argument("--dtype", choices=("float32", "float64"), default="float32")
     parser.add_argument("--no-compile", action="store_true", help="time ndclf eager only")
+    parser.add_argument("--converge", nargs="*", choices=CONVERGE, default=list(CONVERGE),
+                        help="convergence cases on default settings (none: give the flag alone)")
+    parser.add_argument("--hj-max-seconds", type=float, default=600.0,
+                        help="wall-clock cap of hj_reachability's march on the product case")
 
 
 def _problem(name: str, quick: bool):
@@ -103,13 +131,69 @@ def _hj_dynamics(name: str, gamma: float):
         lambda s: jnp.array([[0.0], [0.0], [0.0], [q0]]), [drone_model.MAX_TILT_COMMAND], 4)
 
 
-def _time_ndclf(step, V0, active, steps: int) -> tuple[torch.Tensor, float]:
-    V, a = step(V0, active)  # warm-up (and compilation)
-    V, a = V0, active
+def _time_ndclf(step, V0, steps: int) -> tuple[torch.Tensor, float]:
+    V, _ = step(V0.clone())  # warm-up (and compilation)
+    V = V0.clone()
     start = time.perf_counter()
     for _ in range(steps):
-        V, a = step(V, a)
+        V, _ = step(V)
     return V, time.perf_counter() - start
+
+
+def allocation_peak(fn) -> int:
+    """Largest number of bytes allocated at once, above what was live before, while ``fn()`` runs.
+
+    Read from the torch profiler's allocator events (``profile_memory``), which see every CPU
+    (and CUDA) allocation of eager ops and of torch.compile'd kernels alike; the output of
+    ``fn`` counts until it is dropped.
+    """
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], profile_memory=True) as prof:
+        out = fn()
+        del out
+    current = peak = 0
+    events = sorted((e for e in prof.profiler.kineto_results.events() if e.name() == "[memory]"),
+                    key=lambda e: e.start_ns())
+    for e in events:
+        current += e.nbytes()
+        peak = max(peak, current)
+    return peak
+
+
+def held_bytes(tensors) -> int:
+    """Bytes of the distinct storages among ``tensors`` (None entries are skipped)."""
+    seen, total = set(), 0
+    for t in tensors:
+        if t is None:
+            continue
+        key = (t.untyped_storage().data_ptr(), t.device)
+        if key not in seen:
+            seen.add(key)
+            total += t.untyped_storage().nbytes()
+    return total
+
+
+def dynamics_tensors(dyn) -> list:
+    """The tensors a :class:`~ndclf.grid_solver.hamiltonian.GridDynamics` holds."""
+    out = list(dyn.drift) + list(dyn.alpha)
+    for col in list(dyn.gain) + list(dyn.velocities):
+        out += list(col)
+    return out
+
+
+def step_memory(step, V: torch.Tensor, held: list) -> dict:
+    """Peak memory of one march step ``step(V) -> (V_new, ...)``.
+
+    ``held`` are the arrays the march keeps between steps besides V (g, the pins, the dynamics,
+    the time steps). Returns bytes held, the step's allocation peak, their sum, and the sum in
+    grid-sized arrays of V's dtype.
+    """
+    peak = allocation_peak(lambda: step(V))
+    kept = held_bytes([V] + list(held))
+    array = V.numel() * V.element_size()
+    return {"held_bytes": kept, "step_peak_bytes": peak, "peak_bytes": kept + peak,
+            "grid_arrays": (kept + peak) / array}
 
 
 def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_name: str,
@@ -163,17 +247,19 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
 
     # ndclf
     step = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk)
-    active = (~pinned).to(dtype)
-    V_eager, eager_time = _time_ndclf(step, g.clone(), active, steps)
+    V_eager, eager_time = _time_ndclf(step, g, steps)
     row_mode, fast_time, V = "eager", eager_time, V_eager
+    held = [g, pinned] + dynamics_tensors(dyn)
+    memory = {"eager": step_memory(step, g.clone(), held)}
     compile_time = None
     if compile_:
         t0 = time.perf_counter()
-        cstep = torch.compile(step, dynamic=False)
+        cstep = torch.compile(lambda W: step(W, True), dynamic=False)
         try:
-            cstep(g.clone(), active)
+            cstep(g.clone())
             compile_time = time.perf_counter() - t0
-            V_c, c_time = _time_ndclf(cstep, g.clone(), active, steps)
+            V_c, c_time = _time_ndclf(cstep, g, steps)
+            memory["compiled"] = step_memory(cstep, g.clone(), held)
             if c_time < eager_time:
                 row_mode, fast_time, V = "compiled", c_time, V_c
         except Exception as exc:  # noqa: BLE001 - report and keep the eager figure
@@ -186,15 +272,247 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
             "ratio": nd_rate / hj_rate, "max_abs_diff": diff, "ndclf_mode": row_mode,
             "ndclf_eager_pts_per_s": points * steps / eager_time,
             "compile_seconds": compile_time, "value_range": float(V.max() - V.min()),
-            "dtype": dtype_name, "bandwidth_bound_pts_per_s": 2e9}
+            "dtype": dtype_name, "bandwidth_bound_pts_per_s": 2e9, "memory": memory}
+
+
+def double_integrators(count: int):
+    """``count`` independent double integrators, state (x₁, v₁, x₂, v₂, …), ẋᵢ = vᵢ, v̇ᵢ = uᵢ,
+    |uᵢ| <= 1 (a :class:`~ndclf.systems.ControlAffineSystem`)."""
+    from ndclf.systems import ControlAffineSystem
+
+    def drift(x):
+        f = torch.zeros_like(x)
+        f[..., 0::2] = x[..., 1::2]
+        return f
+
+    def gain(x):
+        G = torch.zeros(*x.shape, count, dtype=x.dtype, device=x.device)
+        for j in range(count):
+            G[..., 2 * j + 1, j] = 1.0
+        return G
+
+    return ControlAffineSystem(2 * count, count, drift=drift, control_matrix=gain,
+                               control_lo=[-1.0] * count, control_hi=[1.0] * count,
+                               name=f"double_integrator_x{count}")
+
+
+def product_target(x: torch.Tensor) -> torch.Tensor:
+    """max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖) for states ``(batch, 4)``."""
+    return torch.maximum(x[:, :2].norm(dim=-1), x[:, 2:].norm(dim=-1))
+
+
+def _cpu_seconds() -> float:
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _timed(fn):
+    wall, cpu = time.perf_counter(), _cpu_seconds()
+    out = fn()
+    return out, time.perf_counter() - wall, _cpu_seconds() - cpu
+
+
+def _reference_2d(n: int, factors: tuple[int, int]):
+    """The 2D double-integrator CLVF (γ = 0.2, default settings) on a grid ``factors`` times finer
+    than ``n`` nodes per axis, and its values at the ``n × n`` subgrid nodes."""
+    from ndclf.grid_solver import Grid, solve_clvf
+
+    fine = Grid(DI_LO, DI_HI, [(n - 1) * factors[0] + 1, (n - 1) * factors[1] + 1])
+    vg, wall, cpu = _timed(lambda: solve_clvf(double_integrators(1), fine, gamma=GAMMA,
+                                              progress=False))
+    sub = vg.values[::factors[0], ::factors[1]].double()
+    return sub, {"shape": list(fine.shape), "converged": vg.converged, "iterations": vg.iterations,
+                 "wall_s": wall, "cpu_s": cpu, "lower_order_nodes": vg.extras["lower_order_nodes"]}
+
+
+def _final_step_memory(system, grid, vg) -> dict:
+    """Peak memory of one step of the solve's final march (its settings and grid), eager and,
+    if that march was compiled, compiled."""
+    from ndclf.grid_solver import SolverSettings
+    from ndclf.grid_solver.clvf import make_step, time_steps
+    from ndclf.grid_solver.hamiltonian import grid_dynamics
+    from ndclf.grid_solver.pinning import pin_mask
+    from ndclf.grid_solver.targets import target_on_grid
+
+    s = SolverSettings(**vg.settings)
+    dtype = getattr(torch, s.dtype)
+    g = target_on_grid(product_target, grid, dtype)
+    dyn = grid_dynamics(system, grid, dissipation=s.dissipation, dtype=dtype)
+    dt, _ = time_steps(dyn, grid, GAMMA, s.cfl, s.time_step, s.max_time)
+    pinned, _ = pin_mask(system, grid, g, product_target, s.pin_radius)
+    step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s.scheme,
+                     s.rk_order)
+    held = [g, pinned, dt if isinstance(dt, torch.Tensor) else None] + dynamics_tensors(dyn)
+    V = vg.values.clone()
+    out = {"eager": step_memory(step, V, held)}
+    if vg.extras.get("compiled"):
+        cstep = torch.compile(lambda W: step(W, True), dynamic=False)
+        cstep(V.clone())
+        out["compiled"] = step_memory(cstep, V, held)
+    return out
+
+
+def run_product(quick: bool, hj_seconds: float, hj_available: bool) -> dict:
+    """The 4D product case on default settings (module docstring); returns its report row."""
+    from ndclf.grid_solver import Grid, solve_clvf
+
+    n = 17 if quick else 31
+    grid = Grid(DI_LO * 2, DI_HI * 2, [n] * 4)
+    system = double_integrators(2)
+    vg, wall, cpu = _timed(lambda: solve_clvf(system, grid, gamma=GAMMA, target=product_target,
+                                              progress=False))
+    ref, ref_info = _reference_2d(n, (4, 5))
+    check, check_info = _reference_2d(n, (2, 3))
+    exact = torch.maximum(ref[:, :, None, None], ref[None, None, :, :])
+    scale = float(exact.max())
+
+    def errors(values):
+        d = (values.double() - exact).abs()
+        return {"max_rel": float(d.max()) / scale, "rms_rel": float(d.pow(2).mean().sqrt()) / scale}
+
+    row = {"case": "product4d", "shape": list(grid.shape), "points": grid.num_points,
+           "gamma": GAMMA, "settings": "default", "converged": vg.converged,
+           "residual": vg.residual, "iterations": vg.iterations, "wall_s": wall, "cpu_s": cpu,
+           "stages": vg.extras["stages"], "lower_order_nodes": vg.extras["lower_order_nodes"],
+           "dtype": str(vg.values.dtype).replace("torch.", ""), "error": errors(vg.values),
+           "reference": ref_info, "reference_check": check_info,
+           "reference_vs_check_max_rel": float((ref - check).abs().max()) / scale,
+           "memory": _final_step_memory(system, grid, vg)}
+    if hj_available:
+        row["hj"] = _hj_converge(grid, system, hj_seconds, errors)
+    return row
+
+
+def _hj_converge(grid, system, max_seconds: float, errors) -> dict:
+    """hj_reachability marching the product case cold to the same residual test (global CFL
+    step, WENO5 + TVD-RK3 = its "very_high", float32), capped at ``max_seconds`` wall."""
+    import hj_reachability as hj
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from ndclf.grid_solver import SolverSettings
+    from ndclf.grid_solver.hamiltonian import grid_dynamics
+    from ndclf.grid_solver.pinning import pin_mask
+    from ndclf.grid_solver.targets import target_on_grid
+
+    s = SolverSettings()
+    g = target_on_grid(product_target, grid, torch.float32)
+    pinned, _ = pin_mask(system, grid, g, product_target, s.pin_radius)
+    dyn = grid_dynamics(system, grid, dtype=torch.float32)
+    dt = s.cfl / dyn.max_rate(grid.spacing)
+    hj_grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
+        hj.sets.Box(np.array(grid.lo), np.array(grid.hi)), grid.shape,
+        boundary_conditions=(hj.boundary_conditions.extrapolate,) * 4)
+    g_j, pin_j = jnp.asarray(g.numpy()), jnp.asarray(pinned.numpy())
+    settings = hj.SolverSettings.with_accuracy(
+        "very_high", CFL_number=s.cfl,
+        value_postprocessor=lambda t, v: jnp.where(pin_j, g_j, jnp.maximum(v, g_j)))
+    dynamics = _hj_product_dynamics(GAMMA)
+
+    def advance(v, steps):
+        return jax.block_until_ready(hj.step(settings, dynamics, hj_grid, 0.0, v,
+                                             -steps * dt * (1 - 1e-6), progress_bar=False))
+
+    advance(g_j, 1)  # compile
+    wall, cpu = time.perf_counter(), _cpu_seconds()
+    v, steps, residual, free = g_j, 0, math.inf, ~pin_j
+    while time.perf_counter() - wall < max_seconds:
+        v = advance(v, s.check_interval - 1)
+        w = advance(v, 1)
+        steps += s.check_interval
+        residual = float(jnp.max(jnp.where(free, jnp.abs(w - v), 0.0))) / dt
+        v = w
+        if residual < s.tol:
+            break
+    out = {"converged": residual < s.tol, "iterations": steps, "residual": residual,
+           "wall_s": time.perf_counter() - wall, "cpu_s": _cpu_seconds() - cpu,
+           "max_seconds": max_seconds, "error": errors(torch.as_tensor(np.asarray(v)))}
+    return out
+
+
+def _hj_product_dynamics(gamma: float):
+    import hj_reachability as hj
+    import jax.numpy as jnp
+
+    class ProductDynamics(hj.ControlAndDisturbanceAffineDynamics):
+        """Two double integrators, |u_i| <= 1, with the CLVF term γV in the Hamiltonian."""
+
+        def __init__(self):
+            super().__init__(control_mode="min", disturbance_mode="max",
+                             control_space=hj.sets.Box(-jnp.ones(2), jnp.ones(2)),
+                             disturbance_space=hj.sets.Box(jnp.zeros(1), jnp.zeros(1)))
+
+        def open_loop_dynamics(self, state, time):
+            return jnp.array([state[1], 0.0, state[3], 0.0])
+
+        def control_jacobian(self, state, time):
+            return jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+        def disturbance_jacobian(self, state, time):
+            return jnp.zeros((4, 1))
+
+        def hamiltonian(self, state, time, value, grad_value):
+            return super().hamiltonian(state, time, value, grad_value) + gamma * value
+
+    return ProductDynamics()
+
+
+def run_di2d(quick: bool) -> list[dict]:
+    """The 2D double integrator of issue 26 at γ = 0.2 and 0.5 on default settings."""
+    from ndclf.grid_solver import Grid, solve_clvf
+
+    grid = Grid(DI_LO, DI_HI, [61, 51] if quick else [121, 101])
+    rows = []
+    for gamma in (0.2, 0.5):
+        vg, wall, cpu = _timed(lambda: solve_clvf(double_integrators(1), grid, gamma=gamma,
+                                                  progress=False))
+        rows.append({"case": "di2d", "shape": list(grid.shape), "gamma": gamma,
+                     "settings": "default", "converged": vg.converged, "residual": vg.residual,
+                     "iterations": vg.iterations, "wall_s": wall, "cpu_s": cpu,
+                     "lower_order_nodes": vg.extras["lower_order_nodes"],
+                     "fallback": vg.extras["fallback"],
+                     "diverged_nodes": vg.extras["diverged_nodes"], "max_value": float(vg.values.max()),
+                     "divergence_threshold": vg.divergence_threshold})
+    return rows
+
+
+def _print_converge(r: dict) -> None:
+    head = (f"{r['case']:<9} {'x'.join(map(str, r['shape'])):<12} γ={r['gamma']:g} "
+            f"{'converged' if r['converged'] else 'NOT converged'} residual {r['residual']:.2e} "
+            f"{r['iterations']} steps  {r['wall_s']:.1f} s wall / {r['cpu_s']:.1f} s CPU  "
+            f"lower-order nodes {r['lower_order_nodes']}")
+    if r["case"] == "di2d":
+        print(f"{head}  diverged nodes {r['diverged_nodes']}", flush=True)
+        return
+    stages = ", ".join(f"{'x'.join(map(str, st['shape']))} {st['scheme']} {st['iterations']}"
+                       for st in r["stages"])
+    print(f"{head}\n  stages: {stages}\n  error vs exact: max {100 * r['error']['max_rel']:.2f}%"
+          f", rms {100 * r['error']['rms_rel']:.2f}% of max V (reference {r['reference']['shape']}"
+          f", its gap to {r['reference_check']['shape']}: "
+          f"{100 * r['reference_vs_check_max_rel']:.2f}%)\n  peak memory of a final-grid step: "
+          f"{_memory_text(r['memory'])}", flush=True)
+    if "hj" in r:
+        h = r["hj"]
+        print(f"  hj_reachability cold: {'converged' if h['converged'] else 'NOT converged'} "
+              f"after {h['iterations']} steps, {h['wall_s']:.1f} s wall / {h['cpu_s']:.1f} s CPU "
+              f"(cap {h['max_seconds']:.0f} s), residual {h['residual']:.2e}, error max "
+              f"{100 * h['error']['max_rel']:.2f}%", flush=True)
 
 
 def _print_row(r: dict) -> None:
     print(f"{r['problem']:<9} {r['ndim']}D {r['scheme']:<11} {r['points']:>9d} pts  "
           f"ndclf {r['ndclf_pts_per_s']:.3g}/s ({r['ndclf_mode']}; eager "
           f"{r['ndclf_eager_pts_per_s']:.3g}/s)  hj {r['hj_pts_per_s']:.3g}/s  "
-          f"ratio {r['ratio']:.2f}x  max|ΔV| {r['max_abs_diff']:.2e} (range {r['value_range']:.3g})",
-          flush=True)
+          f"ratio {r['ratio']:.2f}x  max|ΔV| {r['max_abs_diff']:.2e} (range {r['value_range']:.3g})"
+          f"  peak memory {_memory_text(r['memory'])}", flush=True)
+
+
+def _memory_text(memory: dict) -> str:
+    return ", ".join(f"{mode} {m['grid_arrays']:.1f} arrays ({m['peak_bytes'] / 2**20:.1f} MiB)"
+                     for mode, m in memory.items())
 
 
 def main(args) -> int:
@@ -206,16 +524,24 @@ def main(args) -> int:
     try:
         import hj_reachability  # noqa: F401
         import jax
+        hj_available = True
     except ImportError:
-        print("ndclf bench grid needs the bench extra: pip install hj-reachability jax jaxlib")
-        return 2
-    if args.dtype == "float64":
+        hj_available = False
+        print("hj_reachability is not installed (pip install hj-reachability jax jaxlib): "
+              "throughput rows and the hj anchor are skipped")
+    if hj_available and args.dtype == "float64":
         jax.config.update("jax_enable_x64", True)
     rows = []
-    for name in args.problems:
+    for name in args.problems if hj_available else []:
         for scheme in args.schemes:
             row = run_case(name, scheme, args.quick, args.steps, args.dtype, not args.no_compile)
             _print_row(row)
+            rows.append(row)
+    for case in args.converge:
+        found = ([run_product(args.quick, args.hj_max_seconds, hj_available)]
+                 if case == "product4d" else run_di2d(args.quick))
+        for row in found:
+            _print_converge(row)
             rows.append(row)
     if args.json:
         path = Path(args.json)

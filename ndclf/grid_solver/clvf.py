@@ -28,30 +28,33 @@ from typing import Callable, Optional
 import torch
 from tqdm.auto import tqdm
 
-from ndclf.grid_solver.derivatives import upwind_derivatives
+from ndclf.grid_solver.derivatives import GHOST_WIDTH, upwind_derivatives
 from ndclf.grid_solver.grid import Grid
-from ndclf.grid_solver.hamiltonian import GridDynamics, grid_dynamics, lax_friedrichs
+from ndclf.grid_solver.hamiltonian import GridDynamics, grid_dynamics, lax_friedrichs_by_axis
 from ndclf.grid_solver.pinning import pin_mask
 from ndclf.grid_solver.scis import scis_level as scis_pass
 from ndclf.grid_solver.settings import SolverSettings
 from ndclf.grid_solver.targets import (default_weights, target_on_grid, weighted_norm,
                                        weighted_norm_on_grid)
-from ndclf.grid_solver.time_stepping import tvd_rk_step
 from ndclf.grid_solver.value_grid import ValueGrid
+from ndclf.grid_solver.warm import coarse_grids, prolong
 
 Tensor = torch.Tensor
 
 
 def resolve_settings(settings: Optional[SolverSettings], gamma: Optional[float],
-                     overrides: dict) -> SolverSettings:
-    """``settings`` (default :class:`SolverSettings`) with ``gamma`` and keyword overrides applied."""
+                     overrides: dict, ndim: Optional[int] = None) -> SolverSettings:
+    """``settings`` (default :class:`SolverSettings`) with ``gamma`` and keyword overrides applied,
+    and its "auto" choices made for a grid of ``ndim`` axes (:meth:`SolverSettings.resolved`;
+    without ``ndim`` only ``dtype`` "auto", as float64)."""
     if settings is None:
         settings = SolverSettings()
     if not isinstance(settings, SolverSettings):
         raise TypeError(f"settings must be a SolverSettings, got {type(settings).__name__}")
     if gamma is not None:
         overrides = dict(overrides, gamma=gamma)
-    return settings.replace(**overrides)
+    settings = settings.replace(**overrides)
+    return settings.resolved(ndim) if ndim is not None or settings.dtype == "auto" else settings
 
 
 def _check_inputs(system, grid: Grid) -> None:
@@ -70,27 +73,103 @@ def _check_inputs(system, grid: Grid) -> None:
                       RuntimeWarning)
 
 
-def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: float, dt: float,
-              threshold: float, scheme: str, rk_order: int) -> Callable[[Tensor, Tensor], tuple]:
-    """One full march step ``(V, active) -> (V_new, active_new)``.
+#: the scheme a stalled node falls back to (``SolverSettings.stall_fallback``)
+LOWER_SCHEME = {"weno5": "weno3", "weno3": "first", "eno2": "first", "first": None}
 
-    ``active`` is a 0/1 tensor of the grid shape (1 on nodes neither frozen nor pinned).
+
+def scheme_chain(scheme: str) -> list[str]:
+    """``scheme`` and the schemes its stalled nodes fall back to, highest order first."""
+    chain = [scheme]
+    while LOWER_SCHEME[chain[-1]] is not None:
+        chain.append(LOWER_SCHEME[chain[-1]])
+    return chain
+
+
+def time_steps(dyn: GridDynamics, grid: Grid, gamma: float, cfl: float, mode: str,
+               max_time: float) -> tuple[float | Tensor, float]:
+    """The CFL time step(s) of the march, in s: ``(dt, dt_min)``.
+
+    ``mode`` "global": one dt = cfl / (max_x Σ_i α_i(x)/h_i + γ) (a float); "local": per node
+    dt(x) = cfl / (Σ_i α_i(x)/h_i + γ), a tensor that broadcasts against the grid (nodes with no
+    dynamics and γ = 0, where V never moves, get the global step). ``dt_min`` is the smallest
+    step, the time every node has marched per step. Without any rate (no dynamics, γ = 0) both
+    are ``max_time``.
+    """
+    total = None
+    for a, h in zip(dyn.alpha, grid.spacing):
+        total = a / h if total is None else total + a / h
+    local = total + gamma
+    rate = float(local.max())
+    if rate <= 0:
+        return max_time, max_time
+    dt_min = cfl / rate
+    if mode == "global":
+        return dt_min, dt_min
+    dt = cfl / torch.where(local > 0, local, torch.full_like(local, rate))
+    return dt, dt_min
+
+
+def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: float,
+              dt: float | Tensor, threshold: float, scheme: str, rk_order: int,
+              fallback: Optional[list[tuple[Tensor, str]]] = None,
+              boundary: str = "linear") -> Callable:
+    """One full march step ``step(V, with_rate=False) -> (V_new, rate)``.
+
+    Args:
+        dyn, grid: the dynamics on the grid and the grid.
+        g: the target on the grid; pinned: boolean mask of the pinned nodes (V = g).
+        gamma: decay rate γ (1/s); dt: the time step in s, a float or a tensor broadcastable to
+            the grid (local time steps); threshold: divergence threshold (nodes at or above it
+            are frozen).
+        scheme, rk_order: derivative scheme and TVD-RK order.
+        fallback: ``[(mask, lower_scheme), ...]``: nodes of ``mask`` use ``lower_scheme``'s
+            derivatives instead (later entries win where masks overlap).
+        boundary: the ghost-cell rule of non-periodic axes (``derivatives.BOUNDARIES``).
+    Returns:
+        ``step``: with ``with_rate`` the second output is the projected update rate ∂V/∂τ per
+        node (V_new − V = dt·rate up to rounding, 0 on pinned and frozen nodes), computed from
+        the Runge-Kutta increments and not from V_new − V, so in float32 it resolves rates far
+        below ulp(V)/dt; without it, None.
+
+    The active nodes (neither pinned nor frozen) are ``~pinned & (V < threshold)``: a frozen node
+    holds V = threshold exactly. The Runge-Kutta stages are those of
+    :func:`~ndclf.grid_solver.time_stepping.tvd_rk_step`, written in increment form
+    (V_new = V + dt·R): one stage value and the increment R are held, never every stage.
     """
     spacing, periodic = grid.spacing, grid.periodic
+    free = ~pinned
+    fallback = list(fallback or [])
 
-    def step(V: Tensor, active: Tensor) -> tuple[Tensor, Tensor]:
-        def rhs(W: Tensor) -> Tensor:
-            pm, pp = [], []
-            for i in range(grid.ndim):
-                a, b = upwind_derivatives(W, i, spacing[i], periodic[i], scheme)
-                pm.append(a)
-                pp.append(b)
-            return (lax_friedrichs(dyn, pm, pp) + gamma * W) * active
+    def pairs(W: Tensor):
+        for i in range(grid.ndim):
+            pm, pp = upwind_derivatives(W, i, spacing[i], periodic[i], scheme, boundary)
+            for mask, low in fallback:
+                lm, lp = upwind_derivatives(W, i, spacing[i], periodic[i], low, boundary)
+                pm, pp = torch.where(mask, lm, pm), torch.where(mask, lp, pp)
+                del lm, lp
+            yield pm, pp
 
-        Vn = tvd_rk_step(rhs, V, dt, rk_order)
-        Vn = torch.where(pinned, g, torch.maximum(Vn, g))
-        Vn = torch.clamp(Vn, max=threshold)
-        return Vn, active * (Vn < threshold).to(V.dtype)
+    def rhs(W: Tensor, active: Tensor) -> Tensor:
+        H = lax_friedrichs_by_axis(dyn, pairs(W))
+        H = H.add_(W, alpha=gamma) if gamma else H
+        return H.masked_fill_(~active, 0.0)
+
+    def step(V: Tensor, with_rate: bool = False) -> tuple[Tensor, Optional[Tensor]]:
+        active = free & (V < threshold)
+        R = rhs(V, active)
+        if rk_order >= 2:
+            k2 = rhs(V + dt * R, active)
+            R = R.add_(k2).mul_(0.5 if rk_order == 2 else 0.25)
+            del k2
+            if rk_order == 3:
+                k3 = rhs(V + dt * R, active)
+                R = R.add_(k3).mul_(2.0 / 3.0)
+                del k3
+        Vn = torch.where(pinned, g, torch.maximum(V + dt * R, g)).clamp_(max=threshold)
+        if not with_rate:
+            return Vn, None
+        rate = torch.minimum(torch.maximum(R, (g - V) / dt), (threshold - V) / dt)
+        return Vn, rate.masked_fill_(~active, 0.0)
 
     return step
 
@@ -99,26 +178,119 @@ def _compiled(step, settings: SolverSettings, grid: Grid):
     if not settings.compile or grid.num_points < settings.compile_min_points:
         return step, False
     try:
-        return torch.compile(step, dynamic=False), True
+        fused = torch.compile(lambda V: step(V, True), dynamic=False)
+        return (lambda V, with_rate=False: fused(V)), True
     except Exception as exc:  # noqa: BLE001 - any backend failure means: run eager
         warnings.warn(f"torch.compile unavailable ({exc}); running eager", RuntimeWarning)
         return step, False
 
 
+def edge_band(grid: Grid, width: int, device=None) -> Optional[Tensor]:
+    """Nodes within ``width`` nodes of a non-periodic end of any axis (where a stencil of that
+    half-width would read ghost cells); None if the grid has no such node."""
+    band = None
+    for i in range(grid.ndim):
+        n = grid.shape[i]
+        if grid.periodic[i]:
+            continue
+        idx = torch.arange(n, device=device)
+        view = [1] * grid.ndim
+        view[i] = n
+        near = ((idx < width) | (idx >= n - width)).reshape(view)
+        band = near if band is None else band | near
+    return None if band is None else band.expand(grid.shape).clone()
+
+
+def _dilate_box(mask: Tensor, grid: Grid, width: int) -> Tensor:
+    """Nodes within ``width`` nodes of a True node along every axis (a box; periodic axes wrap)."""
+    out = mask
+    for axis in range(grid.ndim):
+        grown = out.clone()
+        n = grid.shape[axis]
+        for o in range(1, min(width, n - 1) + 1):
+            for shift in (o, -o):
+                rolled = torch.roll(out, shift, dims=axis)
+                if not grid.periodic[axis]:
+                    index = [slice(None)] * grid.ndim
+                    index[axis] = slice(0, shift) if shift > 0 else slice(shift, None)
+                    rolled[tuple(index)] = False
+                grown |= rolled
+        out = grown
+    return out
+
+
+class _Stall:
+    """Stall watch of one march: residual history and per-node sign changes of ∂V/∂τ.
+
+    A stall is ``window`` steps without the residual dropping below 0.9 times its value at the
+    last drop. Oscillating nodes are those whose rate changed sign at least :data:`FLIPS` times
+    between checks since that last drop, each time above ``tol`` in magnitude: a node on a
+    limit cycle flips every half period, while a transient (a front passing, a node growing to
+    the divergence threshold) flips once or twice and is followed by a drop.
+    """
+
+    FLIPS = 4
+
+    def __init__(self, shape, device, tol: float, window: int, track_signs: bool):
+        self.tol, self.window = tol, window
+        self.ref, self.ref_step = math.inf, 0
+        self.sign = torch.zeros(shape, dtype=torch.int8, device=device) if track_signs else None
+        self.flips = torch.zeros(shape, dtype=torch.int16, device=device) if track_signs else None
+
+    def observe(self, step: int, residual: float, rate: Tensor) -> bool:
+        """Record one check; True if the march has stalled."""
+        if residual < 0.9 * self.ref:
+            self.reset(step, residual)
+        if self.sign is not None:
+            s = (rate > self.tol).to(torch.int8) - (rate < -self.tol).to(torch.int8)
+            self.flips += ((s * self.sign) < 0).to(torch.int16)
+            self.sign = torch.where(s != 0, s, self.sign)
+        return step - self.ref_step >= self.window
+
+    def oscillating(self) -> Optional[Tensor]:
+        """Nodes that flipped at least :data:`FLIPS` times since the last drop (None: untracked)."""
+        return None if self.flips is None else self.flips >= self.FLIPS
+
+    def reset(self, step: int, residual: float) -> None:
+        self.ref, self.ref_step = residual, step
+        if self.flips is not None:
+            self.flips.zero_()
+
+
 def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gamma: float,
           settings: SolverSettings, dyn: Optional[GridDynamics] = None, label: str = "CLVF", *,
-          on_residual: Optional[Callable[[int, float, float], None]] = None) -> ValueGrid:
-    """March one CLVF (decay rate ``gamma`` in 1/s) from V = g; returns the :class:`ValueGrid`.
+          on_residual: Optional[Callable[[int, float, float], None]] = None,
+          initial: Optional[Tensor] = None, stop_on_stall: bool = False,
+          step_offset: int = 0, time_offset: float = 0.0) -> ValueGrid:
+    """March one CLVF (decay rate ``gamma`` in 1/s) to convergence; returns the :class:`ValueGrid`.
 
-    ``on_residual(step, residual, marched_time)`` is called at every residual check (every
-    ``settings.check_interval`` steps), e.g. to log the residual per step."""
+    Args:
+        system, grid, g, target, gamma: the problem (``g`` the target on the grid, ``target`` the
+            same as a callable, for the pinning check).
+        settings: resolved :class:`SolverSettings` (no "auto" left: see
+            :meth:`SolverSettings.resolved`); its ``scheme``, ``rk_order``, ``cfl``, ``tol``,
+            ``time_step``, ``stall_fallback`` … are used here, its warm-start fields are not.
+        dyn: the dynamics on the grid (evaluated here if None).
+        initial: values to start from (default V = g); they are projected to
+            max(initial, g), pinned nodes set to g and values at or above the threshold frozen.
+        stop_on_stall: end at the first stall instead of falling back (warm-start stages).
+        step_offset, time_offset: added to the step count and marched time passed to
+            ``on_residual`` (the final grid's earlier stages).
+        on_residual: ``on_residual(step, residual, marched_time)`` at every residual check
+            (every ``settings.check_interval`` steps), e.g. to log the residual per step.
+
+    ``extras`` of the result: ``marched_time`` (s, in steps of the smallest dt), ``dt`` (the
+    smallest step, s), ``time_step``, ``fallback`` (the stall events: step, nodes moved to each
+    lower scheme), ``lower_order_nodes`` (nodes marched below ``scheme`` at the end), and, when
+    not converged, ``unconverged`` (nodes above tol, oscillating nodes, the worst node's state).
+    """
     start = time.perf_counter()
+    settings = settings.resolved(grid.ndim)
     dtype = getattr(torch, settings.dtype)
     device = torch.device(settings.device)
     if dyn is None:
         dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
-    rate = dyn.max_rate(grid.spacing) + gamma
-    dt = settings.cfl / rate if rate > 0 else settings.max_time
+    dt, dt_min = time_steps(dyn, grid, gamma, settings.cfl, settings.time_step, settings.max_time)
     gmax = float(g.max())
     threshold = (settings.divergence_threshold if settings.divergence_threshold is not None
                  else settings.divergence_factor * max(gmax, 1e-12))
@@ -126,47 +298,87 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
         raise ValueError(f"divergence_threshold = {threshold} must exceed the largest target value "
                          f"on the grid ({gmax})")
     pinned, pin_info = pin_mask(system, grid, g, target, settings.pin_radius)
-    V = g.clone()
-    active = (~pinned).to(dtype)
-    step = make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme, settings.rk_order)
-    fast_step, compiled = _compiled(step, settings, grid)
+    if initial is None:
+        V = g.clone()
+    else:
+        V = torch.where(pinned, g, torch.maximum(initial.to(dtype=dtype, device=device), g))
+        V = V.clamp_(max=threshold)
+    chain = scheme_chain(settings.scheme)
+    level = None  # per node: index into chain (0 = settings.scheme), once a fallback happened
+    fallback_events: list[dict] = []
+    edge_nodes = 0
+    if settings.edge_order == "first" and len(chain) > 1:
+        band = edge_band(grid, GHOST_WIDTH[settings.scheme], device)
+        if band is not None:
+            level = torch.where(band, len(chain) - 1, 0).to(torch.int8)
+            edge_nodes = int(band.sum())
 
-    iterations, residual, converged, marched = 0, math.inf, False, 0.0
-    bar = tqdm(desc=f"{label} {getattr(system, 'name', '')} γ={gamma:g}", unit="step",
-               disable=not settings.progress, leave=False)
+    def build():
+        masks = [] if level is None else [(level == k, chain[k]) for k in range(1, len(chain))
+                                          if bool((level == k).any())]
+        step = make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme,
+                         settings.rk_order, masks, settings.boundary)
+        return (step,) + _compiled(step, settings, grid)
+
+    step, fast_step, compiled = build()
+    track = settings.stall_fallback and len(chain) > 1 and not stop_on_stall
+    stall = _Stall(grid.shape, device, settings.tol, settings.stall_window, track)
+
+    iterations, residual, converged, marched, stalled = 0, math.inf, False, 0.0, False
+    rate = None
+    bar = tqdm(desc=f"{label} {getattr(system, 'name', '')} γ={gamma:g} "
+                    f"{'x'.join(map(str, grid.shape))} {settings.scheme}",
+               unit="step", disable=not settings.progress, leave=False)
     try:
         while iterations < settings.max_iterations and marched < settings.max_time:
             if settings.max_wall_time is not None and time.perf_counter() - start > settings.max_wall_time:
                 break
             check = (iterations + 1) % settings.check_interval == 0
-            previous = V if check else None
             try:
-                V, new_active = fast_step(V, active)
+                V, rate = fast_step(V, check)
             except Exception as exc:  # noqa: BLE001 - compile errors surface on the first call
                 if not compiled:
                     raise
                 warnings.warn(f"torch.compile failed ({type(exc).__name__}: {exc}); running eager",
                               RuntimeWarning)
                 fast_step, compiled = step, False
-                V, new_active = step(V, active)
+                V, rate = step(V, check)
             iterations += 1
-            marched += dt
+            marched += dt_min
             bar.update(1)
-            if check:
-                moving = active > 0
-                residual = float(((V - previous).abs() * active).max()) / dt if bool(moving.any()) else 0.0
-                bar.set_postfix(residual=f"{residual:.2e}", t=f"{marched:.2f}s")
-                if on_residual is not None:
-                    on_residual(iterations, residual, marched)
-                if residual < settings.tol:
-                    converged = True
-                    active = new_active
-                    break
-            active = new_active
+            if not check:
+                continue
+            residual = float(rate.abs().max())
+            bar.set_postfix(residual=f"{residual:.2e}", t=f"{marched:.2f}s")
+            if on_residual is not None:
+                on_residual(step_offset + iterations, residual, time_offset + marched)
+            if residual < settings.tol:
+                converged = True
+                break
+            if not stall.observe(iterations, residual, rate):
+                continue
+            if stop_on_stall:
+                stalled = True
+                break
+            osc = stall.oscillating()
+            if osc is not None and bool(osc.any()):
+                if level is None:
+                    level = torch.zeros(grid.shape, dtype=torch.int8, device=device)
+                width = max(GHOST_WIDTH[s] for s in chain)
+                region = _dilate_box(osc, grid, width) & (level < len(chain) - 1)
+                if bool(region.any()):
+                    level = torch.where(region, level + 1, level)
+                    fallback_events.append(
+                        {"step": iterations, "residual": residual,
+                         "oscillating_nodes": int(osc.sum()),
+                         "nodes": {chain[k]: int((level == k).sum()) for k in range(1, len(chain))}})
+                    step, fast_step, compiled = build()
+            stall.reset(iterations, residual)
     finally:
         bar.close()
-    if not math.isfinite(residual):
-        residual = float(((V - step(V, active)[0]).abs() * active).max()) / dt
+    if rate is None or not math.isfinite(residual):
+        _, rate = step(V, True)
+        residual = float(rate.abs().max())
     frozen = (V >= threshold) & ~pinned
     if bool(frozen.all()):
         converged = False  # nothing finite is left: not a CLVF, whatever the residual says
@@ -174,18 +386,47 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                       f"stabilizable at rate γ = {gamma:g} to the target's minimum (a system that "
                       f"cannot stop there needs its SCIS level m: a target such as g − m)",
                       RuntimeWarning)
-    extras = {"marched_time": marched, "dt": dt, "threshold_source":
+    extras = {"marched_time": marched, "dt": dt_min, "time_step": settings.time_step,
+              "threshold_source":
               "setting" if settings.divergence_threshold is not None else "factor",
               "diverged_fraction": float(frozen.to(torch.float64).mean()),
+              "diverged_nodes": int(frozen.sum()),
               "pinning": pin_info, "compiled": compiled,
               "dynamics": {"fallback_full_grid": dyn.info.get("fallback_full_grid", False),
                            "stored_values": dyn.info.get("stored_values"),
                            "full_values": dyn.info.get("full_values")},
-              "points": grid.num_points}
+              "points": grid.num_points, "scheme": settings.scheme,
+              "fallback": fallback_events,
+              "lower_order_nodes": 0 if level is None else int((level > 0).sum()),
+              "edge_first_order_nodes": edge_nodes,
+              "stalled": stalled}
+    if not converged and not bool(frozen.all()):
+        extras["unconverged"] = _unconverged_report(grid, V, rate, settings, stall, dt_min,
+                                                    system, gamma)
     return ValueGrid(V, grid, gamma=gamma, converged=converged, residual=residual,
                      iterations=iterations, wall_time=time.perf_counter() - start,
                      settings=settings.to_dict(), system_name=getattr(system, "name", ""),
                      divergence_threshold=threshold, extras=extras)
+
+
+def _unconverged_report(grid: Grid, V: Tensor, rate: Tensor, settings: SolverSettings,
+                        stall: _Stall, dt_min: float, system, gamma: float) -> dict:
+    """Where an unconverged march still moves: counts, the worst node, float32 resolution."""
+    above = rate.abs() > settings.tol
+    worst = int(rate.abs().argmax())
+    index = [int(v) for v in torch.unravel_index(torch.tensor(worst), grid.shape)]
+    state = [float(grid.axis(k)[i]) for k, i in enumerate(index)]
+    osc = stall.oscillating()
+    report = {"nodes_above_tol": int(above.sum()),
+              "oscillating_nodes": None if osc is None else int((osc & above).sum()),
+              "growing_nodes": int((rate > settings.tol).sum()),
+              "worst_state": state, "worst_rate": float(rate.flatten()[worst]),
+              "worst_value": float(V.flatten()[worst])}
+    if V.dtype == torch.float32:
+        # the smallest rate a float32 V can take at the largest moving value
+        vmax = float(V[above].max()) if bool(above.any()) else float(V.max())
+        report["float32_rate_resolution"] = 0.5 * vmax * 2.0 ** -23 / dt_min
+    return report
 
 
 def _offset_target(target: Callable[[Tensor], Tensor], offset: float) -> Callable[[Tensor], Tensor]:
@@ -220,31 +461,95 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
     Raises:
         ValueError: mismatched dimensions, a bad setting (γ < 0 …) or a target of the wrong shape.
     """
-    settings = resolve_settings(settings, gamma, overrides)
+    settings = resolve_settings(settings, gamma, overrides, ndim=getattr(grid, "ndim", None))
     _check_inputs(system, grid)
+    start = time.perf_counter()
     dtype = getattr(torch, settings.dtype)
     device = torch.device(settings.device)
     goal = getattr(system, "goal", None)
     goal = [0.0] * grid.ndim if goal is None else [float(v) for v in goal]
-    if target is None:
-        weights = default_weights(grid, settings.target_weights)
-        target = weighted_norm(grid, goal, weights)
-        g = weighted_norm_on_grid(grid, goal, weights, dtype, device)
-    else:
-        if not callable(target):
-            raise TypeError("target must be a callable (batch, n) -> (batch,)")
-        g = target_on_grid(target, grid, dtype, device)
-    if settings.target_offset > 0:
-        target, g = _offset_target(target, settings.target_offset), (g - settings.target_offset).clamp_min(0)
+    if target is not None and not callable(target):
+        raise TypeError("target must be a callable (batch, n) -> (batch,)")
+    weights = default_weights(grid, settings.target_weights) if target is None else None
+
+    def problem(on: Grid):
+        """The target as a callable and on the nodes of ``on``."""
+        if target is None:
+            fn, values = (weighted_norm(on, goal, weights),
+                          weighted_norm_on_grid(on, goal, weights, dtype, device))
+        else:
+            fn, values = target, target_on_grid(target, on, dtype, device)
+        if settings.target_offset > 0:
+            fn = _offset_target(fn, settings.target_offset)
+            values = (values - settings.target_offset).clamp_min(0)
+        return fn, values
+
+    target_fn, g = problem(grid)
     dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
     scis_level, scis_info = None, None
     if settings.scis:
         scis_level, _, scis_info = scis_pass(system, grid, g)
-    result = march(system, grid, g, target, settings.gamma, settings, dyn,
-                   on_residual=on_residual)
+    stages = stage_plan(settings, grid, goal)
+    records, values, previous = [], None, None
+    steps_here, time_here = 0, 0.0
+    for k, (on, scheme, rk) in enumerate(stages):
+        final = k == len(stages) - 1
+        stage_settings = settings.replace(scheme=scheme, rk_order=rk)
+        if settings.max_wall_time is not None:
+            left = settings.max_wall_time - (time.perf_counter() - start)
+            stage_settings = stage_settings.replace(max_wall_time=max(left, 1e-3))
+        if on is grid:
+            fn, g_on, dyn_on = target_fn, g, dyn
+        else:
+            fn, g_on = problem(on)
+            dyn_on = grid_dynamics(system, on, dissipation=settings.dissipation, dtype=dtype,
+                                   device=device)
+        if values is not None and previous is not on:
+            values = prolong(values, previous, on)
+        result = march(system, on, g_on, fn, settings.gamma, stage_settings, dyn_on,
+                       on_residual=on_residual if on is grid else None, initial=values,
+                       stop_on_stall=not final, step_offset=steps_here, time_offset=time_here)
+        records.append({"shape": list(on.shape), "scheme": scheme, "rk_order": rk,
+                        "iterations": result.iterations, "residual": result.residual,
+                        "converged": result.converged, "stalled": result.extras["stalled"],
+                        "wall_time": result.wall_time})
+        if on is grid:
+            steps_here += result.iterations
+            time_here += result.extras["marched_time"]
+        values, previous = result.values, on
+    result.iterations = steps_here
+    result.extras["marched_time"] = time_here
+    result.extras["warm_start"] = settings.warm_start
+    result.extras["stages"] = records
+    result.wall_time = time.perf_counter() - start
     if settings.gamma == 0 and not settings.scis:
         scis_level = result.min_value  # the marched V₀'s minimum (creeps upward: see scis.py)
     result.scis_level = scis_level
     if scis_info is not None:
         result.extras["scis"] = scis_info
     return result
+
+
+def stage_plan(settings: SolverSettings, grid: Grid, goal) -> list[tuple[Grid, str, int]]:
+    """The marches of a solve, in order: ``(grid, scheme, rk_order)``; the last is the result.
+
+    ``settings.warm_start`` (resolved): "none" → the final grid at ``scheme``; "order" → first
+    order (forward Euler) on the final grid, then ``scheme``; "grid" → ``scheme`` on each of
+    :func:`~ndclf.grid_solver.warm.coarse_grids` (coarsest first), then on the final grid;
+    "both" → first order on each coarse grid and on the final grid, then ``scheme`` on the final
+    grid. Each march starts from the previous one's values (prolongated between grids). With a
+    first-order ``scheme`` the first-order warm stages on the final grid are skipped.
+    """
+    mode, scheme, rk = settings.warm_start, settings.scheme, settings.rk_order
+    if mode == "auto":
+        mode = settings.resolved(grid.ndim).warm_start
+    coarse = coarse_grids(grid, settings.warm_levels, goal) if mode in ("grid", "both") else []
+    if mode == "grid":
+        plan = [(c, scheme, rk) for c in coarse]
+    elif mode == "both":
+        plan = [(c, "first", 1) for c in coarse]
+    else:
+        plan = []
+    if mode in ("order", "both") and scheme != "first":
+        plan.append((grid, "first", 1))
+    return plan + [(grid, scheme, rk)]

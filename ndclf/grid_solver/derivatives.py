@@ -5,7 +5,10 @@ Every function here takes a value tensor ``V`` of the grid shape and an axis, an
 shape as ``V``, units of V per state unit).
 
 Boundaries: a periodic axis wraps (N nodes on [lo, hi), node N ≡ node 0); a non-periodic axis is
-extended by linear-extrapolation ghost cells (V_{-k} = V_0 - k (V_1 - V_0), likewise at the top).
+extended by ghost cells, ``boundary="linear"`` (default): linear extrapolation,
+V_{-k} = V_0 - k (V_1 - V_0), likewise at the top; ``boundary="nondecreasing"``: the same but
+never below the end node's value, V_{-k} = V_0 + k max(V_0 - V_1, 0) (the CLVF march: leaving the
+box is never cheaper than its edge, see ``clvf.py``).
 """
 
 from __future__ import annotations
@@ -20,41 +23,52 @@ _TINY = 1e-15
 
 #: ghost cells each scheme needs on each side.
 GHOST_WIDTH = {"first": 1, "eno2": 2, "weno3": 2, "weno5": 3}
+#: ghost-cell rules of a non-periodic axis (module docstring)
+BOUNDARIES = ("linear", "nondecreasing")
 
 
-def pad_axis(V: Tensor, axis: int, width: int, periodic: bool) -> Tensor:
+def pad_axis(V: Tensor, axis: int, width: int, periodic: bool, boundary: str = "linear") -> Tensor:
     """``V`` extended by ``width`` ghost cells on both ends of ``axis`` (see module docstring)."""
     n = V.shape[axis]
     if periodic:
         return torch.cat([V.narrow(axis, n - width, width), V, V.narrow(axis, 0, width)], dim=axis)
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary must be one of {', '.join(map(repr, BOUNDARIES))}; got "
+                         f"{boundary!r}")
     first, second = V.narrow(axis, 0, 1), V.narrow(axis, 1, 1)
     last, before = V.narrow(axis, n - 1, 1), V.narrow(axis, n - 2, 1)
     shape = [1] * V.ndim
     shape[axis] = width
     k = torch.arange(1, width + 1, dtype=V.dtype, device=V.device).reshape(shape)
-    low = first - k.flip(axis) * (second - first)
-    high = last + k * (last - before)
+    slope_low, slope_high = second - first, last - before
+    if boundary == "nondecreasing":
+        slope_low, slope_high = slope_low.clamp(max=0.0), slope_high.clamp(min=0.0)
+    low = first - k.flip(axis) * slope_low
+    high = last + k * slope_high
     return torch.cat([low, V, high], dim=axis)
 
 
-def _differences(V: Tensor, axis: int, h: float, width: int, periodic: bool) -> Tensor:
+def _differences(V: Tensor, axis: int, h: float, width: int, periodic: bool,
+                 boundary: str = "linear") -> Tensor:
     """First divided differences D_k = (V_{k+1} - V_k)/h of the padded array, length N + 2w - 1."""
-    P = pad_axis(V, axis, width, periodic)
+    P = pad_axis(V, axis, width, periodic, boundary)
     m = P.shape[axis]
     return (P.narrow(axis, 1, m - 1) - P.narrow(axis, 0, m - 1)) / h
 
 
-def first_order(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tensor]:
+def first_order(V: Tensor, axis: int, h: float, periodic: bool,
+                boundary: str = "linear") -> tuple[Tensor, Tensor]:
     """First-order one-sided differences: p⁻ = (V_i - V_{i-1})/h, p⁺ = (V_{i+1} - V_i)/h."""
-    D = _differences(V, axis, h, 1, periodic)
+    D = _differences(V, axis, h, 1, periodic, boundary)
     n = V.shape[axis]
     return D.narrow(axis, 0, n), D.narrow(axis, 1, n)
 
 
-def eno2(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tensor]:
+def eno2(V: Tensor, axis: int, h: float, periodic: bool,
+         boundary: str = "linear") -> tuple[Tensor, Tensor]:
     """Second-order ENO: one-sided difference plus the smaller-magnitude second-difference correction."""
     n = V.shape[axis]
-    D = _differences(V, axis, h, 2, periodic)
+    D = _differences(V, axis, h, 2, periodic, boundary)
     # With 2 ghost cells, D.narrow(axis, j, n)[i] = (V_{i+j-1} - V_{i+j-2}) / h.
     Dm2, Dm1, D0, Dp1 = (D.narrow(axis, j, n) for j in range(4))  # backward diffs at i-1, i, i+1, i+2
     # second differences (times h): at i-1, i, i+1
@@ -75,10 +89,11 @@ def _weno3_side(v1: Tensor, v2: Tensor, v3: Tensor) -> Tensor:
     return (a1 * 0.5 * (3.0 * v2 - v1) + a2 * 0.5 * (v2 + v3)) / (a1 + a2)
 
 
-def weno3(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tensor]:
+def weno3(V: Tensor, axis: int, h: float, periodic: bool,
+          boundary: str = "linear") -> tuple[Tensor, Tensor]:
     """Third-order WENO (two two-point candidates, weights 1/3 and 2/3)."""
     n = V.shape[axis]
-    D = _differences(V, axis, h, 2, periodic)
+    D = _differences(V, axis, h, 2, periodic, boundary)
     # D.narrow(axis, j, n)[i] = (V_{i+j-1} - V_{i+j-2}) / h
     d = [D.narrow(axis, j, n) for j in range(4)]  # (V_{i-1}-V_{i-2}), (V_i-V_{i-1}), (V_{i+1}-V_i), (V_{i+2}-V_{i+1})
     p_minus = _weno3_side(d[0], d[1], d[2])
@@ -86,7 +101,8 @@ def weno3(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tenso
     return p_minus, p_plus
 
 
-def weno5(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tensor]:
+def weno5(V: Tensor, axis: int, h: float, periodic: bool,
+          boundary: str = "linear") -> tuple[Tensor, Tensor]:
     """Fifth-order WENO for Hamilton-Jacobi equations (Jiang & Peng form).
 
     Both sides share work: with d_k = D_{i+k} (k = 0..5) the six differences around node i, the
@@ -95,7 +111,7 @@ def weno5(V: Tensor, axis: int, h: float, periodic: bool) -> tuple[Tensor, Tenso
     and read at the offsets each side needs. The WENO epsilon uses the largest d_k² of the six.
     """
     n = V.shape[axis]
-    D = _differences(V, axis, h, 3, periodic)
+    D = _differences(V, axis, h, 3, periodic, boundary)
     # D.narrow(axis, j, m)[i] = (V_{i+j-2} - V_{i+j-3}) / h
     m = n + 3
     a, b, c = D.narrow(axis, 0, m), D.narrow(axis, 1, m), D.narrow(axis, 2, m)  # window j: D_j, D_j+1, D_j+2
@@ -132,11 +148,12 @@ SCHEME_FUNCTIONS = {"first": first_order, "eno2": eno2, "weno3": weno3, "weno5":
 
 
 def upwind_derivatives(V: Tensor, axis: int, h: float, periodic: bool,
-                       scheme: str = "first") -> tuple[Tensor, Tensor]:
-    """``(p⁻, p⁺)`` along ``axis`` with the named scheme (``"first" | "eno2" | "weno3" | "weno5"``)."""
+                       scheme: str = "first", boundary: str = "linear") -> tuple[Tensor, Tensor]:
+    """``(p⁻, p⁺)`` along ``axis`` with the named scheme (``"first" | "eno2" | "weno3" | "weno5"``)
+    and ghost-cell rule ``boundary`` (``"linear" | "nondecreasing"``, module docstring)."""
     try:
         fn = SCHEME_FUNCTIONS[scheme]
     except KeyError:
         raise ValueError(f"scheme must be one of {', '.join(map(repr, SCHEME_FUNCTIONS))}; "
                          f"got {scheme!r}") from None
-    return fn(V, axis, h, periodic)
+    return fn(V, axis, h, periodic, boundary)

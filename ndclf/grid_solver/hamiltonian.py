@@ -158,3 +158,56 @@ def lax_friedrichs(dyn: GridDynamics, p_minus: list[Tensor], p_plus: list[Tensor
     for a, pm, pp in zip(dyn.alpha, p_minus, p_plus):
         H = H + 0.5 * a * (pp - pm)
     return H
+
+
+def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:
+    """Ĥ of :func:`lax_friedrichs` from per-axis pairs consumed one at a time.
+
+    Args:
+        dyn: the :class:`GridDynamics`.
+        pairs: an iterable yielding ``(p⁻_i, p⁺_i)`` for i = 0 .. n−1 in axis order (a generator
+            computes each axis's derivatives only when it is reached).
+    Returns:
+        Ĥ at every node (grid shape), equal to ``lax_friedrichs`` up to the order of the sums.
+
+    Memory: for a control-affine system only one running sum, plus one per control column that
+    couples several axes, is held between axes (a column with a single nonzero entry, such as
+    u entering one acceleration, is folded in at its axis), instead of all 2n one-sided
+    derivatives and n averages. A finite control set collects the pairs and calls
+    :func:`lax_friedrichs`.
+    """
+    if dyn.kind != "affine":
+        pm, pp = [], []
+        for a, b in pairs:
+            pm.append(a)
+            pp.append(b)
+        return lax_friedrichs(dyn, pm, pp)
+    n = len(dyn.alpha)
+    single: list[list[Tensor]] = [[] for _ in range(n)]  # gains G̃_ij of columns nonzero on i only
+    coupled = []  # columns with several nonzero entries: summed over the axes, |·| at the end
+    for col in dyn.gain:
+        axes = [i for i, c in enumerate(col) if c is not None]
+        if len(axes) == 1:
+            single[axes[0]].append(col[axes[0]])
+        else:
+            coupled.append(col)
+    H = None
+    sums: list[Optional[Tensor]] = [None] * len(coupled)
+    for i, (pm, pp) in enumerate(pairs):
+        pbar = 0.5 * (pm + pp)
+        term = 0.5 * dyn.alpha[i] * (pp - pm)
+        del pm, pp
+        if dyn.drift[i] is not None:
+            term = term + pbar * dyn.drift[i]
+        for gain in single[i]:
+            term = term - (pbar * gain).abs()
+        for j, col in enumerate(coupled):
+            if col[i] is not None:
+                sums[j] = pbar * col[i] if sums[j] is None else sums[j] + pbar * col[i]
+        del pbar
+        H = term if H is None else H + term
+        del term
+    for s in sums:
+        if s is not None:
+            H = H - s.abs()
+    return H

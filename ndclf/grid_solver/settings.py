@@ -11,7 +11,13 @@ from ndclf.validation import (check_choice, check_flag, check_integer, check_num
 
 SCHEMES = ("first", "eno2", "weno3", "weno5")
 DISSIPATIONS = ("global", "local")
-DTYPES = ("float32", "float64")
+DTYPES = ("auto", "float32", "float64")
+WARM_STARTS = ("auto", "none", "order", "grid", "both")
+TIME_STEPS = ("auto", "global", "local")
+BOUNDARIES = ("auto", "linear", "nondecreasing")
+EDGE_ORDERS = ("auto", "scheme", "first")
+#: grids with at least this many axes get the "auto" choices of the large-grid column below
+LARGE_GRID_DIM = 4
 
 
 @dataclass
@@ -37,7 +43,34 @@ class SolverSettings:
         dissipation: Lax-Friedrichs dissipation coefficients α_i ≥ max_u |ẋ_i|: ``"local"`` (the
             bound at each node; what hj_reachability calls global LF, since our bound does not
             depend on the costate) or ``"global"`` (its grid-wide maximum per axis; more diffusive).
-        dtype: ``"float32"`` or ``"float64"``.
+        dtype: ``"float32"``, ``"float64"`` or ``"auto"`` (default): float32 on grids of 4 or more
+            axes (half the memory and bandwidth; the residual is computed from the update rate, not
+            from differences of rounded values, so it is not limited by float32 rounding of V),
+            float64 below. ``solve_reach_time`` and any solve that does not know its grid read
+            ``"auto"`` as float64.
+        warm_start: how the march starts (``solve_clvf``); ``"none"``: from V = g on the final
+            grid; ``"order"``: a first-order march on the final grid, then ``scheme`` from its
+            result; ``"grid"``: the same march on ``warm_levels`` coarser grids first, each
+            result prolongated multilinearly to the next grid; ``"both"``: first order on each
+            coarser grid and then on the final grid, then ``scheme`` on the final grid;
+            ``"auto"`` (default): ``"both"`` on grids of 4 or more axes, ``"none"`` below.
+            Whatever the start, the result is the final grid's march, stopped by its residual
+            (``tol``) as a cold start is.
+        warm_levels: number of coarser grids of the ``"grid"``/``"both"`` warm starts (>= 1); each
+            has about half the cells of the next along every axis (``warm.coarse_grids``).
+        time_step: ``"global"``: one dt = cfl / (max_x Σ_i α_i/h_i + γ) for every node;
+            ``"local"``: each node marches with its own CFL step dt(x) = cfl / (Σ_i α_i(x)/h_i +
+            γ) (local time stepping: the steady state, the residual max |∂V/∂τ| and the
+            convergence test are the same, nodes where the dynamics are slow take larger steps);
+            ``"auto"`` (default): local on grids of 4 or more axes, global below.
+        stall_fallback: when the residual stops falling (no 10% drop in ``stall_window`` steps)
+            while some nodes keep oscillating above ``tol`` (their update changes sign), march
+            those nodes and their stencil neighbours at the next lower scheme (weno5 → weno3 →
+            first, eno2 → first) and go on; ``extras["fallback"]`` says how many nodes and when.
+            First order is monotone and does not oscillate. Nodes that grow without oscillating
+            are not touched (they are the diverging ones, frozen at the threshold).
+        stall_window: steps without a 10% drop of the residual that count as a stall (>= 1;
+            rounded up to a multiple of ``check_interval``).
         device: a torch device string (``"cpu"``, ``"cuda"``, ``"cuda:1"``).
         compile: fuse the first-order step with ``torch.compile`` when the grid has at least
             ``compile_min_points`` points (falls back to eager with a warning if compiling fails).
@@ -64,7 +97,7 @@ class SolverSettings:
     divergence_factor: float = 50.0
     pin_radius: float = 1.5
     dissipation: str = "local"
-    dtype: str = "float64"
+    dtype: str = "auto"
     device: str = "cpu"
     compile: bool = True
     compile_min_points: int = 200_000
@@ -73,6 +106,13 @@ class SolverSettings:
     target_offset: float = 0.0
     scis: bool = False
     check_interval: int = 10
+    warm_start: str = "auto"
+    warm_levels: int = 1
+    time_step: str = "auto"
+    stall_fallback: bool = True
+    stall_window: int = 150
+    boundary: str = "auto"
+    edge_order: str = "auto"
 
     def validate(self) -> "SolverSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
@@ -104,10 +144,16 @@ class SolverSettings:
         if not isinstance(self.device, str) or not self.device:
             raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
                              f"got {self.device!r}")
-        for name in ("compile", "progress", "scis"):
+        for name in ("compile", "progress", "scis", "stall_fallback"):
             check_flag(self, name)
         check_integer(self, "compile_min_points", 0)
         check_integer(self, "check_interval", 1)
+        choice("warm_start", WARM_STARTS)
+        check_integer(self, "warm_levels", 1)
+        choice("time_step", TIME_STEPS)
+        check_integer(self, "stall_window", 1)
+        choice("boundary", BOUNDARIES)
+        choice("edge_order", EDGE_ORDERS)
         if self.target_weights is not None:
             w = list(self.target_weights)
             if not w or any(isinstance(x, bool) or not isinstance(x, (int, float))
@@ -115,6 +161,29 @@ class SolverSettings:
                 raise ValueError(f"target_weights must be a list of finite numbers >= 0 (not all 0), "
                                  f"got {self.target_weights!r}")
         return self
+
+    def resolved(self, ndim: Optional[int] = None) -> "SolverSettings":
+        """A copy with every ``"auto"`` choice made for a grid of ``ndim`` axes.
+
+        ``dtype``, ``warm_start`` and ``time_step``: the large-grid choice (float32, ``"both"``,
+        ``"local"``) when ``ndim >= 4``, else float64, ``"none"``, ``"global"``. With ``ndim``
+        None (a caller that does not know its grid) ``dtype`` "auto" is float64 and the other two
+        stay as they are.
+        """
+        large = ndim is not None and ndim >= LARGE_GRID_DIM
+        out = {}
+        if self.dtype == "auto":
+            out["dtype"] = "float32" if large else "float64"
+        if ndim is not None:
+            if self.warm_start == "auto":
+                out["warm_start"] = "both" if large else "none"
+            if self.time_step == "auto":
+                out["time_step"] = "local" if large else "global"
+            if self.boundary == "auto":
+                out["boundary"] = "nondecreasing" if large else "linear"
+            if self.edge_order == "auto":
+                out["edge_order"] = "first" if large else "scheme"
+        return self.replace(**out) if out else self
 
     def replace(self, **overrides) -> "SolverSettings":
         """A validated copy with some fields changed; unknown names raise ValueError."""

@@ -148,8 +148,11 @@ def test_residual_is_the_one_step_change(fast):
     pinned = g <= 1.5 * grid.spacing[0]
     dt = c.extras["dt"]
     step = make_step(dyn, grid, g, pinned, 1.0, dt, c.divergence_threshold, "first", 1)
-    V1, _ = step(c.values, (~pinned).double())
+    V1, rate = step(c.values, with_rate=True)
     assert float((V1 - c.values).abs().max()) / dt < 2 * c.settings["tol"]
+    # the rate the step reports is that change per second, and its maximum is the residual
+    assert torch.allclose(rate * dt, V1 - c.values, atol=1e-12)
+    assert float(rate.abs().max()) < 2 * c.settings["tol"]
 
 
 def test_separable_2d_and_3d_closed_forms(fast):
