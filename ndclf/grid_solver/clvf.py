@@ -370,7 +370,7 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                     level = torch.where(region, level + 1, level)
                     fallback_events.append(
                         {"step": iterations, "residual": residual,
-                         "oscillating_nodes": int(osc.sum()),
+                         "oscillating_nodes": int(osc.sum()), "box": _state_box(grid, osc),
                          "nodes": {chain[k]: int((level == k).sum()) for k in range(1, len(chain))}})
                     step, fast_step, compiled = build()
             stall.reset(iterations, residual)
@@ -407,6 +407,14 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                      iterations=iterations, wall_time=time.perf_counter() - start,
                      settings=settings.to_dict(), system_name=getattr(system, "name", ""),
                      divergence_threshold=threshold, extras=extras)
+
+
+def _state_box(grid: Grid, mask: Tensor) -> list[list[float]]:
+    """``[lo, hi]``: the smallest box of states holding every node of ``mask``."""
+    idx = torch.nonzero(mask)
+    lo, hi = idx.min(0).values.tolist(), idx.max(0).values.tolist()
+    return [[float(grid.axis(k)[i]) for k, i in enumerate(lo)],
+            [float(grid.axis(k)[i]) for k, i in enumerate(hi)]]
 
 
 def _unconverged_report(grid: Grid, V: Tensor, rate: Tensor, settings: SolverSettings,

@@ -53,7 +53,9 @@ class SolverSettings:
             result; ``"grid"``: the same march on ``warm_levels`` coarser grids first, each
             result prolongated multilinearly to the next grid; ``"both"``: first order on each
             coarser grid and then on the final grid, then ``scheme`` on the final grid;
-            ``"auto"`` (default): ``"both"`` on grids of 4 or more axes, ``"none"`` below.
+            ``"auto"`` (default): ``"order"`` on grids of 4 or more axes, ``"none"`` below (on
+            the benchmark's product case a coarse grid's first-order solution does not shorten
+            the final grid's first-order march, and WENO on a coarse 4D grid does not settle).
             Whatever the start, the result is the final grid's march, stopped by its residual
             (``tol``) as a cold start is.
         warm_levels: number of coarser grids of the ``"grid"``/``"both"`` warm starts (>= 1); each
@@ -70,7 +72,18 @@ class SolverSettings:
             First order is monotone and does not oscillate. Nodes that grow without oscillating
             are not touched (they are the diverging ones, frozen at the threshold).
         stall_window: steps without a 10% drop of the residual that count as a stall (>= 1;
-            rounded up to a multiple of ``check_interval``).
+            checked every ``check_interval`` steps).
+        boundary: ghost cells of non-periodic axes (``derivatives.py``): ``"linear"``
+            extrapolation, or ``"nondecreasing"``: linear but never below the edge node's value,
+            so that leaving the box is never cheaper than its edge (with a max of subsystem
+            targets, linear extrapolation of V = max(V₁, V₂) along an axis where the other
+            subsystem's value is the larger one lets edge values collapse towards g); ``"auto"``
+            (default): nondecreasing on grids of 4 or more axes, linear below.
+        edge_order: ``"first"``: nodes within the scheme's stencil half-width (3 for WENO5) of a
+            non-periodic end of any axis march at first order, so that no high-order stencil
+            reads ghost cells (on 4D product grids the WENO stencils there do not settle);
+            ``"scheme"``: every node at ``scheme``; ``"auto"`` (default): first on grids of 4 or
+            more axes, scheme below.
         device: a torch device string (``"cpu"``, ``"cuda"``, ``"cuda:1"``).
         compile: fuse the first-order step with ``torch.compile`` when the grid has at least
             ``compile_min_points`` points (falls back to eager with a warning if compiling fails).
@@ -165,10 +178,11 @@ class SolverSettings:
     def resolved(self, ndim: Optional[int] = None) -> "SolverSettings":
         """A copy with every ``"auto"`` choice made for a grid of ``ndim`` axes.
 
-        ``dtype``, ``warm_start`` and ``time_step``: the large-grid choice (float32, ``"both"``,
-        ``"local"``) when ``ndim >= 4``, else float64, ``"none"``, ``"global"``. With ``ndim``
-        None (a caller that does not know its grid) ``dtype`` "auto" is float64 and the other two
-        stay as they are.
+        ``dtype``, ``warm_start``, ``time_step``, ``boundary``, ``edge_order``: the large-grid
+        choice (float32, "order", "local", "nondecreasing", "first") when ``ndim >= 4``, else
+        float64, "none", "global", "linear", "scheme" (what a solve did before these settings
+        existed). With ``ndim`` None (a caller that does not know its grid) ``dtype`` "auto" is
+        float64 and the others stay as they are.
         """
         large = ndim is not None and ndim >= LARGE_GRID_DIM
         out = {}
@@ -176,7 +190,7 @@ class SolverSettings:
             out["dtype"] = "float32" if large else "float64"
         if ndim is not None:
             if self.warm_start == "auto":
-                out["warm_start"] = "both" if large else "none"
+                out["warm_start"] = "order" if large else "none"
             if self.time_step == "auto":
                 out["time_step"] = "local" if large else "global"
             if self.boundary == "auto":

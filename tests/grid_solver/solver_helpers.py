@@ -20,3 +20,32 @@ def closed_form(x: torch.Tensor, a: float, gamma: float) -> torch.Tensor:
     return torch.where(r <= a / gamma, r, (a / gamma) * torch.exp(gamma * r / a - 1.0))
 
 
+
+
+def double_integrators(count: int = 1):
+    """``count`` decoupled double integrators (x₁, v₁, x₂, v₂, …): ẋᵢ = vᵢ, v̇ᵢ = uᵢ, |uᵢ| <= 1."""
+    from ndclf.systems import ControlAffineSystem
+
+    def drift(x):
+        f = torch.zeros_like(x)
+        f[..., 0::2] = x[..., 1::2]
+        return f
+
+    def gain(x):
+        G = torch.zeros(*x.shape, count, dtype=x.dtype)
+        for j in range(count):
+            G[..., 2 * j + 1, j] = 1.0
+        return G
+
+    return ControlAffineSystem(2 * count, count, drift=drift, control_matrix=gain,
+                               control_lo=[-1.0] * count, control_hi=[1.0] * count,
+                               name=f"double_integrator_x{count}")
+
+
+#: the box of each double integrator of the product tests, (x, v) in [-3, 3] x [-2.5, 2.5]
+DI_LO, DI_HI = [-3.0, -2.5], [3.0, 2.5]
+
+
+def pair_max(x: torch.Tensor) -> torch.Tensor:
+    """The product target max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖) on states ``(batch, 4)``."""
+    return torch.maximum(x[:, :2].norm(dim=-1), x[:, 2:].norm(dim=-1))
