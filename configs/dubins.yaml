@@ -19,6 +19,8 @@ reach:                            # minimum-time-to-reach grids `ndclf solve` al
   full: true                      # <grid_dir>/reach_full.pt on full_grid, rl.shaping: reach_full
 solver:
   gamma: 0.2                      # CLVF decay rate, 1/s
+  dtype: float64                  # what 'auto' gives below 4D; stated so the study's grid-shaped
+                                  # records (solved in float64) stay comparable
   scheme: weno5
   rk_order: 3
   tol: 1.0e-3
