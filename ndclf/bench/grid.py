@@ -56,7 +56,8 @@ def add_arguments(parser) -> None:
     """Arguments of ``ndclf bench grid``."""
     parser.add_argument("--quick", action="store_true", help="smaller grids (a smoke run)")
     parser.add_argument("--json", metavar="PATH", help="also write the rows as a JSON list")
-    parser.add_argument("--problems", nargs="+", choices=PROBLEMS, default=list(PROBLEMS))
+    parser.add_argument("--problems", nargs="*", choices=PROBLEMS, default=list(PROBLEMS),
+                        help="throughput problems (none: give the flag alone)")
     parser.add_argument("--schemes", nargs="+", choices=list(SCHEMES), default=list(SCHEMES))
     parser.add_argument("--steps", type=int, default=None,
                         help="time steps to time per solver (default: by problem size)")
@@ -254,7 +255,8 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
     compile_time = None
     if compile_:
         t0 = time.perf_counter()
-        cstep = torch.compile(lambda W: step(W, True), dynamic=False)
+        fused = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk, compile=True)
+        cstep = lambda W: fused(W, True)  # noqa: E731 - the march's compiled step, rate included
         try:
             cstep(g.clone())
             compile_time = time.perf_counter() - t0
@@ -328,10 +330,12 @@ def _reference_2d(n: int, factors: tuple[int, int]):
 
 
 def _final_step_memory(system, grid, vg) -> dict:
-    """Peak memory of one step of the solve's final march (its settings and grid), eager and,
-    if that march was compiled, compiled."""
+    """Peak memory of one step of the solve's final march (its settings and grid, the
+    first-order edge band included, a stall fallback's extra masks not), eager and, if that
+    march was compiled, compiled."""
     from ndclf.grid_solver import SolverSettings
-    from ndclf.grid_solver.clvf import make_step, time_steps
+    from ndclf.grid_solver.clvf import edge_band, make_step, time_steps
+    from ndclf.grid_solver.derivatives import GHOST_WIDTH
     from ndclf.grid_solver.hamiltonian import grid_dynamics
     from ndclf.grid_solver.pinning import pin_mask
     from ndclf.grid_solver.targets import target_on_grid
@@ -342,15 +346,16 @@ def _final_step_memory(system, grid, vg) -> dict:
     dyn = grid_dynamics(system, grid, dissipation=s.dissipation, dtype=dtype)
     dt, _ = time_steps(dyn, grid, GAMMA, s.cfl, s.time_step, s.max_time)
     pinned, _ = pin_mask(system, grid, g, product_target, s.pin_radius)
-    step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s.scheme,
-                     s.rk_order)
-    held = [g, pinned, dt if isinstance(dt, torch.Tensor) else None] + dynamics_tensors(dyn)
+    band = edge_band(grid, GHOST_WIDTH[s.scheme]) if s.edge_order == "first" else None
+    fallback = [] if band is None else [(band, "first")]
+    held = [g, pinned, band, dt if isinstance(dt, torch.Tensor) else None] + dynamics_tensors(dyn)
     V = vg.values.clone()
-    out = {"eager": step_memory(step, V, held)}
-    if vg.extras.get("compiled"):
-        cstep = torch.compile(lambda W: step(W, True), dynamic=False)
-        cstep(V.clone())
-        out["compiled"] = step_memory(cstep, V, held)
+    out = {}
+    for mode in ("eager", "compiled") if vg.extras.get("compiled") else ("eager",):
+        step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s.scheme,
+                         s.rk_order, fallback, s.boundary, compile=mode == "compiled")
+        step(V.clone(), True)  # compiles
+        out[mode] = step_memory(lambda W: step(W, True), V, held)
     return out
 
 

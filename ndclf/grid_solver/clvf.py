@@ -30,7 +30,8 @@ from tqdm.auto import tqdm
 
 from ndclf.grid_solver.derivatives import GHOST_WIDTH, upwind_derivatives
 from ndclf.grid_solver.grid import Grid
-from ndclf.grid_solver.hamiltonian import GridDynamics, grid_dynamics, lax_friedrichs_by_axis
+from ndclf.grid_solver.hamiltonian import (GridDynamics, accumulate, column_split, grid_dynamics,
+                                          lax_friedrichs, lax_friedrichs_axis, subtract_abs)
 from ndclf.grid_solver.pinning import pin_mask
 from ndclf.grid_solver.scis import scis_level as scis_pass
 from ndclf.grid_solver.settings import SolverSettings
@@ -73,6 +74,9 @@ def _check_inputs(system, grid: Grid) -> None:
                       RuntimeWarning)
 
 
+#: a stall with the residual below NEAR · tol is near convergence: every node still above tol
+#: counts as stuck (far from it, only the oscillating ones; a transient has many nodes above tol)
+NEAR = 100.0
 #: the scheme a stalled node falls back to (``SolverSettings.stall_fallback``)
 LOWER_SCHEME = {"weno5": "weno3", "weno3": "first", "eno2": "first", "first": None}
 
@@ -112,7 +116,8 @@ def time_steps(dyn: GridDynamics, grid: Grid, gamma: float, cfl: float, mode: st
 def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: float,
               dt: float | Tensor, threshold: float, scheme: str, rk_order: int,
               fallback: Optional[list[tuple[Tensor, str]]] = None,
-              boundary: str = "linear") -> Callable:
+              boundary: str = "linear", compile: bool = False,
+              cache: Optional[dict] = None) -> Callable:
     """One full march step ``step(V, with_rate=False) -> (V_new, rate)``.
 
     Args:
@@ -125,6 +130,14 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         fallback: ``[(mask, lower_scheme), ...]``: nodes of ``mask`` use ``lower_scheme``'s
             derivatives instead (later entries win where masks overlap).
         boundary: the ghost-cell rule of non-periodic axes (``derivatives.BOUNDARIES``).
+        compile: fuse each axis's share of the Hamiltonian (its derivatives, the fallback
+            choice and its Lax-Friedrichs terms) with ``torch.compile``, one graph per axis
+            (compiled on the first call); the Runge-Kutta combination stays eager. Compiling
+            per axis, not the whole step, keeps the compiler's buffers to one axis at a time
+            (about 6 grid-sized arrays at the peak of a 4D WENO5 step instead of about 40) and
+            compiles a third of the graph (the three stages share it). The masks of ``fallback``
+            are inputs of those graphs, so ``cache`` (a dict kept by the caller) lets a later
+            step with other masks of the same lower schemes reuse them without compiling.
     Returns:
         ``step``: with ``with_rate`` the second output is the projected update rate ∂V/∂τ per
         node (V_new − V = dt·rate up to rounding, 0 on pinned and frozen nodes), computed from
@@ -139,18 +152,49 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
     spacing, periodic = grid.spacing, grid.periodic
     free = ~pinned
     fallback = list(fallback or [])
+    masks = tuple(m for m, _ in fallback)
+    lows = tuple(low for _, low in fallback)
 
-    def pairs(W: Tensor):
-        for i in range(grid.ndim):
-            pm, pp = upwind_derivatives(W, i, spacing[i], periodic[i], scheme, boundary)
-            for mask, low in fallback:
-                lm, lp = upwind_derivatives(W, i, spacing[i], periodic[i], low, boundary)
-                pm, pp = torch.where(mask, lm, pm), torch.where(mask, lp, pp)
-                del lm, lp
-            yield pm, pp
+    def pair(W: Tensor, i: int, masks: tuple) -> tuple[Tensor, Tensor]:
+        pm, pp = upwind_derivatives(W, i, spacing[i], periodic[i], scheme, boundary)
+        for mask, low in zip(masks, lows):
+            lm, lp = upwind_derivatives(W, i, spacing[i], periodic[i], low, boundary)
+            pm, pp = torch.where(mask, lm, pm), torch.where(mask, lp, pp)
+            del lm, lp
+        return pm, pp
+
+    if dyn.kind == "affine":
+        single, coupled = column_split(dyn)
+
+        def axis_share(W: Tensor, i: int, masks: tuple):
+            pm, pp = pair(W, i, masks)
+            return lax_friedrichs_axis(dyn, i, pm, pp, single[i], coupled)
+    else:
+        axis_share = pair
+    if compile and cache is not None and lows in cache:
+        compiled_shares = cache[lows]
+    else:
+        compiled_shares = [(lambda W, m, i=i: axis_share(W, i, m)) for i in range(grid.ndim)]
+        if compile:
+            compiled_shares = [_compiled_share(f) for f in compiled_shares]
+            if cache is not None:
+                cache[lows] = compiled_shares
+    shares = [(lambda W, f=f: f(W, masks)) for f in compiled_shares]
+
+    def hamiltonian(W: Tensor) -> Tensor:
+        if dyn.kind != "affine":
+            pm, pp = zip(*(f(W) for f in shares))
+            return lax_friedrichs(dyn, list(pm), list(pp))
+        H, sums = None, [None] * len(coupled)
+        for f in shares:
+            term, parts = f(W)
+            H = term if H is None else H.add_(term)
+            del term
+            sums = accumulate(sums, list(parts))
+        return subtract_abs(H, sums)
 
     def rhs(W: Tensor, active: Tensor) -> Tensor:
-        H = lax_friedrichs_by_axis(dyn, pairs(W))
+        H = hamiltonian(W)
         H = H.add_(W, alpha=gamma) if gamma else H
         return H.masked_fill_(~active, 0.0)
 
@@ -174,15 +218,29 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
     return step
 
 
-def _compiled(step, settings: SolverSettings, grid: Grid):
-    if not settings.compile or grid.num_points < settings.compile_min_points:
-        return step, False
-    try:
-        fused = torch.compile(lambda V: step(V, True), dynamic=False)
-        return (lambda V, with_rate=False: fused(V)), True
-    except Exception as exc:  # noqa: BLE001 - any backend failure means: run eager
-        warnings.warn(f"torch.compile unavailable ({exc}); running eager", RuntimeWarning)
-        return step, False
+#: compiled graphs allowed per code object: every axis of every march compiles the same lambda
+#: (torch.compile's default of 8 would silently send the ninth to eager)
+RECOMPILE_LIMIT = 512
+
+
+def _compiled_share(fn: Callable) -> Callable:
+    """``torch.compile(fn)``, called with the recompile limit raised to :data:`RECOMPILE_LIMIT`."""
+    import torch._dynamo
+
+    fused = torch.compile(fn, dynamic=False)
+    limits = {"recompile_limit": RECOMPILE_LIMIT,
+              "accumulated_recompile_limit": 4 * RECOMPILE_LIMIT}
+
+    def call(W: Tensor, masks: tuple):
+        with torch._dynamo.config.patch(**limits):
+            return fused(W, masks)
+
+    return call
+
+
+def _compiling(settings: SolverSettings, grid: Grid) -> bool:
+    """Whether a march on ``grid`` compiles its step (``settings.compile``, large enough)."""
+    return settings.compile and grid.num_points >= settings.compile_min_points
 
 
 def edge_band(grid: Grid, width: int, device=None) -> Optional[Tensor]:
@@ -313,14 +371,17 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
             level = torch.where(band, len(chain) - 1, 0).to(torch.int8)
             edge_nodes = int(band.sum())
 
+    compiled = _compiling(settings, grid)
+    graphs: dict = {}  # compiled per-axis graphs of this march, by the lower schemes they use
+
     def build():
         masks = [] if level is None else [(level == k, chain[k]) for k in range(1, len(chain))
                                           if bool((level == k).any())]
-        step = make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme,
-                         settings.rk_order, masks, settings.boundary)
-        return (step,) + _compiled(step, settings, grid)
+        return make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme,
+                         settings.rk_order, masks, settings.boundary, compile=compiled,
+                         cache=graphs)
 
-    step, fast_step, compiled = build()
+    step = build()
     track = settings.stall_fallback and len(chain) > 1 and not stop_on_stall
     stall = _Stall(grid.shape, device, settings.tol, settings.stall_window, track)
 
@@ -335,14 +396,16 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                 break
             check = (iterations + 1) % settings.check_interval == 0
             try:
-                V, rate = fast_step(V, check)
+                V_new, rate = step(V, check)
             except Exception as exc:  # noqa: BLE001 - compile errors surface on the first call
                 if not compiled:
                     raise
                 warnings.warn(f"torch.compile failed ({type(exc).__name__}: {exc}); running eager",
                               RuntimeWarning)
-                fast_step, compiled = step, False
-                V, rate = step(V, check)
+                compiled = False
+                step = build()
+                V_new, rate = step(V, check)
+            V = V_new
             iterations += 1
             marched += dt_min
             bar.update(1)
@@ -365,14 +428,15 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                 if level is None:
                     level = torch.zeros(grid.shape, dtype=torch.int8, device=device)
                 width = max(GHOST_WIDTH[s] for s in chain)
-                region = _dilate_box(osc, grid, width) & (level < len(chain) - 1)
+                stuck = osc | (rate.abs() > settings.tol) if residual < NEAR * settings.tol else osc
+                region = _dilate_box(stuck, grid, width) & (level < len(chain) - 1)
                 if bool(region.any()):
                     level = torch.where(region, level + 1, level)
                     fallback_events.append(
                         {"step": iterations, "residual": residual,
                          "oscillating_nodes": int(osc.sum()), "box": _state_box(grid, osc),
                          "nodes": {chain[k]: int((level == k).sum()) for k in range(1, len(chain))}})
-                    step, fast_step, compiled = build()
+                    step = build()
             stall.reset(iterations, residual)
     finally:
         bar.close()

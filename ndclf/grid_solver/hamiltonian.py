@@ -160,6 +160,44 @@ def lax_friedrichs(dyn: GridDynamics, p_minus: list[Tensor], p_plus: list[Tensor
     return H
 
 
+def column_split(dyn: GridDynamics) -> tuple[list[list[Tensor]], list[list[Optional[Tensor]]]]:
+    """The control columns of an affine :class:`GridDynamics` split for axis-by-axis sums.
+
+    Returns ``(single, coupled)``: ``single[i]`` the gains G̃_ij of the columns whose only
+    nonzero entry is on axis i (their |p̄_i G̃_ij| is folded in at axis i), ``coupled`` the
+    columns with several nonzero entries (Σ_i p̄_i G̃_ij summed over the axes, |·| at the end).
+    """
+    n = len(dyn.alpha)
+    single: list[list[Tensor]] = [[] for _ in range(n)]
+    coupled = []
+    for col in dyn.gain:
+        axes = [i for i, c in enumerate(col) if c is not None]
+        if len(axes) == 1:
+            single[axes[0]].append(col[axes[0]])
+        else:
+            coupled.append(col)
+    return single, coupled
+
+
+def lax_friedrichs_axis(dyn: GridDynamics, i: int, pm: Tensor, pp: Tensor,
+                        single: list[Tensor], coupled: list[list[Optional[Tensor]]]
+                        ) -> tuple[Tensor, list[Optional[Tensor]]]:
+    """Axis i's share of Ĥ for an affine system: ``(term, parts)``.
+
+    ``term`` = p̄_i f̃_i + α_i (p⁺_i − p⁻_i)/2 − Σ_{single j} |p̄_i G̃_ij| and ``parts[j]`` =
+    p̄_i G̃_ij for each coupled column j (None where G̃_ij = 0), with p̄_i = (p⁻_i + p⁺_i)/2 and
+    ``(single, coupled)`` from :func:`column_split`; Ĥ = Σ_i term_i − Σ_j |Σ_i parts_i[j]|.
+    """
+    pbar = 0.5 * (pm + pp)
+    term = 0.5 * dyn.alpha[i] * (pp - pm)
+    if dyn.drift[i] is not None:
+        term = term + pbar * dyn.drift[i]
+    for gain in single:
+        term = term - (pbar * gain).abs()
+    parts = [None if col[i] is None else pbar * col[i] for col in coupled]
+    return term, parts
+
+
 def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:
     """Ĥ of :func:`lax_friedrichs` from per-axis pairs consumed one at a time.
 
@@ -171,9 +209,8 @@ def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:
         Ĥ at every node (grid shape), equal to ``lax_friedrichs`` up to the order of the sums.
 
     Memory: for a control-affine system only one running sum, plus one per control column that
-    couples several axes, is held between axes (a column with a single nonzero entry, such as
-    u entering one acceleration, is folded in at its axis), instead of all 2n one-sided
-    derivatives and n averages. A finite control set collects the pairs and calls
+    couples several axes, is held between axes (:func:`lax_friedrichs_axis`), instead of all 2n
+    one-sided derivatives and n averages. A finite control set collects the pairs and calls
     :func:`lax_friedrichs`.
     """
     if dyn.kind != "affine":
@@ -182,31 +219,25 @@ def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:
             pm.append(a)
             pp.append(b)
         return lax_friedrichs(dyn, pm, pp)
-    n = len(dyn.alpha)
-    single: list[list[Tensor]] = [[] for _ in range(n)]  # gains G̃_ij of columns nonzero on i only
-    coupled = []  # columns with several nonzero entries: summed over the axes, |·| at the end
-    for col in dyn.gain:
-        axes = [i for i, c in enumerate(col) if c is not None]
-        if len(axes) == 1:
-            single[axes[0]].append(col[axes[0]])
-        else:
-            coupled.append(col)
+    single, coupled = column_split(dyn)
     H = None
     sums: list[Optional[Tensor]] = [None] * len(coupled)
     for i, (pm, pp) in enumerate(pairs):
-        pbar = 0.5 * (pm + pp)
-        term = 0.5 * dyn.alpha[i] * (pp - pm)
+        term, parts = lax_friedrichs_axis(dyn, i, pm, pp, single[i], coupled)
         del pm, pp
-        if dyn.drift[i] is not None:
-            term = term + pbar * dyn.drift[i]
-        for gain in single[i]:
-            term = term - (pbar * gain).abs()
-        for j, col in enumerate(coupled):
-            if col[i] is not None:
-                sums[j] = pbar * col[i] if sums[j] is None else sums[j] + pbar * col[i]
-        del pbar
-        H = term if H is None else H + term
+        H = term if H is None else H.add_(term)
         del term
+        sums = accumulate(sums, parts)
+    return subtract_abs(H, sums)
+
+
+def accumulate(sums: list[Optional[Tensor]], parts: list[Optional[Tensor]]) -> list[Optional[Tensor]]:
+    """``sums[j] += parts[j]`` where parts[j] is not None (a None sum takes the part)."""
+    return [a if b is None else (b if a is None else a.add_(b)) for a, b in zip(sums, parts)]
+
+
+def subtract_abs(H: Tensor, sums: list[Optional[Tensor]]) -> Tensor:
+    """H − Σ_j |sums[j]| (the coupled control columns' bang-bang minimum)."""
     for s in sums:
         if s is not None:
             H = H - s.abs()

@@ -66,9 +66,11 @@ class SolverSettings:
             convergence test are the same, nodes where the dynamics are slow take larger steps);
             ``"auto"`` (default): local on grids of 4 or more axes, global below.
         stall_fallback: when the residual stops falling (no 10% drop in ``stall_window`` steps)
-            while some nodes keep oscillating above ``tol`` (their update changes sign), march
-            those nodes and their stencil neighbours at the next lower scheme (weno5 → weno3 →
-            first, eno2 → first) and go on; ``extras["fallback"]`` says how many nodes and when.
+            while some nodes keep oscillating above ``tol`` (their update changes sign at least
+            4 times), march those nodes (and, once the residual is below 100·tol, every node
+            still above ``tol``) and their stencil neighbours at the next lower scheme (weno5 →
+            weno3 → first, eno2 → first) and go on; ``extras["fallback"]`` says how many nodes,
+            where and when.
             First order is monotone and does not oscillate. Nodes that grow without oscillating
             are not touched (they are the diverging ones, frozen at the threshold).
         stall_window: steps without a 10% drop of the residual that count as a stall (>= 1;

@@ -17,6 +17,10 @@ def test_defaults_validate_and_round_trip():
     ("dissipation", "none", "dissipation"), ("dtype", "float16", "dtype"), ("device", "", "device"),
     ("compile", "yes", "compile"), ("target_weights", [0.0, 0.0], "target_weights"),
     ("target_weights", [1.0, -1.0], "target_weights"), ("check_interval", 0, "check_interval"),
+    ("warm_start", "coarse", "warm_start"), ("warm_levels", 0, "warm_levels"),
+    ("time_step", "adaptive", "time_step"), ("stall_fallback", 1, "stall_fallback"),
+    ("stall_window", 0, "stall_window"), ("boundary", "quadratic", "boundary"),
+    ("edge_order", "weno3", "edge_order"), ("dtype", "auto32", "dtype"),
 ])
 def test_bad_values_name_the_field(field, value, needle):
     with pytest.raises(ValueError, match=needle):
@@ -26,6 +30,8 @@ def test_bad_values_name_the_field(field, value, needle):
 def test_bad_choice_lists_allowed_values():
     with pytest.raises(ValueError, match="'first'.*'weno5'"):
         SolverSettings(scheme="upwind").validate()
+    with pytest.raises(ValueError, match="warm_start must be one of 'auto', 'none', 'order'"):
+        SolverSettings(warm_start="yes").validate()
 
 
 def test_replace_rejects_unknown_names():
