@@ -24,8 +24,9 @@ hj-reachability jax jaxlib``; without it they are skipped.
   with ``--quick``). Its exact CLVF is max(V₂(x₁, v₁), V₂(x₂, v₂)) with V₂ the 2D CLVF, here
   solved on a 2D grid of 4 × 5 times finer spacing whose nodes include the 4D grid's (and on a
   2 × 3 times finer one, to show the reference's own error). Reported: wall and CPU seconds to
-  converge, steps per stage, the error against that reference (max and RMS relative to
-  max V), peak memory of a final-grid step; and beside it hj_reachability marching the same
+  converge, steps per stage, the error against that reference (max, RMS, and max over the nodes
+  at least 5 nodes from every box edge, relative to max V), peak memory of a final-grid step;
+  and beside it hj_reachability marching the same
   CLVF cold at its ``very_high`` accuracy with the same residual test, up to
   ``--hj-max-seconds``.
 * ``di2d``: the double integrator of issue 26 on [−3, 3] × [−2.5, 2.5] at 121 × 101, γ = 0.2
@@ -255,7 +256,8 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
     compile_time = None
     if compile_:
         t0 = time.perf_counter()
-        fused = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk, compile=True)
+        fused = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk,
+                          compile="step" if scheme == "first" else "axis")  # as the march does
         cstep = lambda W: fused(W, True)  # noqa: E731 - the march's compiled step, rate included
         try:
             cstep(g.clone())
@@ -352,8 +354,9 @@ def _final_step_memory(system, grid, vg) -> dict:
     V = vg.values.clone()
     out = {}
     for mode in ("eager", "compiled") if vg.extras.get("compiled") else ("eager",):
+        compiled = "step" if s.scheme == "first" else "axis"
         step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s.scheme,
-                         s.rk_order, fallback, s.boundary, compile=mode == "compiled")
+                         s.rk_order, fallback, s.boundary, compile=mode == "compiled" and compiled)
         step(V.clone(), True)  # compiles
         out[mode] = step_memory(lambda W: step(W, True), V, held)
     return out
@@ -373,9 +376,16 @@ def run_product(quick: bool, hj_seconds: float, hj_available: bool) -> dict:
     exact = torch.maximum(ref[:, :, None, None], ref[None, None, :, :])
     scale = float(exact.max())
 
+    idx = torch.arange(n)
+    edge = torch.minimum(idx, n - 1 - idx)
+    depth = torch.minimum(torch.minimum(edge[:, None, None, None], edge[None, :, None, None]),
+                          torch.minimum(edge[None, None, :, None], edge[None, None, None, :]))
+    interior = depth >= 5  # nodes at least 5 nodes from every box edge
+
     def errors(values):
         d = (values.double() - exact).abs()
-        return {"max_rel": float(d.max()) / scale, "rms_rel": float(d.pow(2).mean().sqrt()) / scale}
+        return {"max_rel": float(d.max()) / scale, "rms_rel": float(d.pow(2).mean().sqrt()) / scale,
+                "interior_max_rel": float(d[interior].max()) / scale}
 
     row = {"case": "product4d", "shape": list(grid.shape), "points": grid.num_points,
            "gamma": GAMMA, "settings": "default", "converged": vg.converged,
@@ -434,7 +444,7 @@ def _hj_converge(grid, system, max_seconds: float, errors) -> dict:
             break
     out = {"converged": residual < s.tol, "iterations": steps, "residual": residual,
            "wall_s": time.perf_counter() - wall, "cpu_s": _cpu_seconds() - cpu,
-           "max_seconds": max_seconds, "error": errors(torch.as_tensor(np.asarray(v)))}
+           "max_seconds": max_seconds, "error": errors(torch.from_numpy(np.array(v)))}
     return out
 
 
@@ -495,7 +505,8 @@ def _print_converge(r: dict) -> None:
     stages = ", ".join(f"{'x'.join(map(str, st['shape']))} {st['scheme']} {st['iterations']}"
                        for st in r["stages"])
     print(f"{head}\n  stages: {stages}\n  error vs exact: max {100 * r['error']['max_rel']:.2f}%"
-          f", rms {100 * r['error']['rms_rel']:.2f}% of max V (reference {r['reference']['shape']}"
+          f", rms {100 * r['error']['rms_rel']:.2f}%, max at 5+ nodes from the box edges "
+          f"{100 * r['error']['interior_max_rel']:.2f}% of max V (reference {r['reference']['shape']}"
           f", its gap to {r['reference_check']['shape']}: "
           f"{100 * r['reference_vs_check_max_rel']:.2f}%)\n  peak memory of a final-grid step: "
           f"{_memory_text(r['memory'])}", flush=True)

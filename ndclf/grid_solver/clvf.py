@@ -116,7 +116,7 @@ def time_steps(dyn: GridDynamics, grid: Grid, gamma: float, cfl: float, mode: st
 def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: float,
               dt: float | Tensor, threshold: float, scheme: str, rk_order: int,
               fallback: Optional[list[tuple[Tensor, str]]] = None,
-              boundary: str = "linear", compile: bool = False,
+              boundary: str = "linear", compile: bool | str = False,
               cache: Optional[dict] = None) -> Callable:
     """One full march step ``step(V, with_rate=False) -> (V_new, rate)``.
 
@@ -130,14 +130,16 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         fallback: ``[(mask, lower_scheme), ...]``: nodes of ``mask`` use ``lower_scheme``'s
             derivatives instead (later entries win where masks overlap).
         boundary: the ghost-cell rule of non-periodic axes (``derivatives.BOUNDARIES``).
-        compile: fuse each axis's share of the Hamiltonian (its derivatives, the fallback
-            choice and its Lax-Friedrichs terms) with ``torch.compile``, one graph per axis
-            (compiled on the first call); the Runge-Kutta combination stays eager. Compiling
-            per axis, not the whole step, keeps the compiler's buffers to one axis at a time
-            (about 6 grid-sized arrays at the peak of a 4D WENO5 step instead of about 40) and
-            compiles a third of the graph (the three stages share it). The masks of ``fallback``
-            are inputs of those graphs, so ``cache`` (a dict kept by the caller) lets a later
-            step with other masks of the same lower schemes reuse them without compiling.
+        compile: ``False``, ``"step"`` or ``"axis"`` (``True`` = ``"axis"``), with
+            ``torch.compile`` (on the first call). ``"step"`` fuses the whole step into one graph
+            (the rate always computed): fastest for first order, whose step is a few passes over
+            memory. ``"axis"`` fuses each axis's share of the Hamiltonian (its derivatives, the
+            fallback choice and its Lax-Friedrichs terms), one graph per axis, and leaves the
+            Runge-Kutta combination eager: the compiler's buffers then cover one axis at a time
+            (about 6 grid-sized arrays at the peak of a 4D WENO5 step instead of about 40), a
+            third of the graph is compiled (the three stages share it), and the masks of
+            ``fallback`` are graph inputs, so ``cache`` (a dict kept by the caller) lets a later
+            step with other masks of the same lower schemes reuse the graphs.
     Returns:
         ``step``: with ``with_rate`` the second output is the projected update rate ∂V/∂τ per
         node (V_new − V = dt·rate up to rounding, 0 on pinned and frozen nodes), computed from
@@ -171,11 +173,14 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
             return lax_friedrichs_axis(dyn, i, pm, pp, single[i], coupled)
     else:
         axis_share = pair
-    if compile and cache is not None and lows in cache:
+    if compile is True:
+        compile = "axis"
+    by_axis = compile == "axis"
+    if by_axis and cache is not None and lows in cache:
         compiled_shares = cache[lows]
     else:
         compiled_shares = [(lambda W, m, i=i: axis_share(W, i, m)) for i in range(grid.ndim)]
-        if compile:
+        if by_axis:
             compiled_shares = [_compiled_share(f) for f in compiled_shares]
             if cache is not None:
                 cache[lows] = compiled_shares
@@ -215,6 +220,9 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         rate = torch.minimum(torch.maximum(R, (g - V) / dt), (threshold - V) / dt)
         return Vn, rate.masked_fill_(~active, 0.0)
 
+    if compile == "step":
+        fused = _compiled_share(lambda V, _: step(V, True))
+        return lambda V, with_rate=False: fused(V, ())
     return step
 
 
@@ -224,7 +232,8 @@ RECOMPILE_LIMIT = 512
 
 
 def _compiled_share(fn: Callable) -> Callable:
-    """``torch.compile(fn)``, called with the recompile limit raised to :data:`RECOMPILE_LIMIT`."""
+    """``torch.compile(fn)`` for ``fn(W, masks)``, called with the recompile limit raised to
+    :data:`RECOMPILE_LIMIT`."""
     import torch._dynamo
 
     fused = torch.compile(fn, dynamic=False)
@@ -377,8 +386,9 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
     def build():
         masks = [] if level is None else [(level == k, chain[k]) for k in range(1, len(chain))
                                           if bool((level == k).any())]
+        mode = False if not compiled else ("step" if settings.scheme == "first" else "axis")
         return make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme,
-                         settings.rk_order, masks, settings.boundary, compile=compiled,
+                         settings.rk_order, masks, settings.boundary, compile=mode,
                          cache=graphs)
 
     step = build()

@@ -189,3 +189,25 @@ def test_unconverged_report_names_the_worst_node(fast):
     assert not vg.converged and rep["nodes_above_tol"] > 0
     assert rep["worst_rate"] == pytest.approx(vg.residual) or abs(rep["worst_rate"]) == pytest.approx(vg.residual)
     assert -3.0 <= rep["worst_state"][0] <= 3.0
+
+
+def test_compiled_steps_match_the_eager_step():
+    # per-axis graphs (WENO5, with a fallback mask as a graph input) and the fused first-order step
+    grid = Grid(DI_LO, DI_HI, [21, 17])
+    dyn = grid_dynamics(double_integrators(1), grid, dtype=torch.float32)
+    g = grid.states(torch.float32).norm(dim=-1)
+    pinned = g <= 0.3
+    dt, _ = time_steps(dyn, grid, 0.2, 0.75, "local", 100.0)
+    V = 1.2 * g + 0.05
+    low = torch.zeros(grid.shape, dtype=torch.bool)
+    low[8:13, 6:11] = True
+    cache: dict = {}
+    for mask in (low, ~low):  # the second mask reuses the first one's graphs
+        args = (dyn, grid, g, pinned, 0.2, dt, 100.0, "weno5", 3, [(mask, "weno3")], "nondecreasing")
+        eager, fused = make_step(*args), make_step(*args, compile="axis", cache=cache)
+        (a, ra), (b, rb) = eager(V, True), fused(V, True)
+        assert torch.equal(a, b) and torch.equal(ra, rb)
+    assert list(cache) == [("weno3",)]
+    args = (dyn, grid, g, pinned, 0.2, dt, 100.0, "first", 1)
+    (a, ra), (b, rb) = make_step(*args)(V, True), make_step(*args, compile="step")(V)
+    assert torch.allclose(a, b, atol=1e-6) and torch.allclose(ra, rb, atol=1e-4)
