@@ -92,6 +92,24 @@ class Grid:
         view[i] = self.shape[i]
         return self.axis(i, dtype, device).reshape(view)
 
+    def bracket(self, i: int, coords: torch.Tensor):
+        """The cell of coordinates ``coords`` (any shape, grid units) along axis ``i``: lower and
+        upper node index (int64) and the weight t ∈ [0, 1] of the upper one. Periodic axes wrap;
+        on the others coordinates are clamped to the axis (constant extrapolation)."""
+        n, h, lo = self.shape[i], self.spacing[i], self.lo[i]
+        s = (coords - lo) / h
+        if self.periodic[i]:
+            s = torch.remainder(s, n)
+            i0 = torch.floor(s).clamp_(0, n - 1)
+            t = s - i0
+            i0 = i0.long()
+            return i0, torch.remainder(i0 + 1, n), t
+        s = s.clamp(0, n - 1)
+        i0 = torch.floor(s).clamp_(0, n - 2)
+        t = s - i0
+        i0 = i0.long()
+        return i0, i0 + 1, t
+
     def states(self, dtype: torch.dtype = torch.float64, device=None) -> torch.Tensor:
         """All node states as an ``(*shape, ndim)`` tensor (for tests and small grids only)."""
         return torch.stack(torch.meshgrid(*self.axes(dtype, device), indexing="ij"), dim=-1)

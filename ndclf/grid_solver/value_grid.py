@@ -36,20 +36,7 @@ def _cell_coordinates(x: Tensor, grid: Grid) -> tuple[list[Tensor], list[Tensor]
     """Per axis: lower node index, upper node index and fraction t in [0, 1] of each state."""
     lower, upper, frac = [], [], []
     for i in range(grid.ndim):
-        n, h, lo = grid.shape[i], grid.spacing[i], grid.lo[i]
-        s = (x[:, i] - lo) / h
-        if grid.periodic[i]:
-            s = torch.remainder(s, n)
-            i0 = torch.floor(s).clamp_(0, n - 1)
-            t = s - i0
-            i0 = i0.long()
-            i1 = torch.remainder(i0 + 1, n)
-        else:
-            s = s.clamp(0, n - 1)
-            i0 = torch.floor(s).clamp_(0, n - 2)
-            t = s - i0
-            i0 = i0.long()
-            i1 = i0 + 1
+        i0, i1, t = grid.bracket(i, x[:, i])
         lower.append(i0)
         upper.append(i1)
         frac.append(t)

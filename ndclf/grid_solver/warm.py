@@ -82,20 +82,7 @@ def coarse_grids(grid: Grid, levels: int, goal: Sequence[float]) -> list[Grid]:
 
 def _axis_weights(coarse: Grid, fine: Grid, i: int, dtype, device):
     """Lower and upper coarse node index and the weight t of the upper one, per fine node."""
-    n, h, lo = coarse.shape[i], coarse.spacing[i], coarse.lo[i]
-    s = (fine.axis(i, torch.float64) - lo) / h
-    if coarse.periodic[i]:
-        s = torch.remainder(s, n)
-        i0 = torch.floor(s).clamp(0, n - 1)
-        t = s - i0
-        i0 = i0.long()
-        i1 = torch.remainder(i0 + 1, n)
-    else:
-        s = s.clamp(0, n - 1)
-        i0 = torch.floor(s).clamp(0, n - 2)
-        t = s - i0
-        i0 = i0.long()
-        i1 = i0 + 1
+    i0, i1, t = coarse.bracket(i, fine.axis(i, torch.float64))
     return i0.to(device), i1.to(device), t.to(device=device, dtype=dtype)
 
 
