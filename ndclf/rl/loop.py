@@ -102,6 +102,10 @@ class Learner:
     ``rl.sac.buffer_size``, :data:`REPLAY_KEYS`); once ``rl.sac.init_random_frames`` frames are
     in, each batch is followed by ``updates_per_batch`` gradient steps on sampled minibatches
     (default: one per collected frame). PPO: the epochs of one update on the collected batch.
+
+    ``guide``: ``(controller, action_fn, has_step_counter)`` for ``rl.explore`` (see
+    :mod:`ndclf.rl.guide`; ``has_step_counter``: the env writes ``"episode_step"``), or None.
+    With a β schedule the buffer also keeps :data:`SCHEDULE_KEYS`.
     """
 
     def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int, guide=None):
@@ -109,7 +113,7 @@ class Learner:
         self.scheduled = rl.beta_schedule.kind != "constant"
         self.guide = guide
         self.replay_keys = REPLAY_KEYS + (SCHEDULE_KEYS if self.scheduled else ())
-        self._policy = None
+        self.guided_policy = None  # the GuidedPolicy of collector_policy(), with a guide
         if rl.algo == "sac":
             from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 
@@ -133,17 +137,17 @@ class Learner:
         if self.guide is not None:
             from ndclf.rl.guide import GUIDE_IN_KEYS, GuidedPolicy
             controller, action_fn, step_key = self.guide
-            self._policy = GuidedPolicy(self.agent, controller, action_fn, self.rl.explore,
-                                        self.rl.sac.init_random_frames, self.rl.seed)
+            self.guided_policy = GuidedPolicy(self.agent, controller, action_fn, self.rl.explore,
+                                              self.rl.sac.init_random_frames, self.rl.seed)
             keys = list(GUIDE_IN_KEYS) if step_key else list(GUIDE_IN_KEYS[:2])
-            return TensorDictModule(self._policy, in_keys=keys, out_keys=["action"])
+            return TensorDictModule(self.guided_policy, in_keys=keys, out_keys=["action"])
         return TensorDictModule(_ExplorePolicy(self.agent), in_keys=["observation"],
                                 out_keys=["action"])
 
     def set_frames(self, frames: int) -> None:
         """Tell the guided policy (if any) how many frames have been collected."""
-        if self._policy is not None:
-            self._policy.frames = frames
+        if self.guided_policy is not None:
+            self.guided_policy.frames = frames
 
     def random_frames_left(self, frames: int) -> int:
         """Uniform random-action frames still to collect at ``frames`` (SAC warm-up; PPO 0; 0

@@ -59,18 +59,24 @@ class ShapingError(ValueError):
     """W is not finite on a state, or a termination is neither a success nor a failure."""
 
 
+def _settings(cls, value, name: str, shape: str):
+    """A validated ``cls`` from an instance or a mapping of its fields (ValueError naming
+    ``name`` and the accepted ``shape`` otherwise; the field errors prefixed ``name.``)."""
+    if isinstance(value, dict):
+        value = cls(**value)
+    if not isinstance(value, cls):
+        raise ValueError(f"{name} must be a {cls.__name__} or a mapping {shape}, got {value!r}")
+    try:
+        return value.validate()
+    except ValueError as exc:
+        raise ValueError(f"{name}.{exc}") from None
+
+
 def _terminal(terminal_W) -> TerminalWSettings:
     if terminal_W is None:
         return TerminalWSettings()
-    if isinstance(terminal_W, dict):
-        terminal_W = TerminalWSettings(**terminal_W)
-    if not isinstance(terminal_W, TerminalWSettings):
-        raise ValueError(f"terminal_W must be a TerminalWSettings or a mapping {{success: zero | "
-                         f"value, failure: value | <number>}}, got {terminal_W!r}")
-    try:
-        return terminal_W.validate()
-    except ValueError as exc:
-        raise ValueError(f"terminal_W.{exc}") from None
+    return _settings(TerminalWSettings, terminal_W, "terminal_W",
+                     "{success: zero | value, failure: value | <number>}")
 
 
 def _schedule(schedule):
@@ -78,15 +84,8 @@ def _schedule(schedule):
     mapping of its fields; a constant schedule is None (nothing to scale)."""
     if schedule is None:
         return None
-    if isinstance(schedule, dict):
-        schedule = BetaScheduleSettings(**schedule)
-    if not isinstance(schedule, BetaScheduleSettings):
-        raise ValueError(f"schedule must be a BetaScheduleSettings or a mapping {{kind: constant | "
-                         f"linear | exponential, until: <frames>}}, got {schedule!r}")
-    try:
-        schedule.validate()
-    except ValueError as exc:
-        raise ValueError(f"schedule.{exc}") from None
+    schedule = _settings(BetaScheduleSettings, schedule, "schedule",
+                         "{kind: constant | linear | exponential, until: <frames>}")
     return None if schedule.kind == "constant" else schedule
 
 

@@ -101,7 +101,7 @@ def run_dir_for(cfg) -> Path:
 
 
 def build_guide(cfg, potential=None):
-    """``(controller, action_fn, has_step_counter)`` of ``rl.explore`` (None when the guide is
+    """``(controller, action_fn)`` of ``rl.explore`` (None when the guide is
     off): the greedy/QP controller of the W named by ``rl.explore.potential`` (default: the
     shaping W, ``potential`` when already loaded) on ``cfg.system``'s model."""
     import dataclasses
@@ -124,7 +124,7 @@ def build_guide(cfg, potential=None):
         meta = getattr(potential, "metadata", None) or {}
         gammas = [float(e["gamma"]) for e in meta.get("subsystems", []) if "gamma" in e]
         gamma = min(gammas) if gammas else float(getattr(cfg.solver, "gamma", 0.2))
-    return make_guide(potential, system, explore.guide, gamma), action_of_control(system), True
+    return make_guide(potential, system, explore.guide, gamma), action_of_control(system)
 
 
 def seed_everything(seed: int) -> None:
@@ -227,8 +227,9 @@ def _log_mechanisms(writer, learner: Learner, rl: RLSettings, frames: int) -> No
     the steps since the last flush chosen by the guide)."""
     if learner.scheduled:
         writer.add_scalar("shaping/beta", rl.beta * learner.beta_factor(frames), frames)
-    if learner._policy is not None:
-        writer.add_scalar("explore/guided_fraction", learner._policy.guided_fraction(), frames)
+    if learner.guided_policy is not None:
+        writer.add_scalar("explore/guided_fraction", learner.guided_policy.guided_fraction(),
+                          frames)
 
 
 def _collector(env, learner: Learner, rl: RLSettings, frames: int, remaining: int):
@@ -287,8 +288,8 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
     env = build_train_env(env_factory, rl, potential)
     eval_env = build_eval_env(env_factory, rl)
     guide = build_guide(cfg, potential)
-    if guide is not None and "episode_step" not in env.observation_spec.keys():
-        guide = guide[:2] + (False,)
+    if guide is not None:  # the hand-over reads the env's step counter when it writes one
+        guide = (*guide, "episode_step" in env.observation_spec.keys())
     learner = Learner(rl, env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1],
                       guide=guide)
     run = _resume(run_dir, learner, env, rl) if resume else _Counters()
