@@ -54,6 +54,8 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {variant: sac-reach_full-g0.9, against: sac-none-g0.99, label: "headline"}
     - {variant: sac-dclf-g0.9, against: sac-none-g0.99, label: "paper pair"}
     - {variant: sac-dclf-g0.9-b2, against: sac-none-g0.99, label: "best β vs tuned baseline"}
+    - {variant: sac-reach_full-g0.9-fresh, against: sac-none-g0.99-fresh,
+       label: "headline, fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.99, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
        claim: "3e4 steps"}
@@ -124,3 +126,10 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-reach-smoothmax-g0.9, overrides: {rl.algo: sac, rl.shaping: reach,
        rl.combine: smoothmax, rl.combine_temperature: 0.1, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    # Issue 22 headline rows on fresh seeds 100-109, never used for tuning: the best shaped
+    # variant of the tuning seeds (reach_full at 0.9: IQM 7000 steps on seeds 0-9, 0.45x) and the
+    # best-tuned baseline (no shaping at 0.99, the best of its 4-setting sweep).
+    - {name: sac-reach_full-g0.9-fresh, overrides: {rl.algo: sac, rl.shaping: reach_full,
+       rl.gamma: 0.9}, baseline: sac-none-g0.99-fresh, first_seed: 100, seeds: 10}
+    - {name: sac-none-g0.99-fresh, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
+       first_seed: 100, seeds: 10}
