@@ -35,10 +35,7 @@ from typing import Any, Optional, Sequence, Union
 import yaml
 
 from ndclf.files import atomic_write_text
-
-
-class ConfigError(ValueError):
-    """A config value is missing, unknown, of the wrong type or out of range."""
+from ndclf.validation import ConfigError, field_message, to_dict  # noqa: F401 (re-exported)
 
 
 # ---------------------------------------------------------------------------- generic validation
@@ -172,27 +169,6 @@ def from_dict(cls, data: Optional[dict], where: str = "config"):
         raise
     except (ValueError, TypeError) as exc:
         raise ConfigError(field_message(where, exc, fields)) from exc
-    return obj
-
-
-def field_message(where: str, exc: Exception, names) -> str:
-    """``"<where>.<field>: <message>"`` when the message of ``exc`` starts with one of the field
-    ``names`` (the settings checks write ``"gamma must be …"``), else ``"<where>: <message>"``."""
-    msg = str(exc)
-    head = msg.split(" ", 1)[0].rstrip(":")
-    if head in names:
-        return f"{where}.{head}: {msg}"
-    return f"{where}: {msg}"
-
-
-def to_dict(obj) -> Any:
-    """Dataclasses (nested) -> plain dicts/lists, for YAML/JSON records of resolved configs."""
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, (list, tuple)):
-        return [to_dict(v) for v in obj]
-    if isinstance(obj, dict):
-        return {k: to_dict(v) for k, v in obj.items()}
     return obj
 
 

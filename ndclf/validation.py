@@ -9,8 +9,36 @@ float field of a dataclass at once (the env settings of a config).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, fields
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown, of the wrong type or out of range (the message names
+    the field, e.g. ``rl.sac.batch_size``, and what is allowed)."""
+
+
+def field_message(where: str, exc: Exception, names) -> str:
+    """``"<where>.<field>: <message>"`` when the message of ``exc`` starts with one of the field
+    ``names`` (the settings checks write ``"gamma must be …"``), else ``"<where>: <message>"``."""
+    msg = str(exc)
+    head = msg.split(" ", 1)[0].rstrip(":")
+    if head in names:
+        return f"{where}.{head}: {msg}"
+    return f"{where}: {msg}"
+
+
+def to_dict(obj) -> Any:
+    """Dataclasses (nested) -> plain dicts/lists, for YAML/JSON records of resolved configs."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
 
 
 def check_number(obj, name: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open=False,
