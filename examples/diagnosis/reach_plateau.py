@@ -79,7 +79,8 @@ def main(argv=None) -> dict:
     from ndclf.rl.envs import make_env
     from ndclf.rl.guide import action_of_control
     from ndclf.rl.sac import SACAgent
-    from ndclf.rl.train import EVAL_SEED_OFFSET, load_potential
+    from ndclf.rl.potentials import load_potential
+    from ndclf.rl.train import EVAL_SEED_OFFSET
     from ndclf.systems import get_system
 
     torch.set_num_threads(1)

@@ -30,7 +30,8 @@ from pendulum import observation_to_state  # noqa: E402
 from ndclf.config import load_config, save_resolved  # noqa: E402
 from ndclf.neural import load_dclf  # noqa: E402
 from ndclf.rl import make_state_env  # noqa: E402
-from ndclf.rl.train import run_dir_for, train  # noqa: E402
+from ndclf.rl.run import run_dir_for  # noqa: E402
+from ndclf.rl.train import train  # noqa: E402
 
 ENV_ID = "Pendulum-v1"
 

@@ -166,7 +166,7 @@ def _train_argv(config_path: Path, overrides: list, resume: bool, no_progress: b
 def main(args) -> int:
     """Entry point of ``ndclf run``."""
     from ndclf.config import load_config
-    from ndclf.rl.train import run_dir_for
+    from ndclf.rl.run import run_dir_for
 
     job = JOBS[args.name]
     config_path = Path(args.config or Path("configs") / f"{args.name}.yaml")

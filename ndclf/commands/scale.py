@@ -52,9 +52,9 @@ def main(args) -> int:
     """Entry point of ``ndclf scale``."""
     import torch
 
-    from ndclf.commands.train import load_shaping_potential
     from ndclf.config import load_config
     from ndclf.files import atomic_write_text
+    from ndclf.rl.run import load_checked_potential
     from ndclf.neural.checkpoint import json_safe
     from ndclf.rl.scale import shaping_scale
 
@@ -77,7 +77,7 @@ def main(args) -> int:
             return 2
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.overrides)
-    W = load_shaping_potential(cfg)  # ConfigError naming the file, as for `ndclf train`
+    W = load_checked_potential(cfg)  # ConfigError naming the file, as for `ndclf train`
     try:
         fig = shaping_scale(cfg, args.episodes, args.seed, potential=W)
     except ValueError as exc:  # rl.shaping none, a non-finite W (ShapingError), an action spec

@@ -44,8 +44,8 @@ LOSS_TAGS = {"loss_qvalue": "loss/qvalue", "loss_actor": "loss/actor", "loss_alp
 
 
 # ---------------------------------------------------------------------------- envs
-def build_train_env(env_factory: Callable, rl: RLSettings, potential=None):
-    """``env_factory(rl.num_envs, rl.seed)`` with ``RewardSum`` (the episode return of the env's
+def build_train_env(env_factory: Callable, rl: RLSettings, potential=None, env=None):
+    """``env`` (default ``env_factory(rl.num_envs, rl.seed)``, the raw training env) with ``RewardSum`` (the episode return of the env's
     reward under :data:`EPISODE_RETURN_KEY`, summed before shaping) and, when ``potential`` is
     given, :class:`~ndclf.rl.shaping.DCLFShaping` after it.
 
@@ -61,7 +61,9 @@ def build_train_env(env_factory: Callable, rl: RLSettings, potential=None):
     if potential is not None:
         transforms.append(DCLFShaping(potential, beta=rl.beta, mode=rl.shaping_mode,
                                       gamma=rl.gamma, clip=rl.clip, terminal_W=rl.terminal_W))
-    return TransformedEnv(env_factory(rl.num_envs, rl.seed), Compose(*transforms))
+    if env is None:
+        env = env_factory(rl.num_envs, rl.seed)
+    return TransformedEnv(env, Compose(*transforms))
 
 
 def build_eval_env(env_factory: Callable, rl: RLSettings):

@@ -74,7 +74,8 @@ def collect_steps(cfg, episodes: int = 20, seed: int = 0, *,
         ShapingSourceError: the files W is read from are missing.
         ShapingError: (a ValueError) W is not finite on a visited state.
     """
-    from ndclf.rl.train import default_env_factory, load_potential
+    from ndclf.rl.potentials import load_potential
+    from ndclf.rl.run import default_env_factory
 
     rl = cfg.rl
     if rl.shaping == "none":
@@ -145,7 +146,7 @@ def shaping_scale(cfg, episodes: int = 20, seed: int = 0, *,
           runs add weighs against the env reward (1 at β = β* without a clip).
     """
     if potential is None and cfg.rl.shaping != "none":
-        from ndclf.rl.train import load_potential
+        from ndclf.rl.potentials import load_potential
         potential = load_potential(cfg)
     steps = collect_steps(cfg, episodes, seed, env_factory=env_factory, potential=potential)
     r, term = steps["env_reward"].abs(), steps["term"]

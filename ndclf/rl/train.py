@@ -1,16 +1,15 @@
 """One RL run: build the (shaped) env and the agent from a config, train, evaluate, log, checkpoint.
 
-``train(cfg)`` takes an experiment config (``ndclf.config.ExperimentConfig``: it reads
-``experiment``, ``system``, ``checkpoint_path``, ``grid_dir`` and ``rl``) and:
+``train(prepared)`` takes a prepared run (:func:`ndclf.rl.run.prepare`: the experiment config
+checked once, W for ``rl.shaping`` loaded once — neural DCLF from ``<checkpoint_path>``, grid
+DCLF from the subsystem grids, a reach-time grid or the full-dimensional CLVF, per the table
+:mod:`ndclf.rl.potentials` — and the training env built once; a config is prepared first) and:
 
-1. resolves W for ``rl.shaping`` (neural DCLF from ``<checkpoint_path>``, grid DCLF from the
-   subsystem grids, or the full-dimensional CLVF ``<grid_dir>/full.pt``) — missing files raise
-   :class:`ShapingSourceError` before any work starts;
-2. takes the run folder's lock, seeds torch, numpy and Python, builds
-   ``make_env(system, num_envs, rl.env, seed=rl.seed)`` with TorchRL's ``RewardSum`` (episode
-   returns of the env's reward) and :class:`~ndclf.rl.shaping.DCLFShaping`, a separate unshaped
-   eval env with ``eval_episodes`` copies reseeded identically at every evaluation, and the
-   agent (:class:`~ndclf.rl.loop.Learner`);
+1. takes the run folder's lock, seeds torch, numpy and Python;
+2. wraps the prepared env (``make_env(system, num_envs, rl.env, seed=rl.seed)``) with TorchRL's
+   ``RewardSum`` (episode returns of the env's reward) and :class:`~ndclf.rl.shaping.DCLFShaping`,
+   builds a separate unshaped eval env with ``eval_episodes`` copies reseeded identically at
+   every evaluation, and the agent (:class:`~ndclf.rl.loop.Learner`);
 3. loops like a CleanRL script: collect a batch with TorchRL's ``Collector`` → update (SAC from a
    uniform replay ``LazyTensorStorage``, or PPO epochs) → log (TensorBoard scalars to
    ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) → evaluate every ``eval_every`` frames
@@ -42,24 +41,21 @@ from typing import Callable, Optional
 import numpy as np
 import torch
 
-from ndclf.rl.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint, set_rng_state
+from ndclf.rl.checkpoint import load_checkpoint, save_checkpoint, set_rng_state
 from ndclf.rl.evaluation import record_episodes
 from ndclf.rl.fingerprint import run_fingerprint
 from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
                            build_train_env, crossed, evaluate_agent, frames_per_batch)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
-from ndclf.rl.potentials import (ShapingSourceError, check_shaping_source, load_potential,
-                                 shaping_source)
+from ndclf.rl.potentials import load_potential
+from ndclf.rl.run import EnvFactory, PreparedRun, prepare, run_dir_for
 from ndclf.rl.run_folder import run_lock
 from ndclf.rl.settings import RLSettings
 from ndclf.rl.tensorboard import attach as attach_board, log_evaluation
 
 Tensor = torch.Tensor
-EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
-__all__ = ["train", "TrainResult", "preflight", "run_dir_for", "shaping_source",
-           "check_shaping_source", "load_potential", "build_guide", "seed_everything",
-           "default_env_factory",
-           "ShapingSourceError", "REPLAY_KEYS", "EVAL_SEED_OFFSET"]
+__all__ = ["train", "TrainResult", "build_guide", "seed_everything", "REPLAY_KEYS",
+           "EVAL_SEED_OFFSET"]
 
 
 @dataclass
@@ -94,12 +90,6 @@ class TrainResult:
 
 
 # ---------------------------------------------------------------------------- setup helpers
-def run_dir_for(cfg) -> Path:
-    """``<rl.log_dir>/<experiment>/<rl.run_name>``: ``<algo>-<shaping>-seed<k>``, with the
-    combination inserted before the seed when ``rl.combine`` is not the shaping kind's default."""
-    return Path(cfg.rl.log_dir) / cfg.experiment / cfg.rl.run_name
-
-
 def build_guide(cfg, potential=None):
     """``(controller, action_fn)`` of ``rl.explore`` (None when the guide is
     off): the greedy/QP controller of the W named by ``rl.explore.potential`` (default: the
@@ -132,26 +122,6 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % 2**32)
     random.seed(seed)
-
-
-def default_env_factory(cfg) -> EnvFactory:
-    """``(num_envs, seed) -> make_env(cfg.system, num_envs, cfg.rl.env, device, seed)``."""
-    def factory(num_envs: int, seed: int):
-        from ndclf.rl.envs import make_env
-        return make_env(cfg.system, num_envs, settings=dict(cfg.rl.env), device=cfg.rl.device,
-                        seed=seed)
-    return factory
-
-
-def preflight(cfg, env_factory: Optional[EnvFactory] = None, check_source: bool = True) -> None:
-    """Every check that can fail before work starts (raises ValueError naming the field, or
-    :class:`ShapingSourceError`): RL settings, batch sizes against ``num_envs``, the files W is
-    read from (if ``check_source``), and the env settings (by building the training env)."""
-    cfg.rl.validate()
-    frames_per_batch(cfg.rl)
-    if check_source:
-        check_shaping_source(cfg)
-    (env_factory or default_env_factory(cfg))(cfg.rl.num_envs, cfg.rl.seed)
 
 
 @dataclass
@@ -243,41 +213,44 @@ def _collector(env, learner: Learner, rl: RLSettings, frames: int, remaining: in
 
 
 # ---------------------------------------------------------------------------- the run
-def train(cfg, *, resume: bool = False, env_factory: Optional[EnvFactory] = None,
+def train(run, *, resume: bool = False, env_factory: Optional[EnvFactory] = None,
           potential: Optional[Callable[[Tensor], Tensor]] = None) -> TrainResult:
-    """Train one run from an experiment config (see module docstring), holding the run
-    folder's lock (:func:`ndclf.rl.run_folder.run_lock`; re-entrant, so ``ndclf train``, which
-    takes it first, and the study runner share it).
+    """Train one run (see module docstring), holding the run folder's lock
+    (:func:`ndclf.rl.run_folder.run_lock`; re-entrant, so ``ndclf train`` and the study's
+    workers, which take it first to record the config, keep it).
 
     Args:
-        cfg: an ``ExperimentConfig`` (only ``experiment``, ``system``, ``checkpoint_path``,
-            ``grid_dir`` and ``rl`` are read).
+        run: a :class:`~ndclf.rl.run.PreparedRun` (:func:`ndclf.rl.run.prepare`: checked, W
+            loaded, training env built), or an ``ExperimentConfig``, which is prepared here
+            (without the run-folder check, which ``ndclf train`` makes) with the arguments below.
         resume: continue from ``<run_dir>/checkpoint.pt`` (FileNotFoundError if missing).
         env_factory: ``(num_envs, seed) -> EnvBase`` (default: ``ndclf.rl.envs.make_env`` of
             ``cfg.system``); tests use small envs.
         potential: W to shape with (default: loaded for ``cfg.rl.shaping``).
+        (The last three only with a config: a prepared run holds them.)
     Returns:
         a :class:`TrainResult`.
     Raises:
+        ConfigError: a check of :func:`~ndclf.rl.run.prepare` failed (config given).
         RunFolderError: another process trains in the run folder.
     """
-    rl: RLSettings = cfg.rl
-    preflight(cfg, env_factory, check_source=potential is None)
-    run_dir = run_dir_for(cfg)
-    if resume and not has_checkpoint(run_dir):
-        raise FileNotFoundError(f"--resume: no checkpoint at {run_dir / 'checkpoint.pt'}")
-    if potential is None and rl.shaping != "none":
-        potential = load_potential(cfg)
-    with run_lock(run_dir):
-        return _train_locked(cfg, resume, env_factory or default_env_factory(cfg), potential)
+    if not isinstance(run, PreparedRun):
+        run = prepare(run, resume=resume, env_factory=env_factory, potential=potential,
+                      check_folder=False)
+    elif resume or env_factory is not None or potential is not None:
+        raise TypeError("train(prepared_run): resume, env_factory and potential are the "
+                        "prepared run's own (ndclf.rl.run.prepare)")
+    with run_lock(run.run_dir):
+        return _train_locked(run)
 
 
-def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> TrainResult:
+def _train_locked(prepared: PreparedRun) -> TrainResult:
     """The run itself: build; collect → update → log → evaluate → checkpoint; records out."""
     from torch.utils.tensorboard import SummaryWriter
 
     from ndclf.progress import progress_bar
 
+    cfg, resume, potential = prepared.cfg, prepared.resume, prepared.potential
     rl: RLSettings = cfg.rl
     run_dir = run_dir_for(cfg)
     os.environ["OMP_NUM_THREADS"] = "1"
@@ -285,8 +258,8 @@ def _train_locked(cfg, resume: bool, env_factory: EnvFactory, potential) -> Trai
     seed_everything(rl.seed)
 
     # build: envs, agent (+ replay buffer), counters, writer
-    env = build_train_env(env_factory, rl, potential)
-    eval_env = build_eval_env(env_factory, rl)
+    env = build_train_env(prepared.env_factory, rl, potential, env=prepared.take_train_env())
+    eval_env = build_eval_env(prepared.env_factory, rl)
     guide = build_guide(cfg, potential)
     if guide is not None:  # the hand-over reads the env's step counter when it writes one
         guide = (*guide, "episode_step" in env.observation_spec.keys())

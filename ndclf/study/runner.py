@@ -168,12 +168,11 @@ def run_one(spec: RunSpec) -> dict:
     torch.set_num_threads(1)
     if spec.cwd and os.path.isdir(spec.cwd):
         os.chdir(spec.cwd)
-    from ndclf.commands.train import prepare
     from ndclf.config import load_config, to_dict
-    from ndclf.rl.records import read_result
-    from ndclf.rl.train import run_dir_for, train
-
     from ndclf.rl.fingerprint import run_fingerprint
+    from ndclf.rl.records import read_result
+    from ndclf.rl.run import prepare, run_dir_for
+    from ndclf.rl.train import train
 
     cfg = load_config(spec.config_path, list(spec.overrides))
     run_dir = run_dir_for(cfg)
@@ -194,9 +193,10 @@ def run_one(spec: RunSpec) -> dict:
                     f"{spec.label}: run folder {run_dir} holds a checkpoint of other settings "
                     f"({'; '.join(conflicts[:4])}); pass --rebuild to replace it, or give this "
                     f"study run folders of its own (--set study.log_dir=DIR)")
-            prepare(cfg, resume, overwrite=not resume and run_dir.exists(),
-                    view=res.comparable)  # the resume rule of _resume_conflicts
-            train(cfg, resume=resume)
+            prepared = prepare(cfg, resume=resume, overwrite=not resume and run_dir.exists(),
+                               view=res.comparable)  # the resume rule of _resume_conflicts
+            prepared.record()
+            train(prepared)
             result = read_result(run_dir)
     if result is None or not result.get("finished"):
         raise RuntimeError(f"{spec.label}: train returned but {run_dir}/result.json is not "
@@ -276,14 +276,14 @@ def run_overrides(cfg, variant, seed: int, cli_overrides: Sequence[str], log_roo
 
 
 def _preflight_message(cfg) -> Optional[str]:
-    """What ``ndclf train`` would reject about ``cfg`` before work starts, or None."""
-    from ndclf.rl.train import ShapingSourceError, preflight
+    """What ``ndclf train`` would reject about ``cfg`` before work starts, or None: the RL and
+    env settings and the files W is read from (:func:`ndclf.rl.run.check_run`; W is loaded
+    only by the run itself)."""
+    from ndclf.rl.run import check_run
     try:
-        preflight(cfg)
-    except ShapingSourceError as exc:
+        check_run(cfg)
+    except ValueError as exc:  # ConfigError, ShapingSourceError's message names the fix
         return str(exc)
-    except ValueError as exc:
-        return f"rl: {exc}"
     return None
 
 

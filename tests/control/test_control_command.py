@@ -66,7 +66,7 @@ def test_rl_combine_setting():
 
 def test_certified_and_reach_potentials(tmp_path):
     from ndclf.control import CertifiedW
-    from ndclf.rl.train import ShapingSourceError, load_potential
+    from ndclf.rl.potentials import ShapingSourceError, load_potential
 
     ck = tmp_path / "ck"
     shutil.copytree(ROOT / "checkpoints" / "dubins", ck)

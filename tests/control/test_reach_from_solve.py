@@ -40,7 +40,7 @@ def test_shipped_config_asks_for_the_reach_grids():
 
 
 def test_fresh_clone_solve_then_reach_study_preflight(tmp_path):
-    from ndclf.rl.train import ShapingSourceError, check_shaping_source, load_potential
+    from ndclf.rl.potentials import ShapingSourceError, check_shaping_source, load_potential
     from ndclf.study.runner import plan_study
 
     over = [f"output_dir={tmp_path / 'out'}", f"rl.log_dir={tmp_path / 'runs'}",

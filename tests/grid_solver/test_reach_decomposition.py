@@ -5,7 +5,7 @@ product of the targets is exactly maxᵢ Tᵢ; with a shared control, or a targe
 held, it is only a lower bound. Checked through the pipeline a user runs: a system file, a config
 with a ``reach:`` section (``targets`` for every subsystem, ``full: true``), ``ndclf solve
 --reach-only``, and the potentials ``rl.shaping: reach`` (maxᵢ Tᵢ) and ``reach_full`` (the full T)
-as :func:`ndclf.rl.train.load_potential` loads them.
+as :func:`ndclf.rl.potentials.load_potential` loads them.
 
 Mutations tried (each fails a test here): ``load_potential``'s reach combination ``max`` replaced
 by ``sum`` (W is then up to 2x the full T); the subsystem targets replaced by ones that cannot be
@@ -80,7 +80,7 @@ def _pipeline(tmp_path, source, subsystems, full_shape, targets, horizon, solver
     """Write the system file and config, ``ndclf solve --reach-only``, and return
     ``(max_i T_i, full T)`` as ``load_potential`` builds them, plus the report."""
     from ndclf.config import load_config
-    from ndclf.rl.train import load_potential
+    from ndclf.rl.potentials import load_potential
     from ndclf.systems import get_system
 
     (tmp_path / "system.py").write_text(textwrap.dedent(source))

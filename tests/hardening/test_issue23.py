@@ -275,7 +275,7 @@ def test_fit_refuses_a_checkpoint_folder_of_another_experiment_or_system(tmp_pat
 
 # ---------------------------------------------------------------------------- run folders
 def test_a_run_folder_is_cleared_only_by_the_lock_holder(tmp_path):
-    from ndclf.commands.train import prepare
+    from ndclf.rl.run import prepare
     from ndclf.rl.run_folder import lock_path
     cfg = load_config(_cfg(tmp_path))
     run = tmp_path / "runs" / "t" / "sac-none-seed0"
@@ -284,13 +284,13 @@ def test_a_run_folder_is_cleared_only_by_the_lock_holder(tmp_path):
     (run / "events.out.tfevents.1").write_text("13 of 25 evaluations")
     lock_path(run).write_text(f"{os.getppid()} host\n")  # ... holding the lock
     with pytest.raises(ConfigError, match="is in use by process"):
-        prepare(cfg, overwrite=True)  # what a study's worker did before training
+        prepare(cfg, overwrite=True).record()  # what a study's worker does before training
     assert (run / "events.out.tfevents.1").read_text() == "13 of 25 evaluations"
 
 
 def _own_trained_folder(tmp_path):
-    from ndclf.commands.train import record
-    from ndclf.rl.train import run_dir_for
+    from ndclf.rl.run import record_config as record
+    from ndclf.rl.run import run_dir_for
     path = _own(tmp_path)
     cfg = load_config(path)
     run = run_dir_for(cfg)
@@ -315,7 +315,7 @@ def test_config_yaml_holds_the_resolved_env_and_the_fingerprint(tmp_path):
     (lambda t: t.replace("-x", "-2 * x", 1), r"fingerprint system\.source"),
 ])
 def test_resume_refuses_a_changed_system_naming_what_changed(tmp_path, edit, match):
-    from ndclf.commands.train import preflight_checks
+    from ndclf.rl.run import prepare as preflight_checks
     path, run = _own_trained_folder(tmp_path)
     model = tmp_path / "twin.py"
     model.write_text(edit(model.read_text()))
@@ -324,7 +324,7 @@ def test_resume_refuses_a_changed_system_naming_what_changed(tmp_path, edit, mat
 
 
 def test_resume_refuses_changed_env_settings(tmp_path):
-    from ndclf.commands.train import preflight_checks
+    from ndclf.rl.run import prepare as preflight_checks
     path, run = _own_trained_folder(tmp_path)
     with pytest.raises(ConfigError, match=r"fingerprint env\.dt: 0\.01 -> 0\.02"):
         preflight_checks(load_config(path, ["rl.env.dt=0.02"]), resume=True)
@@ -342,9 +342,9 @@ def test_a_setting_added_to_the_code_since_does_not_block_a_resume():
 
 
 def test_a_study_resumes_across_a_change_its_W_does_not_depend_on(tmp_path):
-    from ndclf.commands.train import record
+    from ndclf.rl.run import record_config as record
     from ndclf.rl.run_folder import RunFolderError, check_run_folder, run_config
-    from ndclf.rl.train import run_dir_for
+    from ndclf.rl.run import run_dir_for
     shutil.copytree(ROOT / "checkpoints" / "dubins", tmp_path / "ck")
     cfg = load_config(_cfg(tmp_path), ["rl.shaping=dclf"])  # W: the fitted networks
     run = run_dir_for(cfg)
@@ -358,7 +358,7 @@ def test_a_study_resumes_across_a_change_its_W_does_not_depend_on(tmp_path):
 
 
 def test_a_legacy_run_folder_without_fingerprint_still_resumes(tmp_path):
-    from ndclf.commands.train import preflight_checks
+    from ndclf.rl.run import prepare as preflight_checks
     path, run = _own_trained_folder(tmp_path)
     saved = yaml.safe_load((run / "config.yaml").read_text())
     del saved["fingerprint"]

@@ -19,7 +19,8 @@ from ndclf.rl.loop import (EPISODE_RETURN_KEY, EpisodeStats, Learner, build_trai
 from ndclf.rl.records import sim_seconds, step_seconds
 from ndclf.rl.run_folder import RunFolderError, lock_path, run_lock
 from ndclf.rl.settings import RLSettings, SACSettings
-from ndclf.rl.train import run_dir_for, train
+from ndclf.rl.run import run_dir_for
+from ndclf.rl.train import train
 from toy_env import ToyEnv
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from ndclf.config import load_config
 from ndclf.rl.settings import COMBINES, SHAPINGS, RLSettings
-from ndclf.rl.train import run_dir_for
+from ndclf.rl.run import run_dir_for
 
 REPO = Path(__file__).resolve().parents[2]
 

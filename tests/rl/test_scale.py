@@ -19,7 +19,8 @@ from ndclf.config import load_config
 from ndclf.rl.envs import make_env
 from ndclf.rl.loop import build_train_env
 from ndclf.rl.scale import collect_steps, shaping_scale
-from ndclf.rl.train import default_env_factory, load_potential
+from ndclf.rl.potentials import load_potential
+from ndclf.rl.run import default_env_factory
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "dubins.yaml"

@@ -116,9 +116,9 @@ def test_local_study_writes_every_file_and_the_summary_schema(local_study):
 
 
 def test_killed_study_resumes_and_ends_with_the_same_rows(local_study, tmp_path):
-    from ndclf.commands.train import prepare
     from ndclf.neural import load_dclf
-    from ndclf.rl.train import run_dir_for, train
+    from ndclf.rl.run import prepare, run_dir_for
+    from ndclf.rl.train import train
 
     ref_root, _, ref_rows = local_study
     cfg_path = _config(tmp_path)
@@ -133,7 +133,7 @@ def test_killed_study_resumes_and_ends_with_the_same_rows(local_study, tmp_path)
     spec = next(s for s in plan_study(str(cfg_path)).pending
                 if s.variant == VARIANTS[1] and s.seed == 0)
     run_cfg = load_config(spec.config_path, list(spec.overrides))
-    prepare(run_cfg)
+    prepare(run_cfg).record()
     W = load_dclf(run_cfg.checkpoint_path)
     ckpt = run_dir_for(run_cfg) / "checkpoint.pt"
 
@@ -383,14 +383,14 @@ def test_paste_table_replaces_only_the_marked_block():
 
 def test_report_only_needs_no_W_files(local_study, monkeypatch):
     # as on a fresh clone holding the recorded results but not the files W is read from
-    import ndclf.rl.train as train_module
+    import ndclf.rl.run as run_module
     from ndclf.cli import main
 
     def missing(cfg):
         if cfg.rl.shaping != "none":
-            raise train_module.ShapingSourceError("W files missing (simulated)")
+            raise run_module.ShapingSourceError("W files missing (simulated)")
 
-    monkeypatch.setattr(train_module, "check_shaping_source", missing)
+    monkeypatch.setattr(run_module, "check_shaping_source", missing)
     root, cfg, rows = local_study
     with pytest.raises(ConfigError, match="simulated"):
         plan_study(str(cfg))  # running would need W
