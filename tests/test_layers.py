@@ -182,9 +182,9 @@ def test_graph_is_read(graph):
     assert "ndclf.systems.task" in graph["ndclf.rl.envs"]
     assert "ndclf.grid_solver.value_grid" in graph["ndclf.neural.dclf"]
     assert "ndclf.study.stats" in graph["ndclf.study.plots"]      # from ndclf.study import stats
-    assert "ndclf.rl.shaping" not in graph["ndclf.rl.foreign"]    # lazy, inside make_shaped_env
-    # annotations-only import under TYPE_CHECKING (value_grid.py imports check.py)
-    assert "ndclf.grid_solver.value_grid" not in graph["ndclf.grid_solver.check"]
+    assert "ndclf.rl.shaping" not in graph["ndclf.rl.gym_shaping"]    # lazy, inside make_shaped_env
+    # annotations-only import under TYPE_CHECKING (value_grid.py imports clf_check.py)
+    assert "ndclf.grid_solver.value_grid" not in graph["ndclf.grid_solver.clf_check"]
 
 
 def test_every_package_has_a_floor(graph):

@@ -3,7 +3,7 @@
 Loads the fitted DCLF from ``checkpoint_path`` and, when the solved grids are present, the
 grid-backed W too; samples full states uniformly in the subsystem boxes and reports, for the sum
 W = Σᵢ Vᵢ and the max W = maxᵢ Vᵢ, the fraction with min_u ∇W·f(x, u) + γW <= tol (see
-:mod:`ndclf.neural.check`), and for each the certified level c of :mod:`ndclf.control.certify`
+:mod:`ndclf.neural.decrease_check`), and for each the certified level c of :mod:`ndclf.control.certify`
 (the largest sublevel set {W < c} on which the subsystems' admissible control sets intersect,
 at the same samples) with the fraction of the sampled box it covers. Prints a table and writes
 ``<checkpoint_path>/check.json``.
@@ -67,7 +67,7 @@ def main(args) -> int:
 
     from ndclf.config import load_config
     from ndclf.control import certified_level
-    from ndclf.neural.check import check_dclf, sample_full_states
+    from ndclf.neural.decrease_check import check_dclf, sample_full_states
     from ndclf.files import atomic_write_text
     from ndclf.neural.checkpoint import json_safe
     from ndclf.neural.dclf import load_dclf, load_grid_dclf, read_metadata

@@ -5,7 +5,7 @@ Builds the config's training env as ``ndclf train`` does (same env settings, sam
 runs N episodes of uniformly random actions and prints the median and mean magnitudes per step
 of the env's own reward and of the shaping term at β = 1, the β* at which the medians are
 equal, and, at the config's β (and clip), the ratio median|β·term| / median|r|. The measuring is
-:func:`ndclf.rl.scale.shaping_scale` (units and conventions in :mod:`ndclf.rl.scale`).
+:func:`ndclf.rl.shaping_scale.shaping_scale` (units and conventions in :mod:`ndclf.rl.shaping_scale`).
 ``--json PATH`` writes the figures, with the config path, atomically.
 """
 
@@ -56,7 +56,7 @@ def main(args) -> int:
     from ndclf.config import load_config
     from ndclf.files import atomic_write_text
     from ndclf.neural.checkpoint import json_safe
-    from ndclf.rl.scale import shaping_scale
+    from ndclf.rl.shaping_scale import shaping_scale
 
     if args.episodes < 1:
         print(f"ndclf scale: --episodes must be an integer >= 1, got {args.episodes}",

@@ -72,7 +72,7 @@ def solve_one(system, grid, settings, path: Path, check_tol: float = CHECK_TOL) 
     residual per step and the solved value slice in ``<path's folder>/../solve_logs/<name>/``
     (:mod:`ndclf.grid_solver.tensorboard`)."""
     from ndclf.grid_solver import solve_clvf
-    from ndclf.grid_solver.check import clf_check_fraction
+    from ndclf.grid_solver.clf_check import clf_check_fraction
     from ndclf.grid_solver.tensorboard import SolveLog
 
     log = SolveLog(Path(path).parent.parent / "solve_logs" / Path(path).stem)

@@ -6,7 +6,7 @@
     T = solve_reach_time(system, grid, target=lambda x: x.norm(dim=-1) - 0.2)  # time to reach, s
 """
 
-from ndclf.grid_solver.check import clf_check_fraction
+from ndclf.grid_solver.clf_check import clf_check_fraction
 from ndclf.grid_solver.clvf import solve_clvf
 from ndclf.grid_solver.grid import Grid
 from ndclf.grid_solver.reach import solve_reach_time

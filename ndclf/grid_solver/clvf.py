@@ -15,7 +15,7 @@ dt = cfl / (max_x Σ_i α_i/h_i + γ). Per step, after the projection:
   measured; the solve has converged when it is below ``tol``.
 
 The dynamics are evaluated once (they are time-invariant) on broadcastable sub-grids
-(``fields.py``), so the states are never materialized.
+(``broadcast_fields.py``), so the states are never materialized.
 """
 
 from __future__ import annotations

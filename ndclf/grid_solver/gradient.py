@@ -1,5 +1,5 @@
 """Node gradients of values on a grid (the gradient :class:`ValueGrid` interpolates and the CLF
-check tests), in units of V per state unit. A module of its own so that ``check.py`` and
+check tests), in units of V per state unit. A module of its own so that ``clf_check.py`` and
 ``value_grid.py`` both use it without importing each other in a cycle."""
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from typing import Optional
 
 import torch
 
-from ndclf.grid_solver.fields import broadcast_field
+from ndclf.grid_solver.broadcast_fields import broadcast_field
 from ndclf.grid_solver.grid import Grid
 
 Tensor = torch.Tensor

@@ -24,7 +24,7 @@ from typing import Any, Optional
 import torch
 
 from ndclf.files import atomic_write
-from ndclf.grid_solver.check import clf_check_fraction
+from ndclf.grid_solver.clf_check import clf_check_fraction
 from ndclf.grid_solver.gradient import node_gradient  # noqa: F401 - re-exported
 from ndclf.grid_solver.grid import Grid
 
@@ -178,7 +178,7 @@ class ValueGrid:
     def clf_check(self, system, tol: float = 1e-3) -> float:
         """Fraction of interior, non-diverged cells where min_u ∇V·f + γV <= tol.
 
-        See :func:`ndclf.grid_solver.check.clf_check_fraction` (``system`` must be the system the
+        See :func:`ndclf.grid_solver.clf_check.clf_check_fraction` (``system`` must be the system the
         grid was solved for; ``tol`` is in units of V per second).
         """
         return clf_check_fraction(self, system, tol=tol)["fraction"]

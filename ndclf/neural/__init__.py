@@ -10,7 +10,7 @@ Public API::
 Lightning is imported only when fitting (:func:`fit_subsystem`).
 """
 
-from ndclf.neural.check import check_dclf, decrease_check
+from ndclf.neural.decrease_check import check_dclf, decrease_check
 from ndclf.neural.dclf import DCLF, GridDCLF, load_dclf, load_grid_dclf, read_metadata
 from ndclf.neural.fit import FitResult, fit_metrics, fit_subsystem
 from ndclf.neural.model import SubsystemCLVF

@@ -15,7 +15,8 @@ _EXPORTS = {
     "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
     "train": "train", "TrainResult": "train", "ShapingSourceError": "train",
     "make_env": "envs", "SystemEnv": "envs",
-    "make_shaped_env": "foreign", "make_state_env": "foreign", "ObservationState": "foreign",
+    "make_shaped_env": "gym_shaping", "make_state_env": "gym_shaping",
+    "ObservationState": "gym_shaping",
 }
 
 __all__ = sorted(_EXPORTS)

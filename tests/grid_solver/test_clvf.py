@@ -8,7 +8,7 @@ import torch
 
 from solver_helpers import closed_form, integrator
 from ndclf.grid_solver import Grid, SolverSettings, solve_clvf
-from ndclf.grid_solver.check import clf_check_fraction
+from ndclf.grid_solver.clf_check import clf_check_fraction
 from ndclf.grid_solver.clvf import make_step
 from ndclf.systems import ControlAffineSystem, FiniteControlSystem
 from reference_dp import semi_lagrangian_clvf

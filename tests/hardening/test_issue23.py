@@ -159,7 +159,7 @@ def test_own_system_start_box_and_cost_weights_from_yaml(tmp_path):
 
 # ---------------------------------------------------------------------------- make_shaped_env
 def _shaped(**kw):
-    from ndclf.rl.foreign import make_shaped_env
+    from ndclf.rl.gym_shaping import make_shaped_env
     return make_shaped_env("Pendulum-v1", W=lambda x: (x ** 2).sum(-1),
                            state_fn=lambda o: o[..., :2], **kw)
 

@@ -3,7 +3,7 @@
 import torch
 
 from ndclf.grid_solver import Grid, ValueGrid
-from ndclf.neural.check import decrease_check, sample_full_states
+from ndclf.neural.decrease_check import decrease_check, sample_full_states
 from ndclf.neural.dclf import GridDCLF
 
 from neural_helpers import integrator

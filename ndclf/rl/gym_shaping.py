@@ -168,7 +168,7 @@ def shaped_gym_env_class():
     ``env.spec.make()`` rebuilds the shaped env (``gymnasium.utils.env_checker.check_env``
     needs both); what :func:`make_shaped_env` returns with ``library="gymnasium"``. Built once,
     on first use (the shaping module and Gymnasium load lazily); also importable as
-    ``ndclf.rl.foreign.ShapedGymEnv``."""
+    ``ndclf.rl.gym_shaping.ShapedGymEnv``."""
     global _SHAPED_GYM_ENV
     if _SHAPED_GYM_ENV is None:
         import gymnasium as gym

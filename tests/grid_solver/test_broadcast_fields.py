@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ndclf.grid_solver import Grid
-from ndclf.grid_solver.fields import broadcast_field, probe_dependencies
+from ndclf.grid_solver.broadcast_fields import broadcast_field, probe_dependencies
 
 
 def _dubins_field(x):

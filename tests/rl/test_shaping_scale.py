@@ -1,9 +1,9 @@
-"""``ndclf scale`` / :func:`ndclf.rl.scale.shaping_scale`: the env-reward and shaping-term figures
+"""``ndclf scale`` / :func:`ndclf.rl.shaping_scale.shaping_scale`: the env-reward and shaping-term figures
 against independent rollouts, the β = 1 override, the ``rl.shaping: none`` error and the CLI.
 
 On configs/dubins.yaml with the shipped networks (checkpoints/dubins, rl.shaping: dclf, β = 50)
 and short episodes. The independent rollouts draw the actions by the documented rule of
-:func:`ndclf.rl.scale.random_action` (``−1 + 2·torch.rand((N, m), generator)`` for the [−1, 1]
+:func:`ndclf.rl.shaping_scale.random_action` (``−1 + 2·torch.rand((N, m), generator)`` for the [−1, 1]
 action box) and count each copy's steps up to its first ``done``.
 """
 
@@ -18,7 +18,7 @@ import torch
 from ndclf.config import load_config
 from ndclf.rl.envs import make_env
 from ndclf.rl.loop import build_train_env
-from ndclf.rl.scale import collect_steps, shaping_scale
+from ndclf.rl.shaping_scale import collect_steps, shaping_scale
 from ndclf.rl.train import default_env_factory, load_potential
 
 ROOT = Path(__file__).resolve().parents[2]
