@@ -4,6 +4,10 @@ At each checked node x the CLF decrease condition min_u ∇V(x)·f(x, u) + γV(x
 with ∇V the node gradient of :func:`ndclf.grid_solver.gradient.node_gradient` (the gradient that
 :meth:`ValueGrid.grad` interpolates) and the exact minimum over the controls (no dissipation).
 
+``vg`` is any solved grid (:class:`SolvedGrid`: ``values`` of ``grid.shape``, ``grid``, ``gamma``
+and ``diverged_mask()``), as :class:`~ndclf.grid_solver.value_grid.ValueGrid` is; this module does
+not import ValueGrid, which calls it (:meth:`ValueGrid.clf_check`).
+
 Checked nodes: at least ``margin`` nodes away from every non-periodic boundary (the ghost cells
 corrupt derivatives there), below the divergence threshold, and with no frozen (diverged) node in
 their 3ⁿ neighbourhood (a frozen node holds the clamped threshold, not the true +∞, so the
@@ -13,18 +17,27 @@ differences next to it are meaningless).
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import torch
 
 from ndclf.grid_solver.gradient import node_gradient
+from ndclf.grid_solver.grid import Grid
 from ndclf.grid_solver.hamiltonian import grid_dynamics
 
-if TYPE_CHECKING:  # annotations only: value_grid.py imports this module
-    from ndclf.grid_solver.value_grid import ValueGrid
+
+class SolvedGrid(Protocol):
+    """What the check reads of a solved value grid (a :class:`~ndclf.grid_solver.ValueGrid`)."""
+
+    values: torch.Tensor  #: V on every node, ``grid.shape``
+    grid: Grid
+    gamma: float  #: the CLVF decay rate γ, 1/s
+
+    def diverged_mask(self) -> torch.Tensor:
+        """Boolean ``grid.shape``: nodes at or above the divergence threshold (frozen)."""
 
 
-def checked_nodes(vg: ValueGrid, margin: int = 2) -> torch.Tensor:
+def checked_nodes(vg: SolvedGrid, margin: int = 2) -> torch.Tensor:
     """Boolean mask of ``grid.shape``: the nodes the CLF check looks at (see module docstring)."""
     grid = vg.grid
     frozen = vg.diverged_mask()
@@ -43,7 +56,7 @@ def checked_nodes(vg: ValueGrid, margin: int = 2) -> torch.Tensor:
     return mask
 
 
-def decrease_rate(vg: ValueGrid, system) -> torch.Tensor:
+def decrease_rate(vg: SolvedGrid, system) -> torch.Tensor:
     """min_u ∇V·f + γV on every node (units of V per second), tensor of ``grid.shape``."""
     dyn = grid_dynamics(system, vg.grid, dissipation="local", dtype=vg.values.dtype,
                         device=vg.values.device)
@@ -51,7 +64,7 @@ def decrease_rate(vg: ValueGrid, system) -> torch.Tensor:
     return dyn.hamiltonian(p) + vg.gamma * vg.values
 
 
-def clf_check_fraction(vg: ValueGrid, system, tol: float = 1e-3, margin: int = 2) -> dict:
+def clf_check_fraction(vg: SolvedGrid, system, tol: float = 1e-3, margin: int = 2) -> dict:
     """Fraction of checked nodes where min_u ∇V·f + γV <= ``tol``.
 
     Returns:

@@ -23,8 +23,9 @@ import torch
 from ndclf.files import atomic_write, atomic_write_text
 from ndclf.grid_solver.value_grid import ValueGrid
 from ndclf.neural.dclf import METADATA_FILE
-from ndclf.neural.fit import decrease_residual, sample_box, value_and_input_grad
+from ndclf.neural.fit import sample_box
 from ndclf.neural.model import SubsystemCLVF
+from ndclf.neural.residual import decrease_residual, value_and_input_grad
 
 FORMAT_VERSION = 1
 EVAL_SEED = 20_241

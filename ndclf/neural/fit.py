@@ -32,6 +32,7 @@ from torch import nn
 
 from ndclf.grid_solver.value_grid import ValueGrid, interpolate
 from ndclf.neural.model import SubsystemCLVF
+from ndclf.neural.residual import decrease_residual, value_and_input_grad
 from ndclf.neural.settings import FitSettings
 
 Tensor = torch.Tensor
@@ -167,19 +168,6 @@ def make_targets(vg: ValueGrid, system, states: Tensor, cap: float, tol_abs: flo
 
 
 # ---------------------------------------------------------------------------- losses and metrics
-def value_and_input_grad(net: nn.Module, z: Tensor, create_graph: bool) -> tuple[Tensor, Tensor]:
-    """V(z) ``(N,)`` and ∇_z V ``(N, k)`` by autograd (``create_graph`` to train through it)."""
-    z = z.detach().requires_grad_(True)
-    v = net(z)
-    (g,) = torch.autograd.grad(v.sum(), z, create_graph=create_graph)
-    return v, g
-
-
-def decrease_residual(system, z: Tensor, v: Tensor, g: Tensor, gamma: float) -> Tensor:
-    """min_u ∇V·f(z, u) + γV at each state ``(N,)`` (<= 0 means V can decay at rate γ)."""
-    return system.hamiltonian(z, g) + gamma * v
-
-
 def fit_losses(net: SubsystemCLVF, system, batch: tuple[Tensor, ...], gamma: float,
                settings: FitSettings, radius: Tensor) -> dict[str, Tensor]:
     """Every loss term of the module docstring for one batch, plus their weighted ``total``."""

@@ -24,7 +24,7 @@ from typing import Optional
 import numpy as np
 import torch
 
-from ndclf.neural.fit import decrease_residual, value_and_input_grad
+from ndclf.neural.residual import decrease_residual, value_and_input_grad
 
 FIT_TAG = "fit/slice"
 #: points per axis of the slice

@@ -1,4 +1,4 @@
-"""Studies (floor 5): variants × seeds through ``ndclf.rl.train``, statistics, plots, tables.
+"""Studies (floor 7): variants × seeds through ``ndclf.rl.train``, statistics, plots, tables.
 
 * :mod:`ndclf.study.settings` — ``StudySettings`` (the ``study:`` section of a config);
 * :mod:`ndclf.study.runner` — plan, run (local process pool or Ray), summarize;
@@ -6,7 +6,9 @@
 * :mod:`ndclf.study.stats` — IQM, bootstrap intervals, probability of improvement, profiles;
 * :mod:`ndclf.study.plots`, :mod:`ndclf.study.table` — PNG figures, the Markdown table.
 
-Only the settings are imported here, so that loading a config stays light.
+Only the settings are imported here, so that loading a config stays light: ``ndclf.config``
+(floor 6) parses the ``study:`` section with them, so :mod:`ndclf.study.settings` sits on floor 6
+and this package's own imports must stay there too (``tests/test_layers.py``).
 """
 
 from ndclf.study.settings import (ComparisonSettings, CriterionSettings, StudySettings,
