@@ -23,6 +23,7 @@ import torch
 
 from ndclf.grid_solver.broadcast_fields import broadcast_field
 from ndclf.grid_solver.grid import Grid
+from ndclf.systems.box import Box
 
 Tensor = torch.Tensor
 
@@ -97,16 +98,15 @@ def grid_dynamics(system, grid: Grid, *, dissipation: str = "local", dtype=torch
     if dissipation not in ("local", "global"):
         raise ValueError(f"dissipation must be 'local' or 'global', got {dissipation!r}")
     if hasattr(system, "control_matrix"):
-        lo = system.control_lo.to(torch.float64)
-        hi = system.control_hi.to(torch.float64)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        box = Box.from_bounds(system.control_lo.to(torch.float64),
+                              system.control_hi.to(torch.float64))
         m = system.control_dim
 
         def fn(x: Tensor) -> Tensor:
             f = system.drift(x)
             G = system.control_matrix(x)
-            ft = f + (G * centre).sum(-1)
-            Gt = G * half
+            ft = f + (G * box.centre).sum(-1)
+            Gt = G * box.half_width
             return torch.cat([ft, Gt.transpose(-1, -2).reshape(*x.shape[:-1], m * n)], dim=-1)
 
         comps, info = broadcast_field(fn, grid, dtype=dtype, device=device)

@@ -20,6 +20,8 @@ from typing import Callable, Optional, Sequence
 
 import torch
 
+from ndclf.systems.box import Box
+
 Tensor = torch.Tensor
 VectorField = Callable[[Tensor], Tensor]
 
@@ -190,6 +192,10 @@ class ControlAffineSystem:
         """Control bounds as tensors on the device and dtype of ``like``."""
         return (self.control_lo.to(like.device, like.dtype), self.control_hi.to(like.device, like.dtype))
 
+    def control_box(self, like: Tensor) -> Box:
+        """The control box (centre, half-width) on the device and dtype of ``like``."""
+        return Box.from_bounds(*self.control_bounds(like))
+
     def clip_control(self, u: Tensor) -> Tensor:
         """Project controls onto the box."""
         lo, hi = self.control_bounds(u)
@@ -204,19 +210,18 @@ class ControlAffineSystem:
             controls ``(..., m)``.
         """
         pG = (p.unsqueeze(-1) * self.control_matrix(x)).sum(-2)
-        lo, hi = self.control_bounds(pG)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        return centre - half * torch.sign(pG)
+        box = self.control_box(pG)
+        return box.centre - box.half_width * torch.sign(pG)
 
     def hamiltonian(self, x: Tensor, p: Tensor) -> Tensor:
         """min over the control box of p·(f(x) + G(x)u), ``(...,)``.
 
-        Uses min_u p·G u = Σ_j (c_j (pG)_j − r_j |(pG)_j|) with centre c and half-range r.
+        Uses min_u p·G u = Σ_j (c_j (pG)_j − r_j |(pG)_j|) with the control box's centre c and
+        half-width r (:class:`~ndclf.systems.box.Box`).
         """
         pG = (p.unsqueeze(-1) * self.control_matrix(x)).sum(-2)
-        lo, hi = self.control_bounds(pG)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        return (p * self.drift(x)).sum(-1) + (centre * pG - half * pG.abs()).sum(-1)
+        box = self.control_box(pG)
+        return (p * self.drift(x)).sum(-1) + (box.centre * pG - box.half_width * pG.abs()).sum(-1)
 
     def wrap(self, x: Tensor) -> Tensor:
         """Wrap periodic state components into ``[state_lo, state_hi)`` (no-op without bounds)."""

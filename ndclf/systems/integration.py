@@ -10,6 +10,8 @@ from typing import Callable
 
 import torch
 
+from ndclf.systems.box import Box
+
 Tensor = torch.Tensor
 
 
@@ -36,17 +38,12 @@ def action_to_control(action: Tensor, control_lo: Tensor, control_hi: Tensor) ->
 
     Actions outside ``[-1, 1]`` are clipped first. Shapes: ``(..., m)`` and ``(m,)`` bounds.
     """
-    a = action.clamp(-1.0, 1.0)
-    centre = 0.5 * (control_hi + control_lo)
-    half = 0.5 * (control_hi - control_lo)
-    return centre + half * a
+    return Box.from_bounds(control_lo, control_hi).from_unit(action.clamp(-1.0, 1.0))
 
 
 def control_to_action(control: Tensor, control_lo: Tensor, control_hi: Tensor) -> Tensor:
     """Inverse of :func:`action_to_control` (for controllers written in physical units)."""
-    centre = 0.5 * (control_hi + control_lo)
-    half = 0.5 * (control_hi - control_lo)
-    return (control - centre) / half
+    return Box.from_bounds(control_lo, control_hi).to_unit(control)
 
 
 def wrap_periodic(x: Tensor, periodic: Tensor, lo: Tensor, hi: Tensor) -> Tensor:

@@ -44,6 +44,7 @@ from typing import Any, Mapping, Optional, Union
 import torch
 
 from ndclf.systems.base import ControlAffineSystem
+from ndclf.systems.box import Box
 from ndclf.systems.integration import rk4_step, wrap_periodic
 
 Tensor = torch.Tensor
@@ -147,8 +148,7 @@ class ControlTask:
                 periodic=torch.tensor(s.periodic, device=like.device),
             )
             c = self._cache[key]
-            c["control_centre"] = 0.5 * (c["control_hi"] + c["control_lo"])
-            c["control_half"] = 0.5 * (c["control_hi"] - c["control_lo"])
+            c["control_box"] = Box.from_bounds(c["control_lo"], c["control_hi"])
             c["box_centre"] = 0.5 * (c["state_hi"] + c["state_lo"])
             # periodic axes never leave the box: give them an infinite half-width
             c["box_half"] = torch.where(c["periodic"], torch.full_like(c["state_hi"], math.inf),
@@ -181,7 +181,7 @@ class ControlTask:
     def control(self, action: Tensor) -> Tensor:
         """Actions in ``[-1, 1]^m`` -> controls in the system's box, ``(..., m)``."""
         t = self._tensors(action)
-        return t["control_centre"] + t["control_half"] * action.clamp(-1.0, 1.0)
+        return t["control_box"].from_unit(action.clamp(-1.0, 1.0))
 
     def dynamics(self, x: Tensor, u: Tensor) -> Tensor:
         """ẋ = f(x) + G(x)u via the system's drift and control matrix, ``(..., n)``."""

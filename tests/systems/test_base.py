@@ -153,3 +153,30 @@ def test_wrap_periodic_axis_only():
 def test_decomposition_indices_validated():
     with pytest.raises(ValueError, match="state index 5 out of range"):
         _integrator(decomposition=[SubsystemSpec("bad", (0, 5), (0,))])
+
+
+def test_box_centre_half_width_and_unit_maps():
+    """Box: c = (lo + hi)/2, r = (hi − lo)/2; ±1 maps onto the bounds and back."""
+    from ndclf.systems.box import Box
+    lo, hi = torch.tensor([0.0, -2.0, 1.0]), torch.tensor([1.0, 2.0, 1.0])
+    box = Box.from_bounds(lo, hi)
+    assert torch.equal(box.centre, torch.tensor([0.5, 0.0, 1.0]))
+    assert torch.equal(box.half_width, torch.tensor([0.5, 2.0, 0.0]))
+    assert torch.equal(box.from_unit(-torch.ones(3)), lo)
+    assert torch.equal(box.from_unit(torch.ones(3)), hi)
+    ab = Box.from_bounds(lo[:2], hi[:2])
+    assert torch.equal(ab.to_unit(lo[:2]), -torch.ones(2)) and torch.equal(ab.to_unit(hi[:2]),
+                                                                           torch.ones(2))
+    with pytest.raises(Exception):
+        box.centre = lo  # frozen
+
+
+def test_optimal_control_on_an_asymmetric_box_is_the_box_corner():
+    """argmin of p·G u over [lo, hi]: lo where p·G > 0, hi where p·G < 0, the centre at 0 (the
+    Box's centre and half-width, not a box symmetric about 0)."""
+    system = _integrator(control_lo=[0.0, -3.0], control_hi=[1.0, 1.0])
+    x = torch.zeros(3, 2, dtype=torch.float64)
+    p = torch.tensor([[1.0, -1.0], [-1.0, 1.0], [0.0, 0.0]], dtype=torch.float64)
+    u = system.optimal_control(x, p)
+    assert torch.equal(u, torch.tensor([[0.0, 1.0], [1.0, -3.0], [0.5, -1.0]], dtype=torch.float64))
+    assert torch.equal(system.hamiltonian(x, p), (p * u).sum(-1))
