@@ -33,7 +33,7 @@ from ndclf.grid_solver.grid import Grid
 from ndclf.grid_solver.hamiltonian import (GridDynamics, accumulate, column_split, grid_dynamics,
                                           lax_friedrichs, lax_friedrichs_axis, subtract_abs)
 from ndclf.grid_solver.pinning import pin_mask
-from ndclf.grid_solver.scis import scis_level as scis_pass
+from ndclf.grid_solver.scis import scis_level
 from ndclf.grid_solver.settings import SolverSettings
 from ndclf.grid_solver.targets import (default_weights, target_on_grid, weighted_norm,
                                        weighted_norm_on_grid)
@@ -568,9 +568,9 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
 
     target_fn, g = problem(grid)
     dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
-    scis_level, scis_info = None, None
+    scis_m, scis_info = None, None  # the SCIS level m (ValueGrid.scis_level) and its report
     if settings.scis:
-        scis_level, _, scis_info = scis_pass(system, grid, g)
+        scis_m, _, scis_info = scis_level(system, grid, g)
     stages = stage_plan(settings, grid, goal)
     records, values, previous = [], None, None
     steps_here, time_here = 0, 0.0
@@ -605,8 +605,8 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
     result.extras["stages"] = records
     result.wall_time = time.perf_counter() - start
     if settings.gamma == 0 and not settings.scis:
-        scis_level = result.min_value  # the marched V₀'s minimum (creeps upward: see scis.py)
-    result.scis_level = scis_level
+        scis_m = result.min_value  # the marched V₀'s minimum (creeps upward: see scis.py)
+    result.scis_level = scis_m
     if scis_info is not None:
         result.extras["scis"] = scis_info
     return result

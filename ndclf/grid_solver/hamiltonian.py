@@ -17,7 +17,7 @@ written with the sign of the backward march V_τ = Ĥ + γV (the dissipation ter
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Literal, Optional, get_args
 
 import torch
 
@@ -28,12 +28,19 @@ from ndclf.systems.box import Box
 Tensor = torch.Tensor
 
 
+#: what a :class:`GridDynamics` holds: the affine form f + G·u, or one velocity field per control
+DynamicsKind = Literal["affine", "finite"]
+DYNAMICS_KINDS = get_args(DynamicsKind)
+
+
 @dataclass
 class GridDynamics:
     """The dynamics of one system on one grid, as broadcastable tensors (see module docstring).
 
     Attributes:
-        kind: ``"affine"`` or ``"finite"``.
+        kind: ``"affine"`` (a :class:`~ndclf.systems.ControlAffineSystem`: ``drift`` and
+            ``gain``) or ``"finite"`` (a :class:`~ndclf.systems.FiniteControlSystem`:
+            ``velocities``); one of :data:`DYNAMICS_KINDS`, checked on construction.
         drift: affine: f̃_i per axis (None where identically zero).
         gain: affine: gain[j][i] = G̃_ij (None where zero); control columns that are zero are dropped.
         velocities: finite: velocities[k][i] = f_i(x, u_k).
@@ -41,12 +48,16 @@ class GridDynamics:
         info: dependency report of the broadcast evaluation.
     """
 
-    kind: str
+    kind: DynamicsKind
     drift: list[Optional[Tensor]] = field(default_factory=list)
     gain: list[list[Optional[Tensor]]] = field(default_factory=list)
     velocities: list[list[Optional[Tensor]]] = field(default_factory=list)
     alpha: list[Tensor] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.kind not in DYNAMICS_KINDS:
+            raise ValueError(f"GridDynamics.kind must be one of {DYNAMICS_KINDS}, got {self.kind!r}")
 
     def hamiltonian(self, p: list[Tensor]) -> Tensor:
         """min_u p·f(x, u) at every node, for per-axis costates ``p[i]`` of the grid shape."""

@@ -50,7 +50,7 @@ def build_train_env(env_factory: Callable, rl: RLSettings, potential=None):
     given, :class:`~ndclf.rl.shaping.DCLFShaping` after it.
 
     Cost of ``RewardSum`` (collector loop alone, random actions, shaped Dubins, one thread,
-    other core busy; /tmp/engE/speed.py): 1 env 885 vs 911 frames/s (hand-summed vs RewardSum,
+    other core busy): 1 env 885 vs 911 frames/s (hand-summed vs RewardSum,
     noise), 64 envs 36.0e3 vs 34.3e3 (−5%); in a training run the updates dominate. The
     returns are the same bit for bit (the same float32 sums in the same order).
     """
