@@ -17,14 +17,20 @@ written with the sign of the backward march V_τ = Ĥ + γV (the dissipation ter
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Literal, Optional, get_args
 
 import torch
 
-from ndclf.grid_solver.fields import broadcast_field
+from ndclf.grid_solver.broadcast_fields import broadcast_field
 from ndclf.grid_solver.grid import Grid
+from ndclf.systems.box import Box
 
 Tensor = torch.Tensor
+
+
+#: what a :class:`GridDynamics` holds: the affine form f + G·u, or one velocity field per control
+DynamicsKind = Literal["affine", "finite"]
+DYNAMICS_KINDS = get_args(DynamicsKind)
 
 
 @dataclass
@@ -32,7 +38,9 @@ class GridDynamics:
     """The dynamics of one system on one grid, as broadcastable tensors (see module docstring).
 
     Attributes:
-        kind: ``"affine"`` or ``"finite"``.
+        kind: ``"affine"`` (a :class:`~ndclf.systems.ControlAffineSystem`: ``drift`` and
+            ``gain``) or ``"finite"`` (a :class:`~ndclf.systems.FiniteControlSystem`:
+            ``velocities``); one of :data:`DYNAMICS_KINDS`, checked on construction.
         drift: affine: f̃_i per axis (None where identically zero).
         gain: affine: gain[j][i] = G̃_ij (None where zero); control columns that are zero are dropped.
         velocities: finite: velocities[k][i] = f_i(x, u_k).
@@ -40,12 +48,16 @@ class GridDynamics:
         info: dependency report of the broadcast evaluation.
     """
 
-    kind: str
+    kind: DynamicsKind
     drift: list[Optional[Tensor]] = field(default_factory=list)
     gain: list[list[Optional[Tensor]]] = field(default_factory=list)
     velocities: list[list[Optional[Tensor]]] = field(default_factory=list)
     alpha: list[Tensor] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.kind not in DYNAMICS_KINDS:
+            raise ValueError(f"GridDynamics.kind must be one of {DYNAMICS_KINDS}, got {self.kind!r}")
 
     def hamiltonian(self, p: list[Tensor]) -> Tensor:
         """min_u p·f(x, u) at every node, for per-axis costates ``p[i]`` of the grid shape."""
@@ -97,16 +109,15 @@ def grid_dynamics(system, grid: Grid, *, dissipation: str = "local", dtype=torch
     if dissipation not in ("local", "global"):
         raise ValueError(f"dissipation must be 'local' or 'global', got {dissipation!r}")
     if hasattr(system, "control_matrix"):
-        lo = system.control_lo.to(torch.float64)
-        hi = system.control_hi.to(torch.float64)
-        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        box = Box.from_bounds(system.control_lo.to(torch.float64),
+                              system.control_hi.to(torch.float64))
         m = system.control_dim
 
         def fn(x: Tensor) -> Tensor:
             f = system.drift(x)
             G = system.control_matrix(x)
-            ft = f + (G * centre).sum(-1)
-            Gt = G * half
+            ft = f + (G * box.centre).sum(-1)
+            Gt = G * box.half_width
             return torch.cat([ft, Gt.transpose(-1, -2).reshape(*x.shape[:-1], m * n)], dim=-1)
 
         comps, info = broadcast_field(fn, grid, dtype=dtype, device=device)
