@@ -97,3 +97,25 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
     - {name: ppo-dclf-g0.98, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
                                         rl.frames: 1000000},
        baseline: ppo-none-g0.98}
+    # Issue 22: the DCLF's β swept over two decades at both discounts (β = 1 is the rows above;
+    # `ndclf scale` puts β* at 9.7), 3 seeds each on the tuning seeds 0-2, with PPO (1e6 steps,
+    # ~35 min per run per core here, against ~75 min for SAC's 3e5): 4 settings per discount,
+    # the baseline's tuning budget.
+    - {name: ppo-dclf-g0.85-b5, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85,
+                                           rl.beta: 5.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.85}
+    - {name: ppo-dclf-g0.85-b20, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85,
+                                            rl.beta: 20.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.85}
+    - {name: ppo-dclf-g0.85-b100, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.85,
+                                             rl.beta: 100.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.85}
+    - {name: ppo-dclf-g0.98-b5, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
+                                           rl.beta: 5.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.98}
+    - {name: ppo-dclf-g0.98-b20, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
+                                            rl.beta: 20.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.98}
+    - {name: ppo-dclf-g0.98-b100, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
+                                             rl.beta: 100.0, rl.frames: 1000000},
+       baseline: ppo-none-g0.98}
