@@ -25,151 +25,17 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import re
-import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Sequence
 
 import yaml
 
 from ndclf.files import atomic_write_text
-from ndclf.validation import ConfigError, field_message, to_dict  # noqa: F401 (re-exported)
-
-
-# ---------------------------------------------------------------------------- generic validation
-def _type_name(tp) -> str:
-    origin = typing.get_origin(tp)
-    if origin is Union or origin is types.UnionType:
-        return " or ".join(_type_name(a) for a in typing.get_args(tp))
-    if tp is type(None):
-        return "null"
-    if origin is typing.Literal:
-        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
-    if origin in (list, tuple, Sequence):
-        args = typing.get_args(tp)
-        return f"list of {_type_name(args[0])}" if args else "list"
-    if origin is dict:
-        return "mapping"
-    return getattr(tp, "__name__", str(tp))
-
-
-#: numbers YAML 1.1 (PyYAML) reads as strings: no dot before the exponent (``1e5``, ``3E-4``)
-_YAML11_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
-
-
-def yaml11_number(value: Any) -> Any:
-    """``value`` as a float where it is a string YAML 1.1 failed to read as a number (``"1e5"``,
-    which YAML 1.2 and JSON read as 100000.0), else unchanged."""
-    if isinstance(value, str) and _YAML11_NUMBER.match(value.strip()):
-        return float(value)
-    return value
-
-
-def _coerce(value: Any, tp, where: str) -> Any:
-    """Check ``value`` against the annotation ``tp`` and convert it (dicts -> dataclasses)."""
-    origin = typing.get_origin(tp)
-    if tp is Any:
-        return value
-    if origin is Union or origin is types.UnionType:
-        args = typing.get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for a in args:
-            if a is type(None):
-                continue
-            try:
-                return _coerce(value, a, where)
-            except ConfigError as exc:
-                errors.append(str(exc))
-        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-    if origin is typing.Literal:
-        allowed = typing.get_args(tp)
-        if value not in allowed:
-            raise ConfigError(f"{where}: got {value!r}; allowed values: "
-                              + ", ".join(repr(a) for a in allowed))
-        return value
-    if origin in (list, Sequence) or tp is list:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-        (arg,) = typing.get_args(tp) or (Any,)
-        return [_coerce(v, arg, f"{where}[{i}]") for i, v in enumerate(value)]
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-        if len(args) != len(value):
-            raise ConfigError(f"{where}: expected {len(args)} entries, got {len(value)}")
-        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    if origin is dict or tp is dict:
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
-        return dict(value)
-    if dataclasses.is_dataclass(tp):
-        if dataclasses.is_dataclass(value) and isinstance(value, tp):
-            return value
-        return from_dict(tp, value, where)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {value!r}")
-        return value
-    if tp in (int, float):
-        value = yaml11_number(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if isinstance(tp, type) and not isinstance(value, tp):
-        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
-    return value
-
-
-def from_dict(cls, data: Optional[dict], where: str = "config"):
-    """Build the dataclass ``cls`` from a mapping, strictly.
-
-    Unknown keys and wrong types raise :class:`ConfigError` naming ``where.key``. Missing keys take
-    the dataclass defaults. After construction, a ``validate()`` method on ``cls`` (if any) is
-    called; a ``ValueError`` it raises is re-raised as a ConfigError prefixed with ``where``.
-    """
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {data!r}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
-                          f"allowed keys: {', '.join(fields)}")
-    kwargs = {}
-    for name, f in fields.items():
-        if name in data:
-            kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
-        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise ConfigError(f"{where}.{name}: required key is missing")
-    try:
-        obj = cls(**kwargs)
-        if hasattr(obj, "validate"):
-            obj.validate()
-    except ConfigError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(field_message(where, exc, fields)) from exc
-    return obj
+# the one settings parser, its error and to_dict (ndclf.validation), as the config loader's names
+from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # noqa: F401
+                              check_number, field_message, from_dict, to_dict, yaml11_number)
 
 
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
@@ -286,14 +152,9 @@ class ReachGridsConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the bad field and its allowed values."""
-        import math
         for name in ("subsystems", "full", "stay_in_box"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, float)) or not (
-                self.horizon > 0 and math.isfinite(self.horizon)):
-            raise ValueError(f"horizon must be a finite number of seconds > 0, got "
-                             f"{self.horizon!r}")
+            check_flag(self, name)
+        check_number(self, "horizon", 0.0, lo_open=True)
         for key in ("grids", "targets"):
             names = [e.name for e in getattr(self, key)]
             dup = sorted({n for n in names if names.count(n) > 1})
@@ -310,8 +171,11 @@ class ReachGridsConfig:
         return next((g for g in self.grids if g.name == spec.name), spec)
 
 
-#: systems whose task defines the goal set the reach grids target (``ndclf.commands.solve``)
-REACH_SYSTEMS = ("dubins", "drone", "lunar_lander")
+def reach_systems() -> tuple[str, ...]:
+    """The built-in systems whose definition has reach targets (``reach_targets``: the goal sets
+    of the reach grids, ``ndclf.commands.solve``), in :data:`ndclf.systems.SYSTEM_NAMES` order."""
+    from ndclf.systems import SYSTEM_NAMES, get_definition
+    return tuple(n for n in SYSTEM_NAMES if get_definition(n).reach_targets is not None)
 
 
 def _section_types():
@@ -353,6 +217,16 @@ class ExperimentConfig:
             from ndclf.systems import get_system
             cached = self.__dict__["_system_name"] = get_system(self.system).name
         return cached
+
+    @property
+    def env_settings(self):
+        """The system's env settings (an instance of its definition's ``env_settings``
+        dataclass), parsed from ``rl.env`` once, when the config was loaded; None for a system
+        without an RL env. ``rl.env`` itself stays the section as typed (what records hold)."""
+        if "_env_settings" not in self.__dict__:  # a config not built by the loader
+            from ndclf.systems import get_definition
+            _resolve_env_settings(self, get_definition(self.system), "config")
+        return self.__dict__["_env_settings"]
 
     @property
     def checkpoint_path(self) -> Path:
@@ -415,8 +289,7 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
     from ndclf.systems import SYSTEM_NAMES
     if cfg.system not in SYSTEM_NAMES:  # a user's own model: checked once, here, for every command
         check_own_system(system, f"{where}.system ({cfg.system})")
-    _check_devices(cfg, where)
-    _check_env_settings(cfg, definition, where)
+    _resolve_env_settings(cfg, definition, where)
     known = {s.name for s in system.decomposition}
     for i, sub in enumerate(cfg.subsystems):
         if sub.name not in known:
@@ -440,7 +313,7 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
                 raise ConfigError(f"{where}.full_grid.{key}: needs {n} entries (one per state of "
                                   f"{cfg.system}), got {len(val)}")
         _check_box(cfg.full_grid, system, list(range(n)), f"{where}.full_grid")
-    _check_reach(cfg, system, where)
+    _check_reach(cfg, definition, where)
     return cfg
 
 
@@ -493,9 +366,10 @@ def check_own_system(system, where: str = "system", samples: int = 128) -> None:
             raise ConfigError(f"{where}: the declared decomposition is refused: {exc}") from None
 
 
-def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
-    """``reach:`` flags, grids and targets against what the config can solve (a task goal set or
-    targets for every subsystem, the grids)."""
+def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
+    """``reach:`` flags, grids and targets against what the config can solve (the system
+    definition's reach targets or ``reach.targets`` for every subsystem, the grids)."""
+    system = definition.system
     reach = cfg.reach
     known = [s.name for s in cfg.subsystems]
     for key in ("grids", "targets"):
@@ -503,10 +377,15 @@ def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
             if entry.name not in known:
                 raise ConfigError(f"{where}.reach.{key}[{i}].name: {entry.name!r} is not in "
                                   f"`subsystems:`; allowed: {', '.join(known) or '(none)'}")
-    if reach.targets and system.name == "dubins":
-        raise ConfigError(f"{where}.reach.targets: the Dubins car's reach targets are the goal "
-                          f"ball and its projections (it cannot stop, so no set is holdable); "
-                          f"allowed: leave `targets` out")
+    builtin = {}
+    if reach.targets and definition.reach_targets is not None:
+        builtin = definition.reach_targets(cfg.env_settings)
+    for i, t in enumerate(reach.targets):
+        if callable(builtin.get(t.name)):
+            raise ConfigError(f"{where}.reach.targets[{i}]: the {system.name!r} task's reach "
+                              f"target of {t.name!r} is a fixed set (a function in its "
+                              f"definition's reach_targets, not a holdable box), so it cannot be "
+                              f"changed here; allowed: leave `targets` out")
     for i, t in enumerate(reach.targets):
         spec = system.subsystem_spec(t.name)
         for key, n, what in (("half_widths", len(spec.states), "state"),
@@ -526,14 +405,14 @@ def _check_reach(cfg: ExperimentConfig, system, where: str) -> None:
         _check_solver_overrides(cfg, g, f"{where}.reach.grids[{i}].solver")
         _check_box(g, system, list(system.subsystem_spec(g.name).states),
                    f"{where}.reach.grids[{i}]")
-    if reach.any and system.name not in REACH_SYSTEMS:
+    if reach.any and definition.reach_targets is None:
         have = {t.name for t in reach.targets if t.half_widths is not None
                 and t.control is not None}
         missing = [n for n in known if n not in have]
         if missing or not known:
             flag = "subsystems" if reach.subsystems else "full"
             raise ConfigError(f"{where}.reach.{flag}: reach targets are built in for the "
-                              f"{', '.join(REACH_SYSTEMS)} task(s) only, not {system.name!r}: "
+                              f"{', '.join(reach_systems())} task(s) only, not {system.name!r}: "
                               f"give `reach.targets` entries with half_widths and control for "
                               f"{', '.join(missing) or 'every subsystem'}; allowed: false")
     if reach.subsystems and not cfg.subsystems:
@@ -576,32 +455,6 @@ def _check_experiment_name(name: str, where: str) -> None:
                           f"run and output folders")
 
 
-def _check_device(value: str, where: str) -> None:
-    import torch
-    try:
-        dev = torch.device(value)
-    except (RuntimeError, TypeError, ValueError):
-        raise ConfigError(f"{where}: {value!r} is not a torch device; allowed: 'cpu', 'cuda', "
-                          f"'cuda:<index>', 'mps'") from None
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ConfigError(f"{where}: {value!r} but this torch build has no usable CUDA "
-                              f"device (torch {torch.__version__}); use 'cpu'")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise ConfigError(f"{where}: {value!r} but only {torch.cuda.device_count()} CUDA "
-                              f"device(s) are visible")
-    elif dev.type == "mps":
-        if not (hasattr(torch.backends, "mps") and torch.backends.mps.is_available()):
-            raise ConfigError(f"{where}: {value!r} but MPS is not available; use 'cpu'")
-    elif dev.type != "cpu":
-        raise ConfigError(f"{where}: {value!r}; allowed: 'cpu', 'cuda', 'cuda:<index>', 'mps'")
-
-
-def _check_devices(cfg: ExperimentConfig, where: str) -> None:
-    _check_device(cfg.rl.device, f"{where}.rl.device")
-    _check_device(cfg.solver.device, f"{where}.solver.device")
-
-
 def _env_numbers(cls, env: dict) -> dict:
     """``rl.env`` with YAML 1.1's number strings (``"1e5"``) read as numbers for the number
     fields of ``cls`` (the settings dataclass the section is checked against)."""
@@ -619,27 +472,23 @@ def _env_numbers(cls, env: dict) -> dict:
     return out
 
 
-def _check_env_settings(cfg: ExperimentConfig, definition, where: str) -> None:
-    """``rl.env`` against the system's task settings (field-level messages)."""
-    if cfg.system == "lunar_lander":
-        from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings as cls
-    elif definition.env_settings is not None:
-        cls = definition.env_settings
-    else:
-        return  # no RL task: `ndclf train` says so; solve/fit/check do not need one
-    from ndclf.systems.task import settings_from
-    from ndclf.validation import check_finite_fields
-    env = _env_numbers(cls, cfg.rl.env)
-    cfg.rl.env.update(env)  # "1e5" (YAML 1.1's string) as the number it is
+def _resolve_env_settings(cfg: ExperimentConfig, definition, where: str) -> None:
+    """Parse ``rl.env`` into the system's env settings dataclass, once (``cfg.env_settings``;
+    None for a system without an RL env, whose ``rl.env`` is then not read: ``ndclf train``
+    says so, solve/fit/check do not need one). ``rl.env`` keeps the section as typed, with
+    YAML 1.1's number strings (``"1e5"``) as the numbers they are."""
+    cls = definition.env_settings
+    if cls is None:
+        cfg.__dict__["_env_settings"] = None
+        return
+    cfg.rl.env.update(_env_numbers(cls, cfg.rl.env))
+    resolved = from_dict(cls, cfg.rl.env, f"{where}.rl.env")  # ConfigError naming the field
     try:
-        resolved = settings_from(cls, dict(env), where=f"{where}.rl.env")
-        check_finite_fields(resolved)
-    except (ValueError, TypeError) as exc:
-        msg = str(exc)
-        if msg.startswith(f"{where}.rl.env"):
-            raise ConfigError(msg) from exc
-        names = [f.name for f in dataclasses.fields(cls)]
-        raise ConfigError(field_message(f"{where}.rl.env", exc, names)) from exc
+        check_finite_fields(resolved)  # the finiteness rule, for a user's own settings too
+    except ValueError as exc:
+        raise ConfigError(field_message(f"{where}.rl.env", exc,
+                                        [f.name for f in dataclasses.fields(cls)])) from exc
+    cfg.__dict__["_env_settings"] = resolved
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:

@@ -77,22 +77,23 @@ def main(argv=None) -> dict:
     from ndclf.control import greedy_control
     from ndclf.rl.checkpoint import load_checkpoint
     from ndclf.rl.envs import make_env
-    from ndclf.rl.guide import action_of_control
     from ndclf.rl.sac import SACAgent
     from ndclf.rl.potentials import load_potential
     from ndclf.rl.train import EVAL_SEED_OFFSET
-    from ndclf.systems import get_system
+    from ndclf.systems import get_definition
 
     torch.set_num_threads(1)
     cfg = load_config(args.config, overrides=["rl.shaping=reach"])
-    system = get_system(cfg.system)
+    definition = get_definition(cfg.system)
+    system = definition.system
     W = load_potential(cfg)                         # maxᵢ Tᵢ (GridDCLF, combine max)
-    to_action = action_of_control(system)
-    env = make_env(cfg.system, args.episodes, cfg.rl.env, seed=cfg.rl.seed + EVAL_SEED_OFFSET)
+    to_action = definition.action_of_control()
+    env = make_env(cfg.system, args.episodes, cfg.env_settings,
+                   seed=cfg.rl.seed + EVAL_SEED_OFFSET)
     obs_dim = env.observation_spec["observation"].shape[-1]
     agent = SACAgent(obs_dim, system.control_dim, cfg.rl.sac, 0.9)
     agent.load_training_state(load_checkpoint(args.run_dir)["agent"])
-    dt = float(cfg.rl.env.get("dt", 0.01)) if cfg.rl.env else 0.01
+    dt = float(cfg.env_settings.dt)
     beta, gamma = cfg.rl.beta, 0.9
 
     def greedy_action(x):

@@ -46,7 +46,7 @@ def main(args) -> int:
 
     torch.set_num_threads(1)
     cfg = load_config(args.config)
-    env = make_env(cfg.system, 1, cfg.rl.env, seed=0)
+    env = make_env(cfg.system, 1, cfg.env_settings, seed=0)
     task, system = env.task, env.task.system
     W = load_dclf(cfg.checkpoint_path)
     gamma = min(float(e["gamma"]) for e in W.metadata["subsystems"])

@@ -1,8 +1,8 @@
 """``ndclf control CONFIG``: the DCLF (or a grid value) as a controller, no learning.
 
 For each W variant the command runs the CLF-QP or the greedy controller of :mod:`ndclf.control`
-from the task's start distribution on the RL envs (``ndclf.rl.envs.make_env`` with ``rl.env``)
-and scores it with the RL evaluation (``ndclf.rl.evaluation.evaluate``, same seed as an RL
+from the task's start distribution on the RL envs (``ndclf.rl.envs.make_env`` with the config's
+env settings) and scores it with the RL evaluation (``ndclf.rl.evaluation.evaluate``, same seed as an RL
 run's evaluation). A second rollout with the same seed (deterministic controller, same starts)
 measures what the evaluation does not: the mean time to goal over the successful episodes and
 the fraction of steps with Ẇ = ∇W·(f + Gu) ≤ −γW + tol.
@@ -143,18 +143,13 @@ def certified_of(cfg, variant: str, combine):
 # ---------------------------------------------------------------------------- rollouts
 class StateMap:
     """The model state of an env step (every env writes it under ``"state"``, physical units) and
-    the env action of a control (affine onto ``[-1, 1]^m``; Lunar Lander: Gymnasium's own map)."""
+    the env action of a control (the system definition's
+    :meth:`~ndclf.systems.definition.SystemDefinition.action_of_control`: affine onto
+    ``[-1, 1]^m``; Lunar Lander: the inverse of Gymnasium's own map)."""
 
-    def __init__(self, system):
-        from ndclf.rl.envs import control_to_action
-        self.system = system
-        lo, hi = system.control_lo.float(), system.control_hi.float()
-        if system.name == "lunar_lander":
-            import importlib
-            ll = importlib.import_module("ndclf.systems.lunar_lander")  # the module, not the factory
-            self.action = lambda u: ll.control_to_action(u)
-        else:
-            self.action = lambda u: control_to_action(u, lo, hi)
+    def __init__(self, definition):
+        self.system = definition.system
+        self.action = definition.action_of_control()
 
     @staticmethod
     def state(td):
@@ -217,8 +212,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     from tensordict.nn import TensorDictModule
 
     from ndclf.control import equilibrium_control
-    from ndclf.rl.envs import make_env, make_env_settings
+    from ndclf.rl.envs import make_env
     from ndclf.rl.evaluation import evaluate
+    from ndclf.systems import get_definition
     from ndclf.rl.train import EVAL_SEED_OFFSET
 
     start = time.perf_counter()
@@ -226,12 +222,14 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     if getattr(args, "gamma", None) is not None:
         gamma = float(args.gamma)
     seed = (cfg.rl.seed if args.seed is None else args.seed) + EVAL_SEED_OFFSET
-    settings = make_env_settings(cfg.system, cfg.rl.env)
-    dt = float(getattr(settings, "dt", 0.02))  # Lunar Lander: Gymnasium's 50 steps per second
-    smap = StateMap(system)
+    definition = get_definition(cfg.system)
+    settings = cfg.env_settings
+    dt = getattr(settings, "dt", None)  # else the definition's (Lunar Lander: 50 steps per s)
+    dt = float(dt if dt is not None else definition.env_dt or math.nan)
+    smap = StateMap(definition)
     u_ref = equilibrium_control(system)
     controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
-    env = make_env(cfg.system, args.episodes, cfg.rl.env, seed=seed)
+    env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
         in_keys=["state"], out_keys=["action"])

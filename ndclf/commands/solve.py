@@ -120,44 +120,34 @@ class LazyTarget:
 
 
 def builtin_reach_targets(cfg, system) -> dict | None:
-    """The system's own per-subsystem target specs (``{name: {"half_widths", "centre",
-    "control"}}``, from its task's success set), or None for a system without them."""
-    from ndclf.rl.envs import make_env_settings
+    """The system definition's own per-subsystem targets (its ``reach_targets`` hook on the
+    config's env settings: ``{name: {"half_widths", "centre", "control"}}`` specs of holdable
+    sets, or functions of fixed sets), or None for a system without them."""
+    from ndclf.systems import get_definition
 
-    if system.name == "drone":
-        from ndclf.systems.drone import reach_targets
-    elif system.name == "lunar_lander":
-        import importlib
-        reach_targets = importlib.import_module("ndclf.systems.lunar_lander").reach_targets
-    else:
-        return None
-    return reach_targets(make_env_settings(cfg.system, cfg.rl.env))
+    hook = get_definition(cfg.system).reach_targets
+    return None if hook is None else hook(cfg.env_settings)
 
 
 def subsystem_reach_targets(cfg, system) -> dict:
     """``{name: target}`` for every ``subsystems:`` entry (targets ≤ 0 on the goal set).
 
-    Dubins: the projection maxᵢ|xᵢ| − goal_radius of the goal ball on the subsystem's
-    non-periodic states. Otherwise the holdable ellipsoid
-    (:func:`ndclf.grid_solver.reach.holdable_ellipsoid`) of the system's built-in spec
-    (:func:`builtin_reach_targets`) with the fields of ``reach.targets`` replaced, as a
-    :class:`LazyTarget`; the centre defaults to the system's goal.
+    A function in the system's built-in targets (:func:`builtin_reach_targets`; the Dubins car:
+    the projection maxᵢ|xᵢ| − goal_radius of the goal ball on the subsystem's position) is the
+    target itself. Otherwise the holdable ellipsoid
+    (:func:`ndclf.grid_solver.reach.holdable_ellipsoid`) of the built-in spec with the fields
+    of ``reach.targets`` replaced, as a :class:`LazyTarget`; the centre defaults to the
+    system's goal.
     """
-    if system.name == "dubins":
-        from ndclf.rl.envs import make_env_settings
-        r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
-        out = {}
-        for spec in cfg.subsystems:
-            sub = system.subsystem(spec.name)
-            pos = [i for i, p in enumerate(sub.periodic) if not p]
-            out[spec.name] = lambda z, pos=pos: z[:, pos].abs().amax(-1) - r
-        return out
     from ndclf.grid_solver.reach import holdable_ellipsoid
 
     builtin = builtin_reach_targets(cfg, system) or {}
     given = {t.name: (i, t) for i, t in enumerate(cfg.reach.targets)}
     out = {}
     for spec in cfg.subsystems:
+        if callable(builtin.get(spec.name)):
+            out[spec.name] = builtin[spec.name]
+            continue
         sub = system.subsystem(spec.name)
         fields = dict(builtin.get(spec.name, {}))
         fields.setdefault("centre", sub.goal.tolist())
@@ -179,17 +169,20 @@ def subsystem_reach_targets(cfg, system) -> dict:
 def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
     """The reach-time grids of a config: ``(name, system, grid spec, target)`` per grid.
 
-    Targets (≤ 0 on the goal set) from :func:`subsystem_reach_targets`; on the full grid,
-    Dubins ‖p‖ − goal_radius, other systems the product of the subsystem targets
-    (:func:`ndclf.grid_solver.reach.product_target`). A subsystem's grid is its
-    ``reach.grids`` entry, else its ``subsystems:`` entry. ``subsystems``/``full`` pick the
-    subsystem grids and the ``full_grid``; raises ValueError for a system without reach targets.
+    Targets (≤ 0 on the goal set) from :func:`subsystem_reach_targets`; on the full grid, the
+    system definition's ``full_reach_target`` (the Dubins car: ‖p‖ − goal_radius), else the
+    product of the subsystem targets (:func:`ndclf.grid_solver.reach.product_target`). A
+    subsystem's grid is its ``reach.grids`` entry, else its ``subsystems:`` entry.
+    ``subsystems``/``full`` pick the subsystem grids and the ``full_grid``; raises ValueError
+    for a system without reach targets.
     """
-    from ndclf.config import REACH_SYSTEMS
+    from ndclf.config import reach_systems
+    from ndclf.systems import get_definition
 
-    if system.name not in REACH_SYSTEMS and not cfg.reach.targets:
-        raise ValueError(f"reach targets are built in for the {', '.join(REACH_SYSTEMS)} task(s) "
-                         f"only, not {system.name!r} (give `reach.targets` in the config)")
+    definition = get_definition(cfg.system)
+    if definition.reach_targets is None and not cfg.reach.targets:
+        raise ValueError(f"reach targets are built in for the {', '.join(reach_systems())} "
+                         f"task(s) only, not {system.name!r} (give `reach.targets` in the config)")
     targets = subsystem_reach_targets(cfg, system)
     jobs = []
     if subsystems:
@@ -197,11 +190,8 @@ def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
             jobs.append((f"reach_{spec.name}", system.subsystem(spec.name),
                          cfg.reach.grid_for(spec), targets[spec.name]))
     if full and cfg.full_grid is not None:
-        if system.name == "dubins":
-            from ndclf.rl.envs import make_env_settings
-            r = float(make_env_settings(cfg.system, cfg.rl.env).goal_radius)
-            pos = [i for i, p in enumerate(system.periodic) if not p]
-            target = lambda x, pos=pos: x[:, pos].norm(dim=-1) - r  # noqa: E731
+        if definition.full_reach_target is not None:
+            target = definition.full_reach_target(cfg.env_settings)
         else:
             from ndclf.grid_solver.reach import product_target
             names = [spec.name for spec in cfg.subsystems]

@@ -6,7 +6,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Optional
 
-from ndclf.validation import (check_choice, check_flag, check_integer, check_number,
+from ndclf.validation import (check_choice, check_device, check_flag, check_integer, check_number,
                               replace_validated)
 
 SCHEMES = ("first", "eno2", "weno3", "weno5")
@@ -156,9 +156,7 @@ class SolverSettings:
             raise ValueError(f"target_offset must be finite, got {self.target_offset!r}")
         choice("dissipation", DISSIPATIONS)
         choice("dtype", DTYPES)
-        if not isinstance(self.device, str) or not self.device:
-            raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
-                             f"got {self.device!r}")
+        check_device(self, "device")
         for name in ("compile", "progress", "scis", "stall_fallback"):
             check_flag(self, name)
         check_integer(self, "compile_min_points", 0)

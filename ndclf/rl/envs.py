@@ -6,8 +6,9 @@ solver and the networks use (``ndclf.systems``). The task of each system (start 
 goal, costs, termination) is a :class:`~ndclf.systems.task.ControlTask` of pure tensor functions,
 defined in the system's own file (``ndclf/systems/dubins.py``, ``drone.py``, or a user's file named
 by a spec such as ``"my_robot.py:make_system"``) and shared with the single Gymnasium versions in
-:mod:`ndclf.rl.gym_envs`. The names that lived here before (``DubinsTask``, ``rk4_step`` …) are
-re-exported from there.
+:mod:`ndclf.rl.gym_envs`. :func:`make_env` builds the env of any system from its definition
+(:class:`~ndclf.systems.definition.SystemDefinition`): a ``SystemEnv`` over its task, or what its
+``env_factory`` returns (Lunar Lander: :mod:`ndclf.rl.lunar_lander_env`).
 
 Conventions (the contract of docs/architecture.md):
 
@@ -45,26 +46,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded, Bounded
 from torchrl.envs import EnvBase
 
+import importlib
+
 from ndclf.systems.base import ControlAffineSystem
-from ndclf.systems.drone import DroneEnvSettings, DroneTask
-from ndclf.systems.dubins import DubinsEnvSettings, DubinsTask
-from ndclf.systems.integration import (action_to_control, control_to_action, rk4_step,
-                                       wrap_periodic)
-from ndclf.systems.registry import get_definition
-from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings, settings_from
-from ndclf.systems.task import check_range as _check_range
-from ndclf.systems.task import check_value as _check_number
+from ndclf.systems.registry import SYSTEM_NAMES, get_definition
+from ndclf.systems.task import ControlTask
 
 Tensor = torch.Tensor
 
-ENV_NAMES = ("dubins", "drone", "lunar_lander")
-"""The built-in env names (any system spec whose definition has a task works too)."""
-
-__all__ = ["ENV_NAMES", "SystemEnv", "DubinsEnv", "DroneEnv", "make_env", "make_env_settings",
-           "env_settings_class", "DubinsEnvSettings", "DroneEnvSettings", "ControlTask",
-           "DubinsTask", "DroneTask", "GoalTask", "GoalTaskSettings", "settings_from", "rk4_step",
-           "action_to_control", "control_to_action", "wrap_periodic", "_check_number",
-           "_check_range"]
+__all__ = ["SystemEnv", "make_env", "make_env_settings", "env_definition"]
 
 
 # ---------------------------------------------------------------------------- the TorchRL env
@@ -173,46 +163,20 @@ class SystemEnv(EnvBase):
                          r["truncated"], r["reward"])
 
 
-class DubinsEnv(SystemEnv):
-    """Batched Dubins car env (:class:`DubinsEnvSettings`); observation (x₁, x₂, sin θ, cos θ)."""
-
-    def __init__(self, num_envs: int = 1, settings=None, device="cpu", seed: Optional[int] = None,
-                 compile: bool = False):
-        super().__init__(DubinsTask(settings_from(DubinsEnvSettings, settings)), num_envs,
-                         device, seed, compile)
-
-
-class DroneEnv(SystemEnv):
-    """Batched 10D drone landing env (:class:`DroneEnvSettings`); observation = state."""
-
-    def __init__(self, num_envs: int = 1, settings=None, device="cpu", seed: Optional[int] = None,
-                 compile: bool = False):
-        super().__init__(DroneTask(settings_from(DroneEnvSettings, settings)), num_envs,
-                         device, seed, compile)
-
-
-def env_settings_class(name: str) -> type:
-    """The settings dataclass of env ``name``: a built-in name (``"dubins"`` | ``"drone"`` |
-    ``"lunar_lander"``) or a system spec whose definition has a task.
+def env_definition(name: str):
+    """The :class:`~ndclf.systems.definition.SystemDefinition` of env ``name`` (a built-in
+    system name or a system spec), checked to have an RL env.
 
     Raises:
-        ValueError: the name names no system, or a system without an RL task.
+        ValueError: the name names no system, or a system without an RL env.
     """
-    if name == "lunar_lander":
-        from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings
-        return LunarLanderEnvSettings
-    definition = _definition(name)
-    return definition.env_settings
-
-
-def _definition(name: str):
     try:
         definition = get_definition(name)
     except KeyError as exc:
         raise ValueError(f"unknown env name {name!r}; allowed: "
-                         f"{', '.join(map(repr, ENV_NAMES))} or a system spec with a task "
+                         f"{', '.join(map(repr, SYSTEM_NAMES))} or a system spec with a task "
                          f"({exc})") from None
-    if definition.task is None:
+    if not definition.has_env:
         raise ValueError(f"system {name!r} defines no RL task: its make_system must return a "
                          f"SystemDefinition with task= and env_settings= (see "
                          f"docs/own-system.md)")
@@ -221,8 +185,17 @@ def _definition(name: str):
 
 def make_env_settings(name: str, settings=None, where: str = "rl.env"):
     """Validated settings of env ``name`` from None, its dataclass or a mapping of its fields
-    (for checking a config's ``rl.env`` section before any env is built)."""
-    return settings_from(env_settings_class(name), settings, where)
+    (:meth:`~ndclf.systems.definition.SystemDefinition.settings`; a config has them already, as
+    ``cfg.env_settings``)."""
+    return env_definition(name).settings(settings, where)
+
+
+def _factory(spec):
+    """The env factory a definition names: a callable, or a ``"package.module:function"``."""
+    if callable(spec):
+        return spec
+    module, func = spec.rsplit(":", 1)
+    return getattr(importlib.import_module(module), func)
 
 
 def make_env(name: str, num_envs: int = 1, settings=None, device="cpu",
@@ -230,25 +203,25 @@ def make_env(name: str, num_envs: int = 1, settings=None, device="cpu",
     """The environment ``name`` with ``num_envs`` copies.
 
     Args:
-        name: ``"dubins"`` | ``"drone"`` | ``"lunar_lander"``, or a system spec
-            (``"pkg.module:function"``, ``"/abs/path/file.py:function"``) whose definition has a
-            task: a :class:`SystemEnv` over that task.
+        name: a built-in system name (``"dubins"`` | ``"drone"`` | ``"lunar_lander"``) or a
+            system spec (``"pkg.module:function"``, ``"/abs/path/file.py:function"``) whose
+            definition has an RL env: a :class:`SystemEnv` over its task, or what its
+            ``env_factory`` builds (Lunar Lander: Gymnasium's Box2D env,
+            :func:`ndclf.rl.lunar_lander_env.make_lunar_lander_env`).
         num_envs: batch size N (Lunar Lander: N > 1 is Gymnasium's vector env in one process).
-        settings: the env's settings dataclass, a mapping of its fields, or None (defaults).
+        settings: the env's settings dataclass, a mapping of its fields, or None (defaults);
+            checked here (a config's ``cfg.env_settings`` is already).
         device: torch device of the states (Lunar Lander: of the returned tensors; Box2D runs on
             the CPU).
         seed: start-state seed (None: drawn from torch's global generator).
         compile: ``torch.compile`` the transition of the batched envs (see :class:`SystemEnv`);
-            ignored for Lunar Lander, whose physics is Box2D.
+            ignored by an env factory whose physics is not torch (Lunar Lander).
     Raises:
         ValueError: unknown name (lists the allowed ones), bad settings or num_envs.
     """
-    if name == "lunar_lander":
-        from ndclf.rl.lunar_lander_env import make_lunar_lander_env
-        return make_lunar_lander_env(num_envs, settings, device, seed)
-    if name == "dubins":
-        return DubinsEnv(num_envs, settings, device, seed, compile)
-    if name == "drone":
-        return DroneEnv(num_envs, settings, device, seed, compile)
-    definition = _definition(name)
+    definition = env_definition(name)
+    if definition.env_factory is not None:
+        return _factory(definition.env_factory)(num_envs=num_envs,
+                                                settings=definition.settings(settings),
+                                                device=device, seed=seed, compile=compile)
     return SystemEnv(definition.make_task(settings), num_envs, device, seed, compile)

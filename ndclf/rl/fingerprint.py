@@ -122,11 +122,11 @@ def system_fingerprint(cfg) -> dict:
 
 
 def env_fingerprint(cfg) -> Optional[dict]:
-    """The resolved env settings as plain data (None for a system without an RL task)."""
+    """The resolved env settings (``cfg.env_settings``, parsed from ``rl.env`` at load) as plain
+    data (None for a system without an RL env, or a bare config object without them)."""
     try:
-        from ndclf.rl.envs import make_env_settings
-        settings = make_env_settings(cfg.system, cfg.rl.env)
-    except (KeyError, TypeError, ValueError):
+        settings = cfg.env_settings
+    except (AttributeError, KeyError, TypeError, ValueError):
         return None
     if not dataclasses.is_dataclass(settings):
         return None

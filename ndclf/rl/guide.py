@@ -30,24 +30,6 @@ Tensor = torch.Tensor
 GUIDE_IN_KEYS = ("observation", "state", "episode_step")
 
 
-def action_of_control(system) -> Callable[[Tensor], Tensor]:
-    """``u (B, m) -> a (B, m)``: the env action that applies the control ``u``.
-
-    The ndclf envs map ``a ∈ [−1, 1]^m`` affinely onto the control box, so ``a = (u − c)/h``
-    (centre c, half-width h). Lunar Lander's Gymnasium action map has dead zones; its system
-    module provides the inverse (``control_to_action``), used when the system names one.
-    """
-    inverse = getattr(system, "control_to_action", None)
-    if callable(inverse):
-        return inverse
-    if system.name == "lunar_lander":
-        from ndclf.systems.lunar_lander import control_to_action
-        return control_to_action
-    lo, hi = system.control_lo.float(), system.control_hi.float()
-    centre, half = (hi + lo) / 2, (hi - lo) / 2
-    return lambda u: (u.float() - centre) / half
-
-
 def make_guide(W, system, kind: str, gamma: float) -> Callable[[Tensor], Tensor]:
     """States ``(B, n)`` → controls ``(B, m)`` of the ``"greedy"`` or ``"qp"`` controller of W
     (the QP asks for Ẇ ≤ −γW, reference control the system's equilibrium control)."""
@@ -67,7 +49,8 @@ class GuidedPolicy(nn.Module):
     Args:
         agent: the learner, with ``act(obs, deterministic=False)``.
         controller: states ``(B, n)`` float64 → controls ``(B, m)``.
-        action_fn: controls → env actions (:func:`action_of_control`).
+        action_fn: controls → env actions (the system definition's
+            :meth:`~ndclf.systems.definition.SystemDefinition.action_of_control`).
         explore: the :class:`~ndclf.rl.settings.ExploreSettings`.
         warmup: frames during which the guide acts on every step.
         seed: seed of the noise generator.

@@ -9,9 +9,10 @@ Importing this module registers both ids with Gymnasium::
 (or, without the import, ``gym.make("ndclf.rl.gym_envs:ndclf/Dubins-v0")``, which Gymnasium
 resolves by importing the module first). They are single (unbatched) environments with numpy
 observations and actions, for Stable-Baselines3, CleanRL and the like, and they run the very same
-:class:`ndclf.rl.envs.ControlTask` as the batched TorchRL envs: same model, RK4 step, starts,
+:class:`~ndclf.systems.task.ControlTask` as the batched TorchRL envs: same model, RK4 step, starts,
 rewards, termination and truncation, configured by the same settings dataclasses
-(:class:`~ndclf.rl.envs.DubinsEnvSettings`, :class:`~ndclf.rl.envs.DroneEnvSettings`).
+(:class:`~ndclf.systems.dubins.DubinsEnvSettings`, :class:`~ndclf.systems.drone.DroneEnvSettings`),
+built by the system definitions (``get_definition(name).make_task(settings)``).
 
 Spaces: actions ``Box(-1, 1, (m,), float32)`` mapped onto the control box; observations
 ``Box(lo, hi, (d,), float32)`` (Dubins: x₁, x₂, sin θ, cos θ; drone: the state), the state box
@@ -33,7 +34,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from ndclf.rl.envs import ControlTask, DroneTask, DubinsTask
+from ndclf.systems.registry import get_definition
+from ndclf.systems.task import ControlTask
 
 DUBINS_ID = "ndclf/Dubins-v0"
 DRONE_ID = "ndclf/Drone-v0"
@@ -95,18 +97,20 @@ class SystemGymEnv(gym.Env):
 
 
 class DubinsGymEnv(SystemGymEnv):
-    """``ndclf/Dubins-v0``: settings a :class:`~ndclf.rl.envs.DubinsEnvSettings` or a mapping."""
+    """``ndclf/Dubins-v0``: settings a :class:`~ndclf.systems.dubins.DubinsEnvSettings`, a
+    mapping of its fields or None."""
 
     def __init__(self, settings=None, render_mode: Optional[str] = None):
-        super().__init__(DubinsTask(settings))
+        super().__init__(get_definition("dubins").make_task(settings))
         self.render_mode = render_mode
 
 
 class DroneGymEnv(SystemGymEnv):
-    """``ndclf/Drone-v0``: settings a :class:`~ndclf.rl.envs.DroneEnvSettings` or a mapping."""
+    """``ndclf/Drone-v0``: settings a :class:`~ndclf.systems.drone.DroneEnvSettings`, a mapping
+    of its fields or None."""
 
     def __init__(self, settings=None, render_mode: Optional[str] = None):
-        super().__init__(DroneTask(settings))
+        super().__init__(get_definition("drone").make_task(settings))
         self.render_mode = render_mode
 
 

@@ -135,13 +135,14 @@ def check_arguments(*, W, state_fn, beta, mode, library, gamma, clip, success_fn
         TypeError: ``W`` or ``state_fn`` not callable, ``success_fn`` neither None nor
             callable, ``scale_actions`` not a bool.
     """
-    from ndclf.rl.shaping import MODES
+    from ndclf.rl.settings import SHAPING_MODES
 
     if library not in LIBRARIES:
         raise ValueError(f"library must be one of {', '.join(map(repr, LIBRARIES))}; got "
                          f"{library!r}")
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
+    if mode not in SHAPING_MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, SHAPING_MODES))}; got "
+                         f"{mode!r}")
     if not callable(W):
         raise TypeError("W must be a callable states (B, n) -> (B,)")
     if not callable(state_fn):

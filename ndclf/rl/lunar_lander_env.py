@@ -23,7 +23,6 @@ envs the map onto the controls is not affine (the engines have dead zones; see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import partial
 from typing import Optional
 
@@ -32,40 +31,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import GymEnv, GymWrapper, Transform, TransformedEnv
 
-from ndclf.systems.task import check_value as _check_number, settings_from
-from ndclf.systems.lunar_lander import ENV_ID, observation_to_state
-
-PAD_HALF_WIDTH = 2.0  # m: Gymnasium's pad spans chunk_x[4] .. chunk_x[6] = 8 .. 12 m, centre 10 m
-
-
-@dataclass
-class LunarLanderEnvSettings:
-    """Settings of the Lunar Lander env (the success criterion; the env's own task otherwise).
-
-    Attributes:
-        max_steps: Gymnasium time limit in steps (its default is 1000; 50 steps = 1 s).
-        success_speed: largest speed ‖(vx, vy)‖ for :func:`landed`, m/s (a diagnostic: the
-            ``success`` flag is the env's own at-rest landing, see the module docstring).
-        success_angular_speed: largest |ω| for :func:`landed`, rad/s (diagnostic, as above).
-        pad_half_width: largest |x| of a successful landing, m (the pad is 2 m either side).
-        enable_wind: Gymnasium's wind and turbulence (off in the paper's setting).
-    """
-
-    max_steps: int = 1000
-    success_speed: float = 0.1
-    success_angular_speed: float = 0.1
-    pad_half_width: float = PAD_HALF_WIDTH
-    enable_wind: bool = False
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first bad field and its allowed values."""
-        _check_number("max_steps", self.max_steps, low=1, integer=True)
-        _check_number("success_speed", self.success_speed, low=0.0, low_open=True)
-        _check_number("success_angular_speed", self.success_angular_speed, low=0.0, low_open=True)
-        _check_number("pad_half_width", self.pad_half_width, low=0.0, low_open=True)
-        if not isinstance(self.enable_wind, bool):
-            raise ValueError(f"enable_wind must be true or false, got {self.enable_wind!r}")
-
+from ndclf.systems.lunar_lander import ENV_ID, LunarLanderEnvSettings, observation_to_state
 
 #: reward Gymnasium gives on the step where the lander comes to rest (it replaces the step's
 #: shaping reward, so it is exact); a crash or leaving the screen gives −LANDING_REWARD
@@ -117,7 +83,7 @@ class LunarLanderState(Transform):
     def __init__(self, settings: Optional[LunarLanderEnvSettings] = None):
         super().__init__(in_keys=["observation", "reward", "terminated"],
                          out_keys=["state", "success", "failure", "distance"])
-        self.settings = settings_from(LunarLanderEnvSettings, settings)
+        self.settings = settings if settings is not None else LunarLanderEnvSettings()
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs = next_tensordict.get("observation")
@@ -179,20 +145,25 @@ def _vector_env(num_envs: int, kwargs: dict):
                          autoreset_mode=AutoresetMode.SAME_STEP)
 
 
-def make_lunar_lander_env(num_envs: int = 1, settings=None, device="cpu",
-                          seed: Optional[int] = None) -> TransformedEnv:
-    """``LunarLanderContinuous-v3`` with the :class:`LunarLanderState` transform.
+def make_lunar_lander_env(num_envs: int = 1, settings: Optional[LunarLanderEnvSettings] = None,
+                          device="cpu", seed: Optional[int] = None,
+                          compile: bool = False) -> TransformedEnv:
+    """``LunarLanderContinuous-v3`` with the :class:`LunarLanderState` transform: the
+    ``env_factory`` of the Lunar Lander's system definition (``ndclf.rl.envs.make_env`` calls it
+    with keyword arguments and validated settings).
 
     Args:
         num_envs: 1 for one env (batch ``()``) or N > 1 for Gymnasium's ``SyncVectorEnv`` (batch
             ``(N,)``, stepped in the same process, SAME_STEP auto-reset: see :func:`_vector_env`).
-        settings: :class:`LunarLanderEnvSettings`, a mapping of its fields, or None.
+        settings: validated :class:`~ndclf.systems.lunar_lander.LunarLanderEnvSettings` (None:
+            the defaults).
         device: device of the returned tensors (the simulation runs in Box2D on the CPU).
         seed: passed to ``env.set_seed`` (None: Gymnasium's own seeding).
+        compile: ignored (the physics is Box2D's).
     """
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-    s = settings_from(LunarLanderEnvSettings, settings)
+    s = settings if settings is not None else LunarLanderEnvSettings()
     kwargs = dict(continuous=True, enable_wind=s.enable_wind, max_episode_steps=s.max_steps)
     if num_envs > 1:
         base = GymWrapper(_vector_env(num_envs, kwargs), device=device)

@@ -40,14 +40,18 @@ _INT_FIELDS = ("frames", "episodes")
 def step_seconds(system: str, env=None) -> float:
     """Seconds of simulated time per env step of ``system`` (NaN where unknown).
 
-    Lunar Lander: Gymnasium's 50 FPS, 0.02 s. Otherwise the env's ``settings.dt`` or ``dt``
-    (the wrapped base env of a ``TransformedEnv`` is looked at first), or, for a Gymnasium env
-    wrapped by TorchRL's ``GymEnv``, the Gymnasium env's own ``dt`` (``env.unwrapped.dt``,
-    e.g. Pendulum-v1 0.05 s).
+    The system definition's ``env_dt`` where it has one (Lunar Lander: Gymnasium's 50 FPS,
+    0.02 s). Otherwise the env's ``settings.dt`` or ``dt`` (the wrapped base env of a
+    ``TransformedEnv`` is looked at first), or, for a Gymnasium env wrapped by TorchRL's
+    ``GymEnv``, the Gymnasium env's own ``dt`` (``env.unwrapped.dt``, e.g. Pendulum-v1 0.05 s).
     """
-    if system == "lunar_lander":
-        from ndclf.systems.lunar_lander import DT
-        return float(DT)
+    from ndclf.systems.registry import get_definition
+    try:
+        env_dt = get_definition(system).env_dt
+    except KeyError:  # not a system spec (an env of a caller's own factory)
+        env_dt = None
+    if env_dt is not None:
+        return float(env_dt)
     for obj in (getattr(env, "base_env", None), env):
         if obj is None:
             continue

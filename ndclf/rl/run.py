@@ -43,10 +43,11 @@ def run_dir_for(cfg) -> Path:
 
 
 def default_env_factory(cfg) -> EnvFactory:
-    """``(num_envs, seed) -> make_env(cfg.system, num_envs, cfg.rl.env, device, seed)``."""
+    """``(num_envs, seed) -> make_env(cfg.system, num_envs, cfg.env_settings, device, seed)``
+    (the env settings the config parsed ``rl.env`` into at load)."""
     def factory(num_envs: int, seed: int):
         from ndclf.rl.envs import make_env
-        return make_env(cfg.system, num_envs, settings=dict(cfg.rl.env), device=cfg.rl.device,
+        return make_env(cfg.system, num_envs, settings=cfg.env_settings, device=cfg.rl.device,
                         seed=seed)
     return factory
 

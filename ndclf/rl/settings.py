@@ -13,13 +13,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Literal, Optional, Union
+from typing import Literal, Optional, Union, get_args
 
-from ndclf.validation import check_choice, check_flag, check_integer, check_number, check_widths
+from ndclf.validation import (check_choice, check_device, check_flag, check_integer, check_number,
+                              check_widths)
 
-ALGOS = ("sac", "ppo")
-SHAPINGS = ("none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full")
-COMBINES = ("sum", "max", "smoothmax")
+# The choices of each field, spelled once: the field is annotated with the Literal (the config
+# parser checks it) and the tuple is its arguments (for validate() and messages).
+Algo = Literal["sac", "ppo"]
+Shaping = Literal["none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full"]
+Combine = Literal["sum", "max", "smoothmax"]
+ShapingMode = Literal["difference", "potential"]
+TerminalSuccess = Literal["zero", "value"]
+Schedule = Literal["constant", "linear", "exponential"]
+Guide = Literal["none", "greedy", "qp"]
+ALGOS: tuple[str, ...] = get_args(Algo)
+SHAPINGS: tuple[str, ...] = get_args(Shaping)
+COMBINES: tuple[str, ...] = get_args(Combine)
+SHAPING_MODES: tuple[str, ...] = get_args(ShapingMode)
+SCHEDULES: tuple[str, ...] = get_args(Schedule)
+GUIDES: tuple[str, ...] = get_args(Guide)
 
 
 def default_combine(shaping: str) -> str:
@@ -27,7 +40,6 @@ def default_combine(shaping: str) -> str:
     ``"max"`` for ``"reach"`` (maxᵢTᵢ, the lower bound of the full time), else ``"sum"`` (the
     paper's W = ΣVᵢ; the DCLF kinds take the fit-time combination, ``"sum"`` unless refitted)."""
     return "max" if shaping == "reach" else "sum"
-SHAPING_MODES = ("difference", "potential")
 
 
 @dataclass
@@ -154,22 +166,18 @@ class TerminalWSettings:
             maximum over the state box).
     """
 
-    success: Literal["zero", "value"] = "zero"
+    success: TerminalSuccess = "zero"
     failure: Union[Literal["value"], float] = "value"
 
     def validate(self) -> "TerminalWSettings":
         """Check both fields; raise ValueError naming the field and the allowed values."""
-        check_choice(self, "success", ("zero", "value"))
+        check_choice(self, "success", get_args(TerminalSuccess))
         if self.failure != "value":
             if isinstance(self.failure, bool) or not isinstance(self.failure, (int, float)) \
                     or not math.isfinite(self.failure) or self.failure < 0:
                 raise ValueError(f"failure must be 'value' or a finite number >= 0 (a bound on "
                                  f"W), got {self.failure!r}")
         return self
-
-
-SCHEDULES = ("constant", "linear", "exponential")
-GUIDES = ("none", "greedy", "qp")
 
 
 @dataclass
@@ -192,7 +200,7 @@ class BetaScheduleSettings:
         until: frame at which the term reaches 0 (required > 0 unless constant).
     """
 
-    kind: Literal["constant", "linear", "exponential"] = "constant"
+    kind: Schedule = "constant"
     until: int = 0
 
     def validate(self) -> "BetaScheduleSettings":
@@ -239,7 +247,7 @@ class ExploreSettings:
         qp_gamma: decay rate the CLF-QP asks for, 1/s (None: the CLVFs' smallest γ).
     """
 
-    guide: Literal["none", "greedy", "qp"] = "none"
+    guide: Guide = "none"
     potential: Optional[str] = None
     noise: float = 0.3
     handover_steps: int = 0
@@ -313,18 +321,19 @@ class RLSettings:
         progress: show progress (a tqdm bar on a terminal, plain lines every 5% otherwise).
         tb_images: draw the evaluation trajectories over W in TensorBoard at every evaluation
             (``eval/trajectories``, :mod:`ndclf.rl.tensorboard`).
-        env: settings passed to ``ndclf.rl.envs.make_env`` (the env's own settings dataclass
-            fields, as a mapping).
+        env: the env's settings as typed, a mapping of the fields of the system's env settings
+            dataclass; the config loader parses it once into that dataclass
+            (``cfg.env_settings``, what the envs are built with) and keeps this mapping as the
+            record of what was typed.
         sac, ppo: algorithm settings.
     """
 
-    algo: Literal["sac", "ppo"] = "sac"
-    shaping: Literal["none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach",
-                     "reach_full"] = "none"
-    combine: Optional[Literal["sum", "max", "smoothmax"]] = None
+    algo: Algo = "sac"
+    shaping: Shaping = "none"
+    combine: Optional[Combine] = None
     combine_temperature: float = 0.1
     beta: float = 1.0
-    shaping_mode: Literal["difference", "potential"] = "difference"
+    shaping_mode: ShapingMode = "difference"
     clip: Optional[float] = None
     terminal_W: TerminalWSettings = field(default_factory=TerminalWSettings)
     beta_schedule: BetaScheduleSettings = field(default_factory=BetaScheduleSettings)
@@ -367,9 +376,7 @@ class RLSettings:
         check_integer(self, "log_every", 1)
         if not isinstance(self.log_dir, str) or not self.log_dir:
             raise ValueError(f"log_dir must be a non-empty path string, got {self.log_dir!r}")
-        if not isinstance(self.device, str) or not self.device:
-            raise ValueError(f"device must be a torch device string such as 'cpu' or 'cuda', "
-                             f"got {self.device!r}")
+        check_device(self, "device")
         check_flag(self, "progress")
         check_flag(self, "tb_images")
         if not isinstance(self.env, dict):

@@ -41,11 +41,11 @@ from tensordict.utils import NestedKey
 from torchrl.data import Unbounded
 from torchrl.envs.transforms import Transform
 
-from ndclf.rl.settings import BetaScheduleSettings, TerminalWSettings
+from ndclf.rl.settings import SHAPING_MODES, BetaScheduleSettings, TerminalWSettings
+from ndclf.validation import from_dict
 
 Tensor = torch.Tensor
 
-MODES = ("difference", "potential")
 #: keys written by :class:`DCLFShaping` in ``"next"`` (and ``"W"`` also at reset)
 ENV_REWARD_KEY = "env_reward"
 SHAPING_KEY = "shaping"
@@ -60,16 +60,15 @@ class ShapingError(ValueError):
 
 
 def _settings(cls, value, name: str, shape: str):
-    """A validated ``cls`` from an instance or a mapping of its fields (ValueError naming
-    ``name`` and the accepted ``shape`` otherwise; the field errors prefixed ``name.``)."""
+    """``cls`` from an instance (trusted: the settings were validated where they were made, the
+    config loader or the code that built them) or a mapping of its fields (the one parser,
+    :func:`ndclf.validation.from_dict`: a ConfigError, a ValueError, naming ``name.field``);
+    ValueError naming ``name`` and the accepted ``shape`` otherwise."""
+    if isinstance(value, cls):
+        return value
     if isinstance(value, dict):
-        value = cls(**value)
-    if not isinstance(value, cls):
-        raise ValueError(f"{name} must be a {cls.__name__} or a mapping {shape}, got {value!r}")
-    try:
-        return value.validate()
-    except ValueError as exc:
-        raise ValueError(f"{name}.{exc}") from None
+        return from_dict(cls, value, name)
+    raise ValueError(f"{name} must be a {cls.__name__} or a mapping {shape}, got {value!r}")
 
 
 def _terminal(terminal_W) -> TerminalWSettings:
@@ -150,8 +149,9 @@ def shaping_term(w: Tensor, w_next: Tensor, terminated: Tensor, *, beta: float =
         ``(F, ΔW)``: F = −β·(c·W̄(x') − W(x)) with c = 1 (difference) or γ (potential), clipped;
         ΔW = W̄(x') − W(x) (unclipped, undiscounted). The shaped reward is r + F.
     """
-    if mode not in MODES:
-        raise ValueError(f"shaping mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
+    if mode not in SHAPING_MODES:
+        raise ValueError(f"shaping mode must be one of {', '.join(map(repr, SHAPING_MODES))}; "
+                         f"got {mode!r}")
     w_bar = terminal_value(w_next, terminated, success, failure, terminal_W)
     delta = w_bar - w
     if mode == "difference":
@@ -198,8 +198,9 @@ def check_finite(value: Tensor, state: Tensor, where: str, steps: Optional[Tenso
 
 def check_shaping_args(mode: str, beta: float, clip: Optional[float]) -> None:
     """Raise ValueError unless mode is known, beta >= 0 and clip is None or > 0."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
+    if mode not in SHAPING_MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, SHAPING_MODES))}; got "
+                         f"{mode!r}")
     if beta < 0:
         raise ValueError(f"beta must be >= 0, got {beta!r}")
     if clip is not None and clip <= 0:

@@ -6,9 +6,9 @@ DCLF from the subsystem grids, a reach-time grid or the full-dimensional CLVF, p
 :mod:`ndclf.rl.potentials` — and the training env built once; a config is prepared first) and:
 
 1. takes the run folder's lock, seeds torch, numpy and Python;
-2. wraps the prepared env (``make_env(system, num_envs, rl.env, seed=rl.seed)``) with TorchRL's
-   ``RewardSum`` (episode returns of the env's reward) and :class:`~ndclf.rl.shaping.DCLFShaping`,
-   builds a separate unshaped eval env with ``eval_episodes`` copies reseeded identically at
+2. wraps the prepared env (``make_env(system, num_envs, cfg.env_settings, seed=rl.seed)``) with
+   TorchRL's ``RewardSum`` (episode returns of the env's reward) and
+   :class:`~ndclf.rl.shaping.DCLFShaping`, builds a separate unshaped eval env with ``eval_episodes`` copies reseeded identically at
    every evaluation, and the agent (:class:`~ndclf.rl.loop.Learner`);
 3. loops like a CleanRL script: collect a batch with TorchRL's ``Collector`` → update (SAC from a
    uniform replay ``LazyTensorStorage``, or PPO epochs) → log (TensorBoard scalars to
@@ -96,8 +96,8 @@ def build_guide(cfg, potential=None):
     shaping W, ``potential`` when already loaded) on ``cfg.system``'s model."""
     import dataclasses
 
-    from ndclf.rl.guide import action_of_control, make_guide
-    from ndclf.systems import get_system
+    from ndclf.rl.guide import make_guide
+    from ndclf.systems import get_definition
 
     explore = cfg.rl.explore
     if explore.guide == "none":
@@ -108,13 +108,14 @@ def build_guide(cfg, potential=None):
         sub = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, shaping=kind,
                                                                 combine=combine))
         potential = load_potential(sub)
-    system = get_system(cfg.system)
+    definition = get_definition(cfg.system)
+    system = definition.system
     gamma = explore.qp_gamma
     if gamma is None:
         meta = getattr(potential, "metadata", None) or {}
         gammas = [float(e["gamma"]) for e in meta.get("subsystems", []) if "gamma" in e]
         gamma = min(gammas) if gammas else float(getattr(cfg.solver, "gamma", 0.2))
-    return make_guide(potential, system, explore.guide, gamma), action_of_control(system)
+    return make_guide(potential, system, explore.guide, gamma), definition.action_of_control()
 
 
 def seed_everything(seed: int) -> None:

@@ -29,15 +29,17 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Literal, Optional
+from typing import Literal, Optional, get_args
 
 from ndclf.validation import check_choice, check_integer, check_number
 
-METRICS = ("success_rate", "mean_return")
+Metric = Literal["success_rate", "mean_return"]
+Backend = Literal["local", "ray"]
+METRICS: tuple[str, ...] = get_args(Metric)
 #: the values each criterion metric can take (a threshold outside can never be met, or always is)
 METRIC_RANGES = {"success_rate": (0.0, 1.0), "mean_return": (-math.inf, math.inf)}
 REPORTABLE = ("success_rate", "mean_return", "final_distance", "episode_length")
-BACKENDS = ("local", "ray")
+BACKENDS: tuple[str, ...] = get_args(Backend)
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
 RESERVED_KEYS = ("rl.seed", "rl.log_dir", "rl.progress")
 
@@ -55,7 +57,7 @@ class CriterionSettings:
             Lander: the landing rate, ``success_rate``).
     """
 
-    metric: Literal["success_rate", "mean_return"] = "success_rate"
+    metric: Metric = "success_rate"
     threshold: float = 0.9
     report: list[str] = field(default_factory=lambda: ["success_rate", "mean_return"])
 
@@ -164,7 +166,7 @@ class StudySettings:
     results_dir: Optional[str] = None
     log_dir: Optional[str] = None
     workers: Optional[int] = None
-    backend: Literal["local", "ray"] = "local"
+    backend: Backend = "local"
     cpus_per_run: float = 1.0
     bootstrap_reps: int = 2000
     comparisons: list[ComparisonSettings] = field(default_factory=list)

@@ -9,10 +9,10 @@ from ndclf.systems.dubins import dubins_car
 from ndclf.systems.lunar_lander import lunar_lander
 from ndclf.systems.registry import (SYSTEM_NAMES, SystemSpecError, get_definition, get_system,
                                     resolve_spec)
-from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings, settings_from
+from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings
 
 __all__ = ["ControlAffineSystem", "FiniteControlSystem", "SubsystemSpec", "project",
            "dubins_car", "drone", "lunar_lander", "get_system", "SYSTEM_NAMES",
            "find_decomposition", "check_decomposition", "DecompositionReport",
            "SystemDefinition", "StateSlice", "goal_definition", "get_definition", "SystemSpecError",
-           "resolve_spec", "ControlTask", "GoalTask", "GoalTaskSettings", "settings_from"]
+           "resolve_spec", "ControlTask", "GoalTask", "GoalTaskSettings"]

@@ -1,8 +1,8 @@
-"""What a system file provides: the model, and optionally its RL task and the task's settings.
+"""What a system file provides: the model, and optionally its RL env, settings and hooks.
 
 A system — built in or a user's own — is one Python file whose factory function (``make_system``
 by convention) returns either a :class:`~ndclf.systems.ControlAffineSystem` (enough for ``ndclf
-solve``, ``fit`` and ``check``) or a :class:`SystemDefinition` that adds the RL task (needed by
+solve``, ``fit`` and ``check``) or a :class:`SystemDefinition` that adds the RL env (needed by
 ``ndclf train`` and ``ndclf.rl.envs.make_env``)::
 
     def make_system() -> SystemDefinition:
@@ -11,8 +11,16 @@ solve``, ``fit`` and ``check``) or a :class:`SystemDefinition` that adds the RL 
         return SystemDefinition(model, task=lambda settings: MyTask(model, settings),
                                 env_settings=MyTaskSettings)
 
-``task`` maps a validated settings object (an instance of ``env_settings``) to a
-:class:`~ndclf.systems.task.ControlTask`. With ``task=None`` the system has no RL env.
+``env_settings`` is the dataclass of the config's ``rl.env`` section: the config loader parses
+the section into it once (:func:`ndclf.validation.from_dict`), and ``task`` maps that validated
+object to a :class:`~ndclf.systems.task.ControlTask`, run by the batched TorchRL env
+(:class:`ndclf.rl.envs.SystemEnv`). A system whose env is not a ``ControlTask`` (Lunar Lander:
+Gymnasium's Box2D env) names an ``env_factory`` instead. With neither the system has no RL env.
+
+The other fields are hooks the commands call instead of naming a system: ``control_to_action``
+(the env action of a control, for controllers and guided exploration), ``env_dt`` (seconds per
+env step where the env's settings have no ``dt``), ``reach_targets`` / ``full_reach_target``
+(the goal sets of the reach-time grids, ``ndclf solve``).
 
 ``state_slice`` names the system's natural 2D view (a :class:`StateSlice`: two state axes,
 e.g. the Dubins car's x–y plane or the drone's x–z plane), on which pictures such as the
@@ -23,10 +31,14 @@ state axes are used.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Union
+
+import torch
 
 from ndclf.systems.base import ControlAffineSystem, FiniteControlSystem
-from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings, settings_from
+from ndclf.systems.integration import control_to_action
+from ndclf.systems.task import ControlTask, GoalTask, GoalTaskSettings
+from ndclf.validation import parse_settings
 
 
 @dataclass(frozen=True)
@@ -74,31 +86,67 @@ def _is_index(i) -> bool:
 
 @dataclass(frozen=True)
 class SystemDefinition:
-    """A model with its RL task.
+    """A model with its RL env and the hooks the commands use (module docstring).
 
     Attributes:
         system: the model (a ControlAffineSystem; a FiniteControlSystem for solve/check only).
-        task: ``settings -> ControlTask`` (None: no RL env for this system).
-        env_settings: the settings dataclass ``task`` takes (the config's ``rl.env`` section is
-            validated against its fields); required when ``task`` is given.
+        task: ``settings -> ControlTask`` (None: no batched env of this system's own).
+        env_settings: the settings dataclass of the env (the config's ``rl.env`` section is
+            parsed into it); required with ``task`` or ``env_factory``.
         state_slice: the system's natural 2D view for pictures (None: the first two state
             axes, :attr:`plot_slice`).
+        env_factory: for a system whose env is not a ``ControlTask``: a function called with
+            the keyword arguments ``num_envs, settings, device, seed, compile`` (settings
+            validated) that returns a TorchRL ``EnvBase`` writing the keys of the env contract
+            (docs/architecture.md), or its ``"package.module:function"`` path (imported when
+            the env is built, so that a system file stays free of torchrl).
+        control_to_action: ``u (..., m) -> a (..., m)``, the env action that applies the
+            control u (None: the inverse of the affine map of ``[-1, 1]^m`` onto the control
+            box, what ``SystemEnv`` applies).
+        env_dt: seconds of simulated time per env step, for a system whose env settings have no
+            ``dt`` (None: the env's ``settings.dt``).
+        reach_targets: ``settings -> {subsystem: target}``, the built-in goal sets of the
+            reach-time grids (``ndclf solve``), in each subsystem's state order: a target is a
+            mapping ``{"half_widths", "centre", "control"}`` (a set the subsystem can hold,
+            built by ``ndclf.grid_solver.reach.holdable_ellipsoid``) or a function ``z (B, k) ->
+            (B,)``, ≤ 0 on a fixed set (a config's ``reach.targets`` cannot change that one).
+            None: the config gives ``reach.targets``.
+        full_reach_target: ``settings -> (x (B, n) -> (B,))``, the full system's reach target
+            (None: the product of the subsystems' targets).
     """
 
     system: Any
     task: Optional[Callable[[Any], ControlTask]] = None
     env_settings: Optional[type] = None
     state_slice: Optional[StateSlice] = None
+    env_factory: Optional[Union[str, Callable]] = None
+    control_to_action: Optional[Callable] = None
+    env_dt: Optional[float] = None
+    reach_targets: Optional[Callable[[Any], dict]] = None
+    full_reach_target: Optional[Callable[[Any], Callable]] = None
 
     def __post_init__(self):
         if not isinstance(self.system, (ControlAffineSystem, FiniteControlSystem)):
             raise TypeError(f"SystemDefinition.system must be a ControlAffineSystem, got "
                             f"{type(self.system).__name__}")
-        if self.task is not None and not callable(self.task):
-            raise TypeError("SystemDefinition.task must be a callable settings -> ControlTask")
-        if self.task is not None and self.env_settings is None:
-            raise TypeError("SystemDefinition.env_settings is required with a task (the settings "
-                            "dataclass the task takes)")
+        for name in ("task", "control_to_action", "reach_targets", "full_reach_target"):
+            if getattr(self, name) is not None and not callable(getattr(self, name)):
+                raise TypeError(f"SystemDefinition.{name} must be callable, got "
+                                f"{type(getattr(self, name)).__name__}")
+        if self.env_factory is not None and not (
+                callable(self.env_factory) or (isinstance(self.env_factory, str)
+                                               and ":" in self.env_factory)):
+            raise TypeError(f"SystemDefinition.env_factory must be callable or a "
+                            f"'package.module:function' path, got {self.env_factory!r}")
+        if self.task is not None and self.env_factory is not None:
+            raise TypeError("SystemDefinition: give task or env_factory, not both")
+        if self.has_env and self.env_settings is None:
+            raise TypeError("SystemDefinition.env_settings is required with a task or an "
+                            "env_factory (the settings dataclass of the config's rl.env)")
+        if self.env_dt is not None and not (isinstance(self.env_dt, (int, float))
+                                            and self.env_dt > 0):
+            raise TypeError(f"SystemDefinition.env_dt must be a number of seconds > 0, got "
+                            f"{self.env_dt!r}")
         if self.state_slice is not None:
             if not isinstance(self.state_slice, StateSlice):
                 raise TypeError(f"SystemDefinition.state_slice must be a StateSlice, got "
@@ -111,6 +159,11 @@ class SystemDefinition:
         return self.system.name
 
     @property
+    def has_env(self) -> bool:
+        """Whether the system has an RL env (a task or an env factory)."""
+        return self.task is not None or self.env_factory is not None
+
+    @property
     def plot_slice(self) -> StateSlice:
         """``state_slice``, or the first two state axes when it is None (a 1D system: ValueError)."""
         if self.state_slice is not None:
@@ -120,21 +173,35 @@ class SystemDefinition:
         return StateSlice((0, 1))
 
     def settings(self, settings=None, where: str = "rl.env"):
-        """Validated task settings from None, an instance or a mapping of fields (ValueError
-        naming ``where.field`` otherwise)."""
+        """Validated env settings from None (the defaults), an instance or a mapping of fields
+        (:func:`ndclf.validation.parse_settings`; a ConfigError, a ValueError, naming
+        ``where.field`` otherwise)."""
         if self.env_settings is None:
-            raise ValueError(f"system {self.name!r} defines no RL task (its make_system returns "
-                             f"no SystemDefinition with task=...)")
-        return settings_from(self.env_settings, settings, where)
+            raise ValueError(f"system {self.name!r} defines no RL env (its make_system returns "
+                             f"no SystemDefinition with task=... and env_settings=...)")
+        return parse_settings(self.env_settings, settings, where)
 
     def make_task(self, settings=None) -> ControlTask:
         """The task with validated settings."""
+        if self.task is None:
+            raise ValueError(f"system {self.name!r} has no ControlTask (its env comes from "
+                             f"env_factory)" if self.env_factory is not None else
+                             f"system {self.name!r} defines no RL task")
         s = self.settings(settings)
         task = self.task(s)
         if not isinstance(task, ControlTask):
             raise TypeError(f"system {self.name!r}: task(settings) must return a ControlTask, got "
                             f"{type(task).__name__}")
         return task
+
+    def action_of_control(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """``u (B, m) -> a (B, m)``: the env action that applies the control ``u`` (the
+        ``control_to_action`` hook, else ``a = (u − c)/h`` in float32 with c, h the centre and
+        half-width of the control box)."""
+        if self.control_to_action is not None:
+            return self.control_to_action
+        lo, hi = self.system.control_lo.float(), self.system.control_hi.float()
+        return lambda u: control_to_action(u.float(), lo, hi)
 
 
 def goal_definition(system: ControlAffineSystem) -> SystemDefinition:

@@ -41,8 +41,8 @@ import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import StateSlice, SystemDefinition
-from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
-                                settings_from)
+from ndclf.systems.task import ControlTask, check_reward_fields
+from ndclf.validation import check_integer, check_number, check_pair
 
 GRAVITY = 9.81
 K_T = 1.1
@@ -133,7 +133,7 @@ class DroneEnvSettings:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field and its allowed values."""
-        check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
+        check_number(self, "dt", 0.0, 1.0, lo_open=True)
         if self.cost_weights is not None:
             w = self.cost_weights
             if (isinstance(w, (str, bytes)) or not hasattr(w, "__len__") or len(w) != 10
@@ -142,11 +142,11 @@ class DroneEnvSettings:
                 raise ValueError(f"cost_weights must be None or 10 finite numbers >= 0 (not all "
                                  f"0), one per state {STATE_NAMES}, got {w!r}")
             self.cost_weights = tuple(float(v) for v in w)
-        check_value("max_steps", self.max_steps, low=1, integer=True)
-        check_range("start_height", self.start_height, low=-1.0, high=4.0)
-        check_value("start_xy", self.start_xy, low=0.0, high=3.0)
-        check_value("position_tolerance", self.position_tolerance, low=0.0, low_open=True)
-        check_value("velocity_tolerance", self.velocity_tolerance, low=0.0, low_open=True)
+        check_integer(self, "max_steps", 1)
+        check_pair(self, "start_height", -1.0, 4.0)
+        check_number(self, "start_xy", 0.0, 3.0)
+        check_number(self, "position_tolerance", 0.0, lo_open=True)
+        check_number(self, "velocity_tolerance", 0.0, lo_open=True)
         if self.start_height[0] <= self.position_tolerance:
             raise ValueError(f"start_height lo must be > position_tolerance = "
                              f"{self.position_tolerance} (starts must not be at the goal), "
@@ -155,14 +155,19 @@ class DroneEnvSettings:
 
 
 class DroneTask(ControlTask):
-    """10D drone landing task; observation = the state; cost ℓ = ‖diag(w) x‖ (w = 1 default)."""
+    """10D drone landing task; observation = the state; cost ℓ = ‖diag(w) x‖ (w = 1 default).
+
+    Args:
+        settings: validated :class:`DroneEnvSettings` (None: the defaults).
+        system: the model (None: :func:`drone` with its defaults).
+    """
 
     observation_dim = 10
 
     def __init__(self, settings: Optional[DroneEnvSettings] = None,
                  system: Optional[ControlAffineSystem] = None):
         super().__init__(system if system is not None else drone(),
-                         settings_from(DroneEnvSettings, settings))
+                         settings if settings is not None else DroneEnvSettings())
 
     def sample_initial_states(self, count, generator, device=None, dtype=torch.float32):
         s = self.settings
@@ -195,7 +200,7 @@ def make_system() -> SystemDefinition:
     """The drone model with its RL task (DroneTask, settings DroneEnvSettings); its pictures
     show the x–z plane (the other states at the goal: y, velocities, angles and rates 0)."""
     return SystemDefinition(drone(), task=DroneTask, env_settings=DroneEnvSettings,
-                            state_slice=StateSlice(axes=(0, 2)))
+                            state_slice=StateSlice(axes=(0, 2)), reach_targets=reach_targets)
 
 
 # ---------------------------------------------------------------------------- reach targets
@@ -219,10 +224,10 @@ def reach_targets(settings: Optional[DroneEnvSettings] = None) -> dict:
     the minimum time to the product is exactly the max of theirs.
 
     Args:
-        settings: the task settings (default :class:`DroneEnvSettings`); uses
+        settings: validated task settings (None: :class:`DroneEnvSettings` defaults); uses
             ``position_tolerance`` (m) and ``velocity_tolerance`` (m/s).
     """
-    s = settings_from(DroneEnvSettings, settings)
+    s = settings if settings is not None else DroneEnvSettings()
     p = REACH_TARGET_MARGIN * float(s.position_tolerance) / math.sqrt(3.0)
     v = REACH_TARGET_MARGIN * float(s.velocity_tolerance) / math.sqrt(3.0)
     tilt = {"half_widths": [p, v, None, None], "centre": [0.0] * 4, "control": [0.0]}

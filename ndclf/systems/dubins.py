@@ -20,8 +20,8 @@ import torch
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import StateSlice, SystemDefinition
 from ndclf.systems.integration import wrap_periodic
-from ndclf.systems.task import (ControlTask, check_range, check_reward_fields, check_value,
-                                settings_from)
+from ndclf.systems.task import ControlTask, check_reward_fields
+from ndclf.validation import check_integer, check_number, check_pair
 
 SPEED = 1.0
 MAX_TURN_RATE = math.pi / 4
@@ -97,26 +97,31 @@ class DubinsEnvSettings:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field and its allowed values."""
-        check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
-        check_value("max_steps", self.max_steps, low=1, integer=True)
-        check_value("goal_radius", self.goal_radius, low=0.0, low_open=True)
-        check_range("start_distance", self.start_distance, low=0.0, high=5.0)
+        check_number(self, "dt", 0.0, 1.0, lo_open=True)
+        check_integer(self, "max_steps", 1)
+        check_number(self, "goal_radius", 0.0, lo_open=True)
+        check_pair(self, "start_distance", 0.0, 5.0)
         if self.start_distance[0] <= self.goal_radius:
             raise ValueError(f"start_distance lo must be > goal_radius = {self.goal_radius} "
                              f"(starts must not be at the goal), got {self.start_distance!r}")
-        check_value("start_heading_offset", self.start_heading_offset, low=0.0, high=math.pi)
+        check_number(self, "start_heading_offset", 0.0, math.pi)
         check_reward_fields(self)
 
 
 class DubinsTask(ControlTask):
-    """Dubins car task; observation (x₁, x₂, sin θ, cos θ); cost ℓ = ‖(x₁, x₂)‖ (m)."""
+    """Dubins car task; observation (x₁, x₂, sin θ, cos θ); cost ℓ = ‖(x₁, x₂)‖ (m).
+
+    Args:
+        settings: validated :class:`DubinsEnvSettings` (None: the defaults).
+        system: the model (None: :func:`dubins_car` with its defaults).
+    """
 
     observation_dim = 4
 
     def __init__(self, settings: Optional[DubinsEnvSettings] = None,
                  system: Optional[ControlAffineSystem] = None):
         super().__init__(system if system is not None else dubins_car(),
-                         settings_from(DubinsEnvSettings, settings))
+                         settings if settings is not None else DubinsEnvSettings())
 
     def sample_initial_states(self, count, generator, device=None, dtype=torch.float32):
         s = self.settings
@@ -148,8 +153,27 @@ class DubinsTask(ControlTask):
         return torch.linalg.vector_norm(x[..., :2], dim=-1)
 
 
+# ---------------------------------------------------------------------------- reach targets
+def reach_targets(settings: DubinsEnvSettings) -> dict:
+    """The reach targets of the subsystems (x₁, θ) and (x₂, θ): the projection |xᵢ| −
+    goal_radius of the goal ball, states ``(B, 2)`` -> ``(B,)`` (≤ 0 on the target; a lower
+    bound of the time to the ball: the car cannot stop, so no set around the goal is holdable
+    and ``reach.targets`` cannot replace these)."""
+    r = float(settings.goal_radius)
+    return {"x1_theta": lambda z: z[:, [0]].abs().amax(-1) - r,
+            "x2_theta": lambda z: z[:, [0]].abs().amax(-1) - r}
+
+
+def full_reach_target(settings: DubinsEnvSettings):
+    """The full reach target ‖(x₁, x₂)‖ − goal_radius, states ``(B, 3)`` -> ``(B,)`` (≤ 0 on the
+    goal ball, the task's success set)."""
+    r = float(settings.goal_radius)
+    return lambda x: x[:, [0, 1]].norm(dim=-1) - r
+
+
 def make_system() -> SystemDefinition:
-    """The dubins car model with its RL task (DubinsTask, settings DubinsEnvSettings); its
-    pictures show the x₁–x₂ plane, W minimized over the heading θ."""
+    """The dubins car model with its RL task (DubinsTask, settings DubinsEnvSettings) and reach
+    targets; its pictures show the x₁–x₂ plane, W minimized over the heading θ."""
     return SystemDefinition(dubins_car(), task=DubinsTask, env_settings=DubinsEnvSettings,
-                            state_slice=StateSlice(axes=(0, 1), minimize=(2,)))
+                            state_slice=StateSlice(axes=(0, 1), minimize=(2,)),
+                            reach_targets=reach_targets, full_reach_target=full_reach_target)

@@ -56,6 +56,7 @@ import torch
 
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import StateSlice, SystemDefinition
+from ndclf.validation import check_flag, check_integer, check_number
 
 # --- Gymnasium LunarLander constants (gymnasium 1.4.0, envs/box2d/lunar_lander.py) -------------
 ENV_ID = "LunarLanderContinuous-v3"
@@ -202,11 +203,52 @@ def lunar_lander(params: LunarLanderParams = IDENTIFIED_PARAMS) -> ControlAffine
                        SubsystemSpec("y_vy_theta_omega", (1, 3, 4, 5), (0, 1))])
 
 
+# --------------------------------------------------------------------------- the RL env's settings
+PAD_HALF_WIDTH = 2.0  # m: Gymnasium's pad spans chunk_x[4] .. chunk_x[6] = 8 .. 12 m, centre 10 m
+
+
+@dataclass
+class LunarLanderEnvSettings:
+    """Settings of the Lunar Lander env (the config's ``rl.env``; the success criterion, the env's
+    own task otherwise; the env is :func:`ndclf.rl.lunar_lander_env.make_lunar_lander_env`).
+
+    Attributes:
+        max_steps: Gymnasium time limit in steps (its default is 1000; 50 steps = 1 s).
+        success_speed: largest speed ‖(vx, vy)‖ for ``landed``, m/s (a diagnostic: the
+            ``success`` flag is the env's own at-rest landing, see
+            :mod:`ndclf.rl.lunar_lander_env`).
+        success_angular_speed: largest |ω| for ``landed``, rad/s (diagnostic, as above).
+        pad_half_width: largest |x| of a successful landing, m (the pad is 2 m either side).
+        enable_wind: Gymnasium's wind and turbulence (off in the paper's setting).
+    """
+
+    max_steps: int = 1000
+    success_speed: float = 0.1
+    success_angular_speed: float = 0.1
+    pad_half_width: float = PAD_HALF_WIDTH
+    enable_wind: bool = False
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field and its allowed values."""
+        check_integer(self, "max_steps", 1)
+        check_number(self, "success_speed", 0.0, lo_open=True)
+        check_number(self, "success_angular_speed", 0.0, lo_open=True)
+        check_number(self, "pad_half_width", 0.0, lo_open=True)
+        check_flag(self, "enable_wind")
+
+
 def make_system() -> SystemDefinition:
-    """The Lunar Lander model with the identified coefficients, for the registry: no task of
-    its own (its RL env is Gymnasium's Box2D one, :mod:`ndclf.rl.lunar_lander_env`); pictures
-    show the x–y plane (the other states at the goal: at rest, level)."""
-    return SystemDefinition(lunar_lander(), state_slice=StateSlice(axes=(0, 1)))
+    """The Lunar Lander model with the identified coefficients, for the registry. Its RL env is
+    Gymnasium's Box2D one (``ndclf.rl.lunar_lander_env.make_lunar_lander_env``, named by its
+    import path so that this file stays free of torchrl), one step :data:`DT` s, actions mapped
+    by Gymnasium's rule (:func:`control_to_action` is its inverse); reach targets
+    :func:`reach_targets`; pictures show the x–y plane (the other states at the goal: at rest,
+    level)."""
+    return SystemDefinition(lunar_lander(), env_settings=LunarLanderEnvSettings,
+                            state_slice=StateSlice(axes=(0, 1)),
+                            env_factory="ndclf.rl.lunar_lander_env:make_lunar_lander_env",
+                            control_to_action=control_to_action, env_dt=DT,
+                            reach_targets=reach_targets)
 
 
 def paper_parameters(params: LunarLanderParams = IDENTIFIED_PARAMS, mass: float = BOX2D_MASS,
@@ -363,8 +405,7 @@ def reach_targets(settings, params: LunarLanderParams = IDENTIFIED_PARAMS) -> di
     reach is a lower bound of the time to the product.
 
     Args:
-        settings: the env settings (``ndclf.rl.lunar_lander_env.LunarLanderEnvSettings``: uses
-            ``pad_half_width``, m).
+        settings: validated :class:`LunarLanderEnvSettings` (uses ``pad_half_width``, m).
         params: the model coefficients (the equilibrium's).
     """
     theta, u1, u2 = hover_equilibrium(params)

@@ -28,86 +28,25 @@ raises ValueError naming the field. The base class supplies the rest of the MDP:
   ``γ <= 1 − 1/max_steps``.
 
 :class:`GoalTask` is a ready task for any system with a state box: starts uniform in a box, cost and
-success on the (periodic-aware) distance to the goal. :func:`settings_from` builds and validates a
-settings dataclass from None, an instance or a mapping (the config's ``rl.env`` section).
+success on the (periodic-aware) distance to the goal. A task takes its settings validated: the
+config loader parses ``rl.env`` into them (:func:`ndclf.validation.from_dict`), and
+:meth:`ndclf.systems.definition.SystemDefinition.settings` does for None, an instance or a mapping.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import types
-import typing
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Optional
 
 import torch
 
 from ndclf.systems.base import ControlAffineSystem
 from ndclf.systems.box import Box
 from ndclf.systems.integration import rk4_step, wrap_periodic
+from ndclf.validation import check_integer, check_number, check_vector
 
 Tensor = torch.Tensor
-
-
-def _tuple_field(tp) -> bool:
-    """Whether the annotation ``tp`` is a tuple, or an optional one (``Optional[tuple[...]]``)."""
-    if tp is tuple or typing.get_origin(tp) is tuple:
-        return True
-    if typing.get_origin(tp) in (Union, getattr(types, "UnionType", Union)):
-        return any(_tuple_field(a) for a in typing.get_args(tp) if a is not type(None))
-    return False
-
-
-def settings_from(cls, settings: Union[None, Mapping[str, Any], Any], where: str = "rl.env"):
-    """A settings dataclass ``cls`` from ``None`` (defaults), an instance, or a plain mapping.
-
-    Mapping keys must be fields of ``cls``: an unknown key raises ValueError naming it and the
-    allowed keys. Lists are accepted for tuple fields, optional ones included. ``validate()`` is
-    called on the result.
-    """
-    if settings is None:
-        obj = cls()
-    elif isinstance(settings, cls):
-        obj = settings
-    elif isinstance(settings, Mapping):
-        names = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(settings) - set(names))
-        if unknown:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} for "
-                             f"{cls.__name__}; allowed keys: {', '.join(names)}")
-        hints = typing.get_type_hints(cls)
-        kwargs = {}
-        for key, value in settings.items():
-            if _tuple_field(hints[key]) and isinstance(value, list):
-                value = tuple(value)  # YAML and JSON give lists
-            kwargs[key] = value
-        obj = cls(**kwargs)
-    else:
-        raise TypeError(f"{where}: expected a {cls.__name__}, a mapping of its fields or None, "
-                        f"got {type(settings).__name__}")
-    obj.validate()
-    return obj
-
-
-def check_value(name: str, value, *, low: float = -math.inf, high: float = math.inf,
-                  low_open: bool = False, integer: bool = False) -> None:
-    kind = "an integer" if integer else "a number"
-    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok_type or (not integer and math.isnan(value)):
-        raise ValueError(f"{name} must be {kind}, got {value!r}")
-    if value < low or (low_open and value == low) or value > high:
-        left = "(" if low_open else "["
-        raise ValueError(f"{name} must be in {left}{low}, {high}], got {value!r}")
-
-
-def check_range(name: str, value, *, low: float, high: float = math.inf) -> None:
-    if (not isinstance(value, tuple) or len(value) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise ValueError(f"{name} must be a pair (lo, hi) of numbers, got {value!r}")
-    if not low <= value[0] <= value[1] <= high:
-        raise ValueError(f"{name} must satisfy {low} <= lo <= hi <= {high}, got {value!r}")
-
 
 
 class ControlTask:
@@ -264,10 +203,9 @@ class ControlTask:
 def check_reward_fields(settings) -> None:
     """Check the reward fields every task's settings share: ``cost_scale`` > 0,
     ``success_bonus`` >= 0 and ``exit_penalty`` None or >= 0 (ValueError naming the field)."""
-    check_value("cost_scale", settings.cost_scale, low=0.0, low_open=True)
-    check_value("success_bonus", settings.success_bonus, low=0.0)
-    if settings.exit_penalty is not None:
-        check_value("exit_penalty", settings.exit_penalty, low=0.0)
+    check_number(settings, "cost_scale", 0.0, lo_open=True)
+    check_number(settings, "success_bonus", 0.0)
+    check_number(settings, "exit_penalty", 0.0, allow_none=True)
 
 
 @dataclass
@@ -299,17 +237,12 @@ class GoalTaskSettings:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field (lengths are checked by the task)."""
-        check_value("dt", self.dt, low=0.0, high=1.0, low_open=True)
-        check_value("max_steps", self.max_steps, low=1, integer=True)
-        check_value("goal_radius", self.goal_radius, low=0.0, low_open=True)
+        check_number(self, "dt", 0.0, 1.0, lo_open=True)
+        check_integer(self, "max_steps", 1)
+        check_number(self, "goal_radius", 0.0, lo_open=True)
         check_reward_fields(self)
         for name in ("start_lo", "start_hi", "cost_weights"):
-            v = getattr(self, name)
-            if v is not None and (not isinstance(v, tuple) or not v or not all(
-                    isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e)
-                    for e in v)):
-                raise ValueError(f"{name} must be a list of finite numbers (one per state) or "
-                                 f"null, got {v!r}")
+            check_vector(self, name, allow_none=True)
         if self.cost_weights is not None and (any(w < 0 for w in self.cost_weights)
                                               or not any(w > 0 for w in self.cost_weights)):
             raise ValueError(f"cost_weights must be >= 0 and not all 0, got {self.cost_weights!r}")
@@ -325,14 +258,14 @@ class GoalTask(ControlTask):
 
     Args:
         system: the model (with ``state_lo``/``state_hi``).
-        settings: :class:`GoalTaskSettings`, a mapping of its fields, or None.
+        settings: validated :class:`GoalTaskSettings` (None: the defaults).
     """
 
     def __init__(self, system: ControlAffineSystem, settings=None):
         if system.state_lo is None or system.state_hi is None:
             raise ValueError(f"GoalTask needs a state box: system {system.name!r} has no "
                              f"state_lo/state_hi")
-        s = settings_from(GoalTaskSettings, settings)
+        s = settings if settings is not None else GoalTaskSettings()
         n = system.state_dim
         for name in ("start_lo", "start_hi", "cost_weights"):
             v = getattr(s, name)
