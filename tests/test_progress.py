@@ -67,6 +67,7 @@ def test_progress_bar_picks_tqdm_on_a_terminal_only():
 
 def test_a_training_run_off_a_terminal_prints_plain_lines(tmp_path, capsys):
     from ndclf.rl.settings import RLSettings, SACSettings
+    from ndclf.rl.envs import make_env_settings
     from ndclf.rl.train import train
 
     rl = RLSettings(algo="sac", shaping="none", frames=240, num_envs=4, eval_every=0,
@@ -76,7 +77,8 @@ def test_a_training_run_off_a_terminal_prints_plain_lines(tmp_path, capsys):
                     sac=SACSettings(hidden=[16], batch_size=16, buffer_size=500,
                                     frames_per_batch=40, init_random_frames=80))
     cfg = SimpleNamespace(experiment="test", system="dubins", checkpoint_path=tmp_path / "ck",
-                          grid_dir=tmp_path / "grids", rl=rl)
+                          grid_dir=tmp_path / "grids", rl=rl,
+                          env_settings=make_env_settings("dubins", rl.env))
     train(cfg)
     err = capsys.readouterr().err
     assert "\r" not in err

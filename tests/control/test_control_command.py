@@ -108,17 +108,18 @@ def test_control_command_on_a_system_defined_in_a_file(tmp_path):
 
     from ndclf.control import greedy_control
     from ndclf.neural import load_dclf
-    from ndclf.rl.envs import control_to_action, make_env
+    from ndclf.rl.envs import make_env
     from ndclf.rl.train import EVAL_SEED_OFFSET
     from ndclf.systems import get_system
+    from ndclf.systems.integration import control_to_action
     cfg = load_config(config)
     system, W = get_system(cfg.system), load_dclf(cfg.checkpoint_path)
     seed = cfg.rl.seed + EVAL_SEED_OFFSET
-    env = make_env(cfg.system, 4, cfg.rl.env, seed=seed)
+    env = make_env(cfg.system, 4, cfg.env_settings, seed=seed)
     env.set_seed(seed)
     td = env.reset()
     running, success = torch.ones(4, dtype=torch.bool), torch.zeros(4, dtype=torch.bool)
-    for _ in range(cfg.rl.env["max_steps"]):
+    for _ in range(cfg.env_settings.max_steps):
         u = greedy_control(W, system, td.get("state").double())
         td.set("action", control_to_action(u.float(), system.control_lo.float(),
                                            system.control_hi.float()).clamp(-1, 1))

@@ -86,7 +86,7 @@ def test_reach_full_flag_and_default_off(tmp_path):
     ({"subsystems": "yes"}, r"tiny\.reach\.subsystems: expected true or false"),
     ({"full": 1}, r"tiny\.reach\.full: expected true or false"),
     ({"sub": True}, r"tiny\.reach: unknown key\(s\) 'sub'; allowed keys: subsystems, full, horizon"),
-    ({"horizon": -1.0}, r"tiny\.reach\.horizon: horizon must be a finite number of seconds > 0"),
+    ({"horizon": -1.0}, r"tiny\.reach\.horizon: horizon must be in \(0\.0, inf\), got -1\.0"),
     ({"horizon": float("inf")}, r"tiny\.reach\.horizon"),
 ])
 def test_reach_section_is_validated(reach, match):
@@ -129,7 +129,7 @@ PENDULUM = str(__import__("pathlib").Path(__file__).resolve().parents[2] / "exam
      r"tiny\.reach\.targets\[0\]: unknown key\(s\) 'colour'; allowed keys: name, half_widths, "
      r"centre, control"),
     ({"targets": [{"name": "x_vx_thx_wx"}, {"name": "x_vx_thx_wx"}]},
-     r"tiny\.reach\.targets: targets: subsystem\(s\) x_vx_thx_wx listed more than once"),
+     r"tiny\.reach\.targets: subsystem\(s\) x_vx_thx_wx listed more than once"),
     ({"grids": [{"name": "x_vx_thx_wx", "shape": [11, 11]}]},
      r"tiny\.reach\.grids\[0\]\.shape: needs 4 entries"),
     ({"grids": [{"name": "x_vx_thx_wx", "shape": [11, 11, 11, 2]}]},
@@ -147,7 +147,8 @@ def test_reach_targets_and_grids_are_validated(reach, match):
 def test_reach_targets_scope():
     # Dubins: no targets (its set is the goal ball); a system without built-in targets needs
     # half_widths and control for every subsystem; the built-in ones need nothing
-    with pytest.raises(ConfigError, match=r"tiny\.reach\.targets: the Dubins car's reach targets"):
+    with pytest.raises(ConfigError, match=r"tiny\.reach\.targets\[0\]: the 'dubins' task's reach "
+                                           r"target of 'x1_theta' is a fixed set"):
         config_from_dict({"experiment": "tiny", "system": "dubins", "solver": SOLVER,
                           "subsystems": [{"name": "x1_theta", "shape": [11, 12]}],
                           "reach": {"subsystems": True,

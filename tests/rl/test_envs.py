@@ -9,8 +9,15 @@ import scipy.linalg
 import torch
 from torchrl.envs import check_env_specs
 
-from ndclf.rl.envs import (DroneEnv, DroneEnvSettings, DubinsEnv, DubinsEnvSettings,
-                           action_to_control, control_to_action, make_env)
+from functools import partial
+
+from ndclf.rl.envs import make_env
+from ndclf.systems.drone import DroneEnvSettings
+from ndclf.systems.dubins import DubinsEnvSettings
+from ndclf.systems.integration import action_to_control, control_to_action
+
+dubins_env = partial(make_env, "dubins")  # the batched envs of the two built-in tasks
+drone_env = partial(make_env, "drone")
 
 torch.set_num_threads(1)
 
@@ -76,7 +83,7 @@ def test_step_equals_independent_rk4_of_the_model(name):
 
 def test_dubins_matches_closed_form_arc():
     """Constant turn rate u: θ = θ₀ + ut, p = p₀ + (v/u)(sin θ − sin θ₀, cos θ₀ − cos θ)."""
-    env = DubinsEnv(3, seed=0)
+    env = dubins_env(3, seed=0)
     x0 = torch.tensor([[0.5, -1.0, 0.3], [1.0, 1.0, -2.0], [-1.5, 0.2, 3.0]])
     a = torch.tensor([[1.0], [-0.5], [0.25]])
     u = a[:, 0].double() * math.pi / 4
@@ -98,13 +105,13 @@ def test_dubins_matches_closed_form_arc():
 
 
 def test_batch_copies_are_independent():
-    big = DroneEnv(16, seed=0)
+    big = drone_env(16, seed=0)
     g = torch.Generator().manual_seed(5)
     x = big.system.sample_states(16, generator=g) * 0.3
     a = 2 * torch.rand(16, 3, generator=g) - 1
     out = _step_from(big, x, a)["state"]
     for i in (0, 7, 15):
-        one = _step_from(DroneEnv(1, seed=0), x[i:i + 1], a[i:i + 1])["state"]
+        one = _step_from(drone_env(1, seed=0), x[i:i + 1], a[i:i + 1])["state"]
         assert torch.allclose(one[0], out[i], atol=1e-6)
 
 
@@ -117,24 +124,24 @@ def test_action_map_is_affine_onto_the_control_box():
 
 
 def test_reward_is_minus_scaled_cost_at_the_pre_step_state():
-    env = DubinsEnv(2, DubinsEnvSettings(cost_scale=0.7), seed=0)
+    env = dubins_env(2, DubinsEnvSettings(cost_scale=0.7), seed=0)
     x = torch.tensor([[1.0, 2.0, 0.1], [-3.0, 0.5, 2.0]])
     nxt = _step_from(env, x, torch.zeros(2, 1))
     expect = -0.7 * torch.linalg.vector_norm(x[:, :2], dim=-1)
     assert torch.allclose(nxt["reward"][:, 0], expect)
     assert not nxt["done"].any()
-    drone_env = DroneEnv(1, DroneEnvSettings(cost_scale=0.3), seed=0)
+    denv = drone_env(1, DroneEnvSettings(cost_scale=0.3), seed=0)
     xd = torch.tensor([[0.5, -0.5, 2.0, 0.1, 0.0, -0.2, 0.05, 0.0, 0.3, 0.0]])
-    nd = _step_from(drone_env, xd, torch.zeros(1, 3))
+    nd = _step_from(denv, xd, torch.zeros(1, 3))
     assert torch.allclose(nd["reward"][0, 0], -0.3 * torch.linalg.vector_norm(xd))
     w = (1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
-    weighted = DroneEnv(1, DroneEnvSettings(cost_scale=0.3, cost_weights=w), seed=0)
+    weighted = drone_env(1, DroneEnvSettings(cost_scale=0.3, cost_weights=w), seed=0)
     nw = _step_from(weighted, xd, torch.zeros(1, 3))
     assert torch.allclose(nw["reward"][0, 0], torch.tensor(-0.3 * math.sqrt(0.25 + 0.25 + 4.0)))
 
 
 def test_success_terminates_with_bonus():
-    env = DubinsEnv(2, DubinsEnvSettings(success_bonus=5.0), seed=0)
+    env = dubins_env(2, DubinsEnvSettings(success_bonus=5.0), seed=0)
     # 0.205 m from the goal, heading straight at it: inside the 0.2 m ball after one step.
     x = torch.tensor([[0.205, 0.0, -math.pi], [1.5, 0.0, 0.0]])
     nxt = _step_from(env, x, torch.zeros(2, 1))
@@ -147,7 +154,7 @@ def test_success_terminates_with_bonus():
 
 
 def test_leaving_the_box_terminates_with_a_penalty_above_the_avoided_cost():
-    env = DubinsEnv(1, seed=0)
+    env = dubins_env(1, seed=0)
     x = torch.tensor([[4.999, 0.0, 0.0]])
     nxt = _step_from(env, x, torch.zeros(1, 1))
     assert nxt["terminated"].item() and not nxt["truncated"].item() and not nxt["success"].item()
@@ -159,7 +166,7 @@ def test_leaving_the_box_terminates_with_a_penalty_above_the_avoided_cost():
     assert penalty >= worst * env.settings.max_steps
     assert penalty == pytest.approx(0.5 * math.hypot(5, 5) * 300, rel=1e-5)
 
-    denv = DroneEnv(1, seed=0)
+    denv = drone_env(1, seed=0)
     xd = torch.zeros(1, 10)
     xd[0, 2], xd[0, 5] = 3.99, 2.9  # climbing out of z <= 4
     nd = _step_from(denv, xd, torch.zeros(1, 3))
@@ -170,7 +177,7 @@ def test_leaving_the_box_terminates_with_a_penalty_above_the_avoided_cost():
 
 
 def test_horizon_truncates_without_terminating():
-    env = DubinsEnv(2, DubinsEnvSettings(max_steps=50), seed=0)
+    env = dubins_env(2, DubinsEnvSettings(max_steps=50), seed=0)
     td = env.reset()
     td["state"] = torch.tensor([[3.0, 0.0, math.pi / 2], [2.0, 2.0, 0.0]])  # circles, far away
     for k in range(50):
@@ -183,7 +190,7 @@ def test_horizon_truncates_without_terminating():
 
 
 def test_partial_reset_only_restarts_flagged_copies():
-    env = DroneEnv(4, seed=0)
+    env = drone_env(4, seed=0)
     td = env.rollout(3, auto_reset=True)[:, -1]["next"].clone()
     before = td["state"].clone()
     td["_reset"] = torch.tensor([[True], [False], [True], [False]])
@@ -197,7 +204,7 @@ def test_partial_reset_only_restarts_flagged_copies():
 def test_rollout_and_collector_auto_reset_done_copies():
     from torchrl.collectors import Collector
 
-    env = DubinsEnv(4, DubinsEnvSettings(max_steps=20), seed=0)
+    env = dubins_env(4, DubinsEnvSettings(max_steps=20), seed=0)
     td = env.rollout(65, break_when_any_done=False)
     steps = td["next", "episode_step"][..., 0]
     assert steps.max() == 20 and steps.min() >= 1
@@ -206,7 +213,7 @@ def test_rollout_and_collector_auto_reset_done_copies():
     after = steps[:, 1:][done[:, :-1]]
     assert after.numel() > 0 and (after == 1).all()
 
-    env = DubinsEnv(4, DubinsEnvSettings(max_steps=20), seed=0)
+    env = dubins_env(4, DubinsEnvSettings(max_steps=20), seed=0)
     collector = Collector(env, policy=None, frames_per_batch=4 * 30, total_frames=4 * 60)
     seen = 0
     for batch in collector:
@@ -219,11 +226,11 @@ def test_rollout_and_collector_auto_reset_done_copies():
 
 def test_same_seed_same_rollout():
     torch.manual_seed(0)
-    r1 = DroneEnv(8, seed=42).rollout(30, break_when_any_done=False)
+    r1 = drone_env(8, seed=42).rollout(30, break_when_any_done=False)
     torch.manual_seed(0)
-    r2 = DroneEnv(8, seed=42).rollout(30, break_when_any_done=False)
+    r2 = drone_env(8, seed=42).rollout(30, break_when_any_done=False)
     torch.manual_seed(0)
-    r3 = DroneEnv(8, seed=43).rollout(30, break_when_any_done=False)
+    r3 = drone_env(8, seed=43).rollout(30, break_when_any_done=False)
     assert torch.equal(r1["next", "state"], r2["next", "state"])
     assert torch.equal(r1["action"], r2["action"])
     assert not torch.equal(r1["state"][:, 0], r3["state"][:, 0])
@@ -231,21 +238,21 @@ def test_same_seed_same_rollout():
 
 def test_start_distributions_are_as_documented():
     s = DubinsEnvSettings()
-    x = DubinsEnv(5000, s, seed=0).reset()["state"].double()
+    x = dubins_env(5000, s, seed=0).reset()["state"].double()
     d = torch.linalg.vector_norm(x[:, :2], dim=-1)
     assert d.min() >= 1.0 - 1e-6 and d.max() <= 2.0 + 1e-6
     bearing = torch.atan2(-x[:, 1], -x[:, 0])
     off = torch.remainder(x[:, 2] - bearing + math.pi, 2 * math.pi) - math.pi
     assert off.abs().max() <= math.pi / 8 + 1e-5 and off.abs().max() > math.pi / 8 * 0.95
     assert ((x[:, 2] >= -math.pi) & (x[:, 2] < math.pi)).all()
-    xd = DroneEnv(5000, seed=0).reset()["state"]
+    xd = drone_env(5000, seed=0).reset()["state"]
     assert (xd[:, 3:] == 0).all() and xd[:, :2].abs().max() <= 1.0
     assert xd[:, 2].min() >= 1.5 and xd[:, 2].max() <= 3.0
 
 
 def test_dubins_goal_reachable_within_horizon_from_every_start():
     """Turn toward the goal at the full rate, then straight: an upper bound on the minimum time."""
-    env = DubinsEnv(3000, seed=7)
+    env = dubins_env(3000, seed=7)
     td = env.reset()
     # add the hardest corners of the start set: nearest start, largest heading offset
     for i, sign in enumerate((1.0, -1.0)):
@@ -274,7 +281,7 @@ def test_drone_landing_reachable_within_horizon_from_every_start():
              np.array([[0], [0], [0], [q0]]), np.diag([10.0, 4, 1, 0.1]), np.array([[50.0]]))
     Kz = _lqr(np.array([[0, 1], [0, 0.0]]), np.array([[0], [kt]]), np.diag([10.0, 8]),
               np.array([[1.0]]))
-    env = DroneEnv(500, seed=3)
+    env = drone_env(500, seed=3)
     td = env.reset()
     corners = torch.tensor([[sx, sy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (1.5, 3.0)])
     td["state"][:8, :3] = corners
@@ -308,7 +315,7 @@ def test_settings_validation_names_the_field():
             DroneEnvSettings(cost_weights=bad).validate()
     with pytest.raises(ValueError, match=r"'goal_radiuss'.*allowed keys: dt, max_steps"):
         make_env("dubins", 2, {"goal_radiuss": 0.3})
-    with pytest.raises(ValueError, match="allowed: 'dubins', 'drone', 'lunar_lander'"):
+    with pytest.raises(ValueError, match="allowed: 'dubins', 'lunar_lander', 'drone'"):
         make_env("cartpole", 2)
     with pytest.raises(ValueError, match="num_envs"):
         make_env("dubins", 0)
@@ -321,7 +328,8 @@ def test_lunar_lander_state_and_success_follow_the_env():
     pad), engines off crashes (-100). success/failure are true only on the terminating step."""
     from gymnasium.envs.box2d.lunar_lander import heuristic
 
-    from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings, landed
+    from ndclf.rl.lunar_lander_env import landed
+    from ndclf.systems.lunar_lander import LunarLanderEnvSettings
     from ndclf.systems.lunar_lander import observation_to_state
 
     env = make_env("lunar_lander", 1, seed=0)
@@ -360,7 +368,8 @@ def test_lunar_lander_state_and_success_follow_the_env():
 def test_lunar_lander_touch_down_then_crash_is_a_failure():
     """Hand-made steps: a lander on the pad, legs down, slow (the old success criterion) is a
     success only on the env's +100 at-rest termination."""
-    from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings, landed, termination_kind
+    from ndclf.rl.lunar_lander_env import landed, termination_kind
+    from ndclf.systems.lunar_lander import LunarLanderEnvSettings
 
     s = LunarLanderEnvSettings()
     # observations: (x, y, vx, vy, θ, ω, leg1, leg2) in Gymnasium's scaled units
@@ -422,7 +431,7 @@ def test_bench_env_writes_consistent_figures(tmp_path, capsys):
 
 
 def test_wrap_periodic_stays_in_the_half_open_interval():
-    from ndclf.rl.envs import wrap_periodic
+    from ndclf.systems.integration import wrap_periodic
 
     lo = torch.tensor([0.0, -math.pi, 0.0])
     hi = torch.tensor([1.0, math.pi, 2 * math.pi])
@@ -437,7 +446,7 @@ def test_wrap_periodic_stays_in_the_half_open_interval():
     assert torch.allclose(torch.cos(w[:, 1:]), torch.cos(x[:, 1:]), atol=1e-5)
 
 
-@pytest.mark.parametrize("env_cls", [DubinsEnv, DroneEnv])
+@pytest.mark.parametrize("env_cls", [dubins_env, drone_env])
 def test_out_of_bounds_is_the_state_box_on_non_periodic_axes(env_cls):
     task = env_cls(1, seed=0).task
     system = task.system
@@ -454,14 +463,15 @@ def test_out_of_bounds_is_the_state_box_on_non_periodic_axes(env_cls):
 
 
 def test_env_settings_lookup_for_config_validation():
-    from ndclf.rl.envs import env_settings_class, make_env_settings
-    from ndclf.rl.lunar_lander_env import LunarLanderEnvSettings
+    from ndclf.rl.envs import env_definition, make_env_settings
+    from ndclf.systems.lunar_lander import LunarLanderEnvSettings
 
-    assert env_settings_class("drone") is DroneEnvSettings
-    assert env_settings_class("lunar_lander") is LunarLanderEnvSettings
+    assert env_definition("drone").env_settings is DroneEnvSettings
+    assert env_definition("lunar_lander").env_settings is LunarLanderEnvSettings
     s = make_env_settings("dubins", {"max_steps": 100})
     assert isinstance(s, DubinsEnvSettings) and s.max_steps == 100
+    assert make_env_settings("lunar_lander", {"max_steps": 50}).max_steps == 50
     with pytest.raises(ValueError, match=r"rl\.env: unknown key\(s\) 'speed'"):
         make_env_settings("dubins", {"speed": 2.0})
     with pytest.raises(ValueError, match="allowed: 'dubins'"):
-        env_settings_class("pendulum")
+        env_definition("pendulum")

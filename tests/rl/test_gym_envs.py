@@ -9,7 +9,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import ndclf.rl.gym_envs  # noqa: F401  (registers the ids)
-from ndclf.rl.envs import DroneEnv, DubinsEnv
+from ndclf.rl.envs import make_env
 
 torch.set_num_threads(1)
 
@@ -27,10 +27,10 @@ def test_gymnasium_env_checker_passes_without_warnings(env_id):
     assert env.spec.max_episode_steps is None  # the env truncates itself
 
 
-@pytest.mark.parametrize("env_id,batched", [(IDS[0], DubinsEnv), (IDS[1], DroneEnv)])
-def test_gym_env_follows_the_batched_env_step_for_step(env_id, batched):
+@pytest.mark.parametrize("env_id,name", [(IDS[0], "dubins"), (IDS[1], "drone")])
+def test_gym_env_follows_the_batched_env_step_for_step(env_id, name):
     genv = gym.make(env_id, settings={"max_steps": 120}).unwrapped
-    tenv = batched(1, {"max_steps": 120}, seed=0)
+    tenv = make_env(name, 1, {"max_steps": 120}, seed=0)
     obs, info = genv.reset(seed=11)
     td = tenv.reset()
     td["state"] = torch.as_tensor(info["state"]).unsqueeze(0)

@@ -15,7 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from ndclf.config import ConfigError, load_config
-from ndclf.rl.guide import GuidedPolicy, action_of_control
+from ndclf.rl.guide import GuidedPolicy
 from ndclf.rl.loop import SCHEDULE_KEYS, Learner
 from ndclf.rl.settings import (BetaScheduleSettings, ExploreSettings, RLSettings, SACSettings)
 from toy_env import ToyEnv
@@ -161,15 +161,20 @@ def test_guide_noise_is_seeded_and_leaves_the_global_stream_alone():
     assert a1.std().item() == pytest.approx(0.5, rel=0.15) and a1.abs().max() <= 1.0
 
 
-def test_action_of_control_inverts_the_affine_control_map():
-    from ndclf.systems import get_system
+def test_action_of_control_inverts_the_env_action_map():
+    from ndclf.systems import get_definition
+    from ndclf.systems.lunar_lander import action_to_control
     from ndclf.systems.task import GoalTask
 
-    system = get_system("dubins")
-    task = GoalTask(system)
+    definition = get_definition("dubins")
+    task = GoalTask(definition.system)
     a = torch.tensor([[-1.0], [-0.3], [0.0], [0.8]])
     u = task.control(a)
-    assert torch.allclose(action_of_control(system)(u), a, atol=1e-6)
+    assert torch.allclose(definition.action_of_control()(u), a, atol=1e-6)
+    # Lunar Lander: its definition's hook inverts Gymnasium's action map (dead zones)
+    u = torch.tensor([[0.0, 0.0], [0.75, -0.6], [1.0, 1.0]], dtype=torch.float64)
+    a = get_definition("lunar_lander").action_of_control()(u)
+    assert torch.allclose(action_to_control(a), u)
 
 
 # ---------------------------------------------------------------------------- settings

@@ -128,8 +128,12 @@ def test_termination_kinds_are_required_and_exclusive():
 
 
 def test_terminal_settings_are_validated():
-    with pytest.raises(ValueError, match="terminal_W.failure must be 'value' or a finite number"):
+    with pytest.raises(ValueError, match="terminal_W.failure: failure must be 'value' or a finite "
+                                         "number"):
         DCLFShaping(CountingW(), terminal_W={"failure": -1.0})
+    with pytest.raises(ValueError, match=r"terminal_W: unknown key\(s\) 'sucess'; allowed keys: "
+                                         r"success, failure"):
+        DCLFShaping(CountingW(), terminal_W={"sucess": "zero"})
     with pytest.raises(ValueError, match="terminal_W.success must be one of 'zero', 'value'"):
         RLSettings(terminal_W=TerminalWSettings(success="one")).validate()
     with pytest.raises(ValueError, match="terminal_W must be a mapping"):

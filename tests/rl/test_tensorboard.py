@@ -13,7 +13,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from ndclf.figures import IMAGE_SIZE
-from ndclf.rl.envs import DubinsEnv
+from ndclf.rl.envs import make_env, make_env_settings
 from ndclf.rl.evaluation import evaluate, record_episodes
 from ndclf.rl.settings import RLSettings, SACSettings
 from ndclf.rl.tensorboard import (CONFIG_TAG, HISTOGRAM_TAGS, TRAJECTORY_TAG, slice_values,
@@ -34,7 +34,8 @@ def _cfg(tmp_path, frames=240, **rl_kw):
                     sac=SACSettings(hidden=[16], batch_size=16, buffer_size=500,
                                     frames_per_batch=40, init_random_frames=80), **rl_kw)
     return SimpleNamespace(experiment="test", system="dubins", checkpoint_path=tmp_path / "ck",
-                           grid_dir=tmp_path / "grids", rl=rl)
+                           grid_dir=tmp_path / "grids", rl=rl,
+                           env_settings=make_env_settings("dubins", rl.env))
 
 
 def _events(run_dir: Path) -> EventAccumulator:
@@ -94,7 +95,7 @@ def test_tb_images_false_draws_no_image(tmp_path):
 
 def test_recording_leaves_the_metrics_bit_identical():
     policy = lambda obs: torch.tanh(obs[:, :1] - obs[:, 1:2])  # noqa: E731 - any fixed policy
-    env = DubinsEnv(num_envs=6, settings={"max_steps": 50})
+    env = make_env("dubins", num_envs=6, settings={"max_steps": 50})
     plain = evaluate(env, policy, seed=3)
     with record_episodes() as batches:
         recorded = evaluate(env, policy, seed=3)

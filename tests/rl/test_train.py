@@ -8,6 +8,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from ndclf.rl.checkpoint import load_checkpoint
+from ndclf.rl.envs import make_env_settings
 from ndclf.rl.settings import PPOSettings, RLSettings, SACSettings
 from ndclf.rl.train import train
 
@@ -47,7 +48,8 @@ def _cfg(tmp_path, algo="sac", seed=0, frames=400, **rl_kw):
                     ppo=PPOSettings(policy_hidden=[32], value_hidden=[32], frames_per_batch=200,
                                     epochs=2, minibatch_size=50), **rl_kw)
     return SimpleNamespace(experiment="test", system="dubins", checkpoint_path=tmp_path / "ck",
-                           grid_dir=tmp_path / "grids", rl=rl)
+                           grid_dir=tmp_path / "grids", rl=rl,
+                           env_settings=make_env_settings("dubins", rl.env))
 
 
 def _tags(run_dir: Path) -> set:
