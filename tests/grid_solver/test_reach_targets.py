@@ -54,11 +54,10 @@ def _extremes(t: EllipsoidTarget) -> list[torch.Tensor]:
 
 
 def test_drone_product_target_implies_success(drone_targets):
-    from ndclf.rl.envs import make_env_settings
     from ndclf.systems.drone import DroneTask
 
     cfg, system, targets = drone_targets
-    task = DroneTask(make_env_settings(cfg.system, cfg.rl.env))
+    task = DroneTask(cfg.env_settings)
     groups = [system.subsystem_spec(n).states for n in targets]
     # every combination of the three subsystems' extreme points (largest |p|, |v|, |θ|, |ω|),
     # plus random boundary points, as float32 states as the env holds them
@@ -106,12 +105,11 @@ def test_targets_can_be_held(which, drone_targets, lander_targets):
 
 
 def test_lunar_lander_targets_are_consistent_with_landing(lander_targets):
-    from ndclf.rl.envs import make_env_settings
     from ndclf.systems.lunar_lander import (LANDING_HEIGHT, LANDING_SPEED, LANDING_SPIN,
                                             LANDING_TILT, hover_equilibrium)
 
     cfg, system, targets = lander_targets
-    env = make_env_settings(cfg.system, cfg.rl.env)
+    env = cfg.env_settings
     theta, u1, u2 = hover_equilibrium()
     full = torch.tensor([[0.0, 0.0, 0.0, 0.0, theta, 0.0]], dtype=torch.float64)
     assert float(system.dynamics(full, torch.tensor([[u1, u2]], dtype=torch.float64)).abs().max()) \

@@ -58,7 +58,7 @@ def test_env_reward_figures_match_a_plain_env():
     for steps in (50, 300):
         cfg = _cfg(f"rl.env.max_steps={steps}")
         fig = shaping_scale(cfg, episodes, seed)
-        env = make_env("dubins", episodes, settings=dict(cfg.rl.env), seed=seed)
+        env = make_env("dubins", episodes, settings=cfg.env_settings, seed=seed)
         r, pairs = _rollout(env, episodes, seed, "reward")
         assert fig["steps"] == r.size
         assert fig["env_reward_abs_median"] == pytest.approx(float(np.median(np.abs(r))), rel=1e-12)
@@ -110,10 +110,10 @@ def test_single_copy_env_runs_its_episodes_one_after_another():
     def one_copy(num_envs, s):
         if num_envs != 1:
             raise ValueError("one copy only")
-        return make_env("dubins", 1, settings=dict(cfg.rl.env), seed=s)
+        return make_env("dubins", 1, settings=cfg.env_settings, seed=s)
 
     fig = shaping_scale(cfg, episodes, seed, env_factory=one_copy)
-    env = make_env("dubins", 1, settings=dict(cfg.rl.env), seed=seed)
+    env = make_env("dubins", 1, settings=cfg.env_settings, seed=seed)
     g = torch.Generator().manual_seed(seed)
     td, rewards = env.reset(), []
     for _ in range(episodes):
