@@ -88,7 +88,7 @@ def test_make_env_builds_an_env_factory_system_with_validated_settings(tmp_path)
 def test_the_config_resolves_rl_env_once_into_the_typed_settings(tmp_path):
     from ndclf.config import ConfigError, load_config, to_dict
     from ndclf.rl.fingerprint import run_fingerprint
-    from ndclf.rl.train import default_env_factory
+    from ndclf.rl.run import default_env_factory
     from ndclf.systems.lunar_lander import LunarLanderEnvSettings
 
     root = __import__("pathlib").Path(__file__).resolve().parents[2] / "configs"
