@@ -12,7 +12,8 @@ them onto each subsystem's states and combine the subsystem values:
 
 :class:`DCLF` copies the subsystem networks' weights into stacked tensors (one slice per
 subsystem, inputs zero-padded to a common width) so that every layer is one ``torch.bmm`` for all
-subsystems, and ``value_and_grad`` back-propagates by hand through that stack.
+subsystems. ``value_and_grad`` back-propagates by hand through that stack, with the feature map,
+the input projection and the floor term folded into one first-layer matrix on full states.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import torch
 from torch import nn
 
 from ndclf.grid_solver.value_grid import ValueGrid
-from ndclf.neural.model import SubsystemCLVF, apply_features
+from ndclf.neural.model import KIND_COS, KIND_SIN, SubsystemCLVF, apply_features
 
 Tensor = torch.Tensor
 METADATA_FILE = "dclf.json"
@@ -162,89 +163,142 @@ class DCLF(nn.Module):
         """S, the number of stacked subsystem networks."""
         return len(self.groups)
 
-    def _features(self, x: Tensor) -> tuple[Tensor, Tensor]:
-        """Features ``(S, B, F)`` and their derivatives (broadcastable to it) w.r.t. the states read."""
+    def _features(self, x: Tensor, p: "_Plan") -> Tensor:
+        """Features ``(S, B, F)`` of the slots (the forward needs no derivatives)."""
         S, F = self.slot_a.shape[0], self.slot_a.shape[2]
         z = x.to(self.slot_a.dtype).index_select(1, self.slot_index).view(-1, S, F).transpose(0, 1)
-        if not self.has_angles:  # fast path: every slot is affine, df/dz = a
-            return torch.addcmul(self.slot_b, z, self.slot_a), self.slot_a
-        return apply_features(z, self.slot_kind, self.slot_a, self.slot_b)
+        if not self.has_angles:  # fast path: every slot is affine
+            return torch.addcmul(self.slot_b, z, self.slot_a)
+        arg = self.slot_a * z + self.slot_b  # the ops of apply_features, without df/dz
+        return torch.where(p.is_sin, torch.sin(arg), torch.where(p.is_cos, torch.cos(arg), arg))
 
-    def _forward_layers(self, f: Tensor, keep: bool) -> tuple[Tensor, list[Tensor]]:
-        """φ for all subsystems at once; with ``keep`` also the hidden tensors the backward needs
-        (post-activations for tanh, pre-activations for softplus)."""
-        saved = []
+    def _forward_layers(self, f: Tensor, p: "_Plan") -> Tensor:
+        """φ for all subsystems at once, ``(S, B, q)``: the last layer's output d = (φ − φ*)/√q."""
         h = f
         last = self.num_layers - 1
-        for li in range(self.num_layers):
-            pre = torch.baddbmm(getattr(self, f"bias{li}"), h, getattr(self, f"weight{li}"))
+        for li, (weight, bias) in enumerate(p.all_layers):
+            pre = torch.baddbmm(bias, h, weight)
             if li == last:
                 h = pre
-            elif self.activation == "tanh":
+            elif p.tanh:
                 h = pre.tanh_()
-                if keep:
-                    saved.append(h)
             else:
-                if keep:
-                    saved.append(pre)
                 h = nn.functional.softplus(pre)
-        return h, saved
+        return h
 
-    def _values(self, f: Tensor, phi: Tensor) -> tuple[Tensor, Tensor, Optional[Tensor], Tensor]:
-        """Subsystem values ``(S, B)`` and the pieces their gradient needs: d = (φ − φ*)/√q
-        (the last layer's output: it holds the 1/√q and the −φ*), e = √ε (f − f*) on the floor
-        slots (None without a floor), and √(‖d‖² + ‖e‖² + δ²) (see :mod:`ndclf.neural.model`)."""
-        d = phi
+    def _values(self, f: Tensor, d: Tensor, p: "_Plan") -> Tensor:
+        """Subsystem values ``(S, B)`` from the features and d = (φ − φ*)/√q (the last layer's
+        output: it holds the 1/√q and the −φ*): scale·q/(√(q + δ²) + δ) with
+        q = ‖d‖² + ‖e‖², e = √ε (f − f*) on the floor slots (see :mod:`ndclf.neural.model`)."""
         q = torch.linalg.vecdot(d, d)
-        e = None
         if self.has_floor:
             e = (f - self.f_star) * self.sqrt_floor
             q = q + torch.linalg.vecdot(e, e)
-        root = torch.sqrt(q + self.delta * self.delta)
-        return self.scale * q / (root + self.delta), d, e, root
+        root = torch.sqrt(q + p.delta_squared)
+        return self.scale * q / (root + self.delta)
 
     def subsystem_values(self, x: Tensor) -> Tensor:
         """Vᵢ(zᵢ) for every subsystem, ``(S, batch)``, differentiable by autograd."""
         _check_states(x, self.state_dim)
-        f, _ = self._features(x)
-        return self._values(f, self._forward_layers(f, keep=False)[0])[0]
+        p = self._derived()
+        f = self._features(x, p)
+        return self._values(f, self._forward_layers(f, p), p)
 
     def forward(self, x: Tensor) -> Tensor:
         """W(x) ``(batch,)`` for full states ``(batch, n)`` (autograd-differentiable)."""
-        return combine_values(self.subsystem_values(x), self.combine, self.temperature)[0]
+        values = self.subsystem_values(x)
+        if self.combine == "sum":  # what combine_values does for the sum, without the weights
+            return values.sum(0)
+        return combine_values(values, self.combine, self.temperature)[0]
+
+    # ------------------------------------------------------------------ derived tensors
+    def _apply(self, fn, *args, **kwargs):
+        # .to(), .double(), .float() … replace the buffers: the derived tensors go with them
+        self.__dict__.pop("_plan", None)
+        return super()._apply(fn, *args, **kwargs)
+
+    def _load_from_state_dict(self, *args, **kwargs):
+        self.__dict__.pop("_plan", None)
+        return super()._load_from_state_dict(*args, **kwargs)
+
+    def _derived(self) -> "_Plan":
+        """The :class:`_Plan` of the current buffers, made on first use and again after
+        ``.to()``/``.double()``/``load_state_dict`` (buffers changed in place by hand are not
+        seen: rebuild the DCLF instead, as after changing a network)."""
+        plan = self.__dict__.get("_plan")
+        if plan is None:
+            plan = self.__dict__["_plan"] = _Plan(self)
+        return plan
 
     def value_and_grad(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """``(W(x), ∇W(x))``, shapes ``(batch,)`` and ``(batch, n)``, by a hand-written backward.
 
-        Not tracked by autograd (use ``forward`` with autograd for higher derivatives).
+        The feature map, the input projection and the floor term are folded into one matrix on
+        full states (:class:`_Plan`), so that the first layer and the last step of the
+        backward are one matmul each; each further layer is one ``bmm`` for all subsystems, and
+        the activations' derivatives are the kernels autograd uses. Equal to autograd through
+        :meth:`forward` to float rounding (the folded first layer rounds differently: about
+        1e-7 relative in float32). Not tracked by autograd (use ``forward`` with autograd for a
+        graph or higher derivatives).
         """
         _check_states(x, self.state_dim)
+        p = self._derived()
         with torch.no_grad():
-            f, dfdz = self._features(x)
-            phi, saved = self._forward_layers(f, keep=True)
-            values, d, e, root = self._values(f, phi)
-            coef = self.scale / root  # (S, B): 2·dV/dq, q the squared distance
+            x = x.to(p.matrix.dtype)
+            B, S, C, H0 = x.shape[0], p.num_subsystems, p.block, p.width
+            inputs = x
+            if p.angle_index is not None:
+                u, du = apply_features(x.index_select(1, p.angle_index), p.angle_kind,
+                                       p.angle_a, p.angle_b)
+                inputs = torch.cat([x, u], 1)
+            # (B, S·C): subsystem s in columns s·C …, its first pre-activation then its e
+            # (fresh and contiguous, so the as_strided views below index it directly)
+            out = torch.addmm(p.bias, inputs, p.matrix)
+            h = out.as_strided((S, B, H0), (C, S * C, 1))
+            saved = []  # per hidden layer: the tanh output, or the softplus input
+            for weight, bias in p.layers:
+                if p.tanh:
+                    h = h.tanh()
+                    saved.append(h)
+                else:
+                    saved.append(h)
+                    h = nn.functional.softplus(h)
+                h = torch.baddbmm(bias, h, weight)
+            d = h  # (S, B, q): (φ − φ*)/√q
+            q = torch.linalg.vecdot(d, d)
+            if p.floor_width:  # e = √ε (f − f*) on the non-angle slots, (S, B, E)
+                e = out.as_strided((S, B, p.floor_width), (C, S * C, 1), H0)
+                q = q.add_(torch.linalg.vecdot(e, e))
+            root = torch.add(q, p.delta_squared).sqrt_()
+            values = torch.div(q, root + self.delta).mul_(self.scale)
+            coef = torch.div(self.scale, root)  # (S, B): dV/dd = coef·d, dV/de = coef·e
             if self.combine == "sum":
                 w = values.sum(0)
             else:
                 w, weight = combine_values(values, self.combine, self.temperature)
-                coef = coef * weight  # only the maximizing subsystem counts
+                coef = coef.mul_(weight)  # only the maximizing subsystem counts
             coef = coef.unsqueeze(-1)
             g = d * coef
-            for li in range(self.num_layers - 1, -1, -1):
-                g = torch.bmm(g, getattr(self, f"weight{li}").transpose(1, 2))
-                if li > 0:
-                    s = saved[li - 1]
-                    if self.activation == "tanh":
-                        g = torch.addcmul(g, g * s, s, value=-1.0)  # g·(1 − h²)
-                    else:
-                        g = g * torch.sigmoid(s)
-            if e is not None:
-                g = torch.addcmul(g, e, coef * self.sqrt_floor)
-            g = g * dfdz  # (S, B, F): derivative w.r.t. each gathered state
-            B = x.shape[0]
-            grad = torch.zeros(B, self.state_dim, dtype=g.dtype, device=g.device)
-            grad.index_add_(1, self.slot_index, g.transpose(0, 1).reshape(B, -1))
+            grad_out = torch.empty_like(out)
+            g_first = grad_out.as_strided((S, B, H0), (C, S * C, 1))
+            if not p.layers:
+                g_first.copy_(g)
+            for li in range(len(p.layers) - 1, -1, -1):
+                g = torch.bmm(g, p.transposed[li])
+                dest = g_first if li == 0 else None
+                if p.tanh:  # g·(1 − h²)
+                    g = (torch.ops.aten.tanh_backward(g, saved[li]) if dest is None else
+                         torch.ops.aten.tanh_backward.grad_input(g, saved[li], grad_input=dest))
+                else:  # g·sigmoid(pre)
+                    g = (torch.ops.aten.softplus_backward(g, saved[li], 1.0, 20.0) if dest is None
+                         else torch.ops.aten.softplus_backward.grad_input(
+                             g, saved[li], 1.0, 20.0, grad_input=dest))
+            if p.floor_width:
+                torch.mul(e, coef, out=grad_out.as_strided((S, B, p.floor_width), (C, S * C, 1), H0))
+            grad = torch.mm(grad_out, p.matrix_t)  # (B, n + angle slots)
+            if p.angle_index is not None:
+                n = self.state_dim
+                grad = grad[:, :n].index_add(1, p.angle_index, grad[:, n:] * du)
         return w, grad
 
     def with_combine(self, combine: str) -> "DCLF":
@@ -252,6 +306,75 @@ class DCLF(nn.Module):
         other = copy.copy(self)
         other.combine = _check_combine(combine)
         return other
+
+
+class _Plan:
+    """Tensors derived from a :class:`DCLF`'s buffers for ``forward`` and ``value_and_grad``.
+
+    The first layer as one matrix on full states: ``matrix`` ``(n + A, S·C)``, ``bias``
+    ``(S·C,)``, C = H₀ + E per subsystem block (H₀ the first layer's width, E the most floor slots
+    of a subsystem). In block s, column k < H₀ of row i < n holds Σ a_j·weight0[s, j, k] over the
+    affine feature slots j of subsystem s reading state i (f_j = a_j·x_i + b_j), and the bias
+    bias0[s, k] + Σ b_j·weight0[s, j, k]; the A rows after n are the weights of the angle slots
+    (sin or cos of a state, computed on the way in: ``angle_index``, ``angle_kind``, ``angle_a``,
+    ``angle_b`` of shape ``(A,)``, None without angles). The last E columns of a block give the
+    floor term e = √ε·(f − f*) of the subsystem's floor slots (linear in x; zero columns pad a
+    subsystem with fewer). So ``inputs @ matrix + bias`` is every first pre-activation and every
+    e at once, and ``grad_out @ matrix_t`` takes their gradients back to the inputs.
+
+    ``all_layers``: ``(weight (S, in, out), bias (S, 1, out))`` of every stacked layer (the
+    buffers themselves), ``layers`` those after the first, ``transposed`` their weights
+    transposed (contiguous), for the backward; ``delta_squared`` δ² ``(S, 1)``; ``is_sin``,
+    ``is_cos`` the angle-slot masks ``(S, 1, F)``. The folded matrix is built in float64 and
+    stored in the buffers' dtype and device.
+    """
+
+    def __init__(self, W: "DCLF"):
+        dtype, device = W.weight0.dtype, W.weight0.device
+        S, F, H = W.weight0.shape
+        n = W.state_dim
+        index = W.slot_index.view(S, F).tolist()
+        kind = W.slot_kind.view(S, F).tolist()
+        a = W.slot_a.view(S, F).double()
+        b = W.slot_b.view(S, F).double()
+        floor = W.sqrt_floor.view(S, F).double()
+        f_star = W.f_star.view(S, F).double()
+        w0, b0 = W.weight0.double(), W.bias0.double().reshape(S, H)
+        angles = [(s, j) for s in range(S) for j in range(F) if kind[s][j] != 0]
+        floors = [[j for j in range(F) if float(floor[s, j]) > 0] for s in range(S)]
+        E = max(len(f) for f in floors)
+        C = H + E
+        matrix = torch.zeros(n + len(angles), S * C, dtype=torch.float64, device=device)
+        bias = torch.zeros(S * C, dtype=torch.float64, device=device)
+        for s in range(S):
+            cols = slice(s * C, s * C + H)
+            bias[cols] = b0[s]
+            for j in range(F):
+                if kind[s][j] == 0:  # affine slot (padding slots have a = b = 0)
+                    matrix[index[s][j], cols] += a[s, j] * w0[s, j]
+                    bias[cols] += b[s, j] * w0[s, j]
+            for m, j in enumerate(floors[s]):
+                matrix[index[s][j], s * C + H + m] = floor[s, j] * a[s, j]
+                bias[s * C + H + m] = floor[s, j] * (b[s, j] - f_star[s, j])
+        for k, (s, j) in enumerate(angles):
+            matrix[n + k, s * C:s * C + H] = w0[s, j]
+        self.num_subsystems, self.width, self.block, self.floor_width = S, H, C, E
+        self.tanh = W.activation == "tanh"
+        self.matrix = matrix.to(dtype)
+        self.matrix_t = self.matrix.T.contiguous()
+        self.bias = bias.to(dtype)
+        self.angle_index = self.angle_kind = self.angle_a = self.angle_b = None
+        if angles:
+            self.angle_index = torch.tensor([index[s][j] for s, j in angles], device=device)
+            self.angle_kind = torch.tensor([kind[s][j] for s, j in angles], device=device)
+            self.angle_a = torch.tensor([float(a[s, j]) for s, j in angles], dtype=dtype, device=device)
+            self.angle_b = torch.tensor([float(b[s, j]) for s, j in angles], dtype=dtype, device=device)
+        self.all_layers = [(getattr(W, f"weight{li}"), getattr(W, f"bias{li}"))
+                           for li in range(W.num_layers)]
+        self.layers = self.all_layers[1:]
+        self.transposed = [w.transpose(1, 2).contiguous() for w, _ in self.layers]
+        self.delta_squared = W.delta * W.delta
+        self.is_sin, self.is_cos = W.slot_kind == KIND_SIN, W.slot_kind == KIND_COS
 
 
 class GridDCLF:
