@@ -165,11 +165,12 @@ class DCLF(nn.Module):
 
     def _features(self, x: Tensor, p: "_Plan") -> Tensor:
         """Features ``(S, B, F)`` of the slots (the forward needs no derivatives)."""
-        S, F = self.slot_a.shape[0], self.slot_a.shape[2]
-        z = x.to(self.slot_a.dtype).index_select(1, self.slot_index).view(-1, S, F).transpose(0, 1)
+        a, b = p.slot_a, p.slot_b
+        S, F = a.shape[0], a.shape[2]
+        z = x.to(a.dtype).index_select(1, p.slot_index).view(-1, S, F).transpose(0, 1)
         if not self.has_angles:  # fast path: every slot is affine
-            return torch.addcmul(self.slot_b, z, self.slot_a)
-        arg = self.slot_a * z + self.slot_b  # the ops of apply_features, without df/dz
+            return torch.addcmul(b, z, a)
+        arg = a * z + b  # the ops of apply_features, without df/dz
         return torch.where(p.is_sin, torch.sin(arg), torch.where(p.is_cos, torch.cos(arg), arg))
 
     def _forward_layers(self, f: Tensor, p: "_Plan") -> Tensor:
@@ -192,10 +193,10 @@ class DCLF(nn.Module):
         q = ‖d‖² + ‖e‖², e = √ε (f − f*) on the floor slots (see :mod:`ndclf.neural.model`)."""
         q = torch.linalg.vecdot(d, d)
         if self.has_floor:
-            e = (f - self.f_star) * self.sqrt_floor
+            e = (f - p.f_star) * p.sqrt_floor
             q = q + torch.linalg.vecdot(e, e)
         root = torch.sqrt(q + p.delta_squared)
-        return self.scale * q / (root + self.delta)
+        return p.scale * q / (root + p.delta)
 
     def subsystem_values(self, x: Tensor) -> Tensor:
         """Vᵢ(zᵢ) for every subsystem, ``(S, batch)``, differentiable by autograd."""
@@ -325,7 +326,8 @@ class _Plan:
     ``all_layers``: ``(weight (S, in, out), bias (S, 1, out))`` of every stacked layer (the
     buffers themselves), ``layers`` those after the first, ``transposed`` their weights
     transposed (contiguous), for the backward; ``delta_squared`` δ² ``(S, 1)``; ``is_sin``,
-    ``is_cos`` the angle-slot masks ``(S, 1, F)``. The folded matrix is built in float64 and
+    ``is_cos`` the angle-slot masks ``(S, 1, F)``; ``slot_index``, ``slot_a``, ``slot_b``,
+    ``f_star``, ``sqrt_floor``, ``scale``, ``delta``: the buffers themselves. The folded matrix is built in float64 and
     stored in the buffers' dtype and device.
     """
 
@@ -374,6 +376,8 @@ class _Plan:
         self.layers = self.all_layers[1:]
         self.transposed = [w.transpose(1, 2).contiguous() for w, _ in self.layers]
         self.delta_squared = W.delta * W.delta
+        for name in ("slot_index", "slot_a", "slot_b", "f_star", "sqrt_floor", "scale", "delta"):
+            setattr(self, name, getattr(W, name))  # the buffers, read without Module.__getattr__
         self.is_sin, self.is_cos = W.slot_kind == KIND_SIN, W.slot_kind == KIND_COS
 
 

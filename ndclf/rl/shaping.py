@@ -31,6 +31,7 @@ over from the previous step (or from the reset) under the key ``"W"``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import Callable, Optional, Union
 
@@ -102,7 +103,12 @@ def terminal_value(w_next: Tensor, terminated: Tensor, success: Optional[Tensor]
         ShapingError: a terminating transition that is not exactly one of success or failure, or
             terminations without the flags.
     """
-    t = _terminal(terminal_W)
+    return _terminal_value(w_next, terminated, success, failure, _terminal(terminal_W))
+
+
+def _terminal_value(w_next: Tensor, terminated: Tensor, success: Optional[Tensor],
+                    failure: Optional[Tensor], t: TerminalWSettings) -> Tensor:
+    """:func:`terminal_value` with validated settings ``t``."""
     term = terminated.bool().reshape(w_next.shape)
     if success is None or failure is None:
         if bool(term.any()):
@@ -153,6 +159,12 @@ def shaping_term(w: Tensor, w_next: Tensor, terminated: Tensor, *, beta: float =
         raise ValueError(f"shaping mode must be one of {', '.join(map(repr, SHAPING_MODES))}; "
                          f"got {mode!r}")
     w_bar = terminal_value(w_next, terminated, success, failure, terminal_W)
+    return _term(w, w_bar, beta, mode, gamma, clip)
+
+
+def _term(w: Tensor, w_bar: Tensor, beta: float, mode: str, gamma: float,
+          clip: Optional[float]) -> tuple[Tensor, Tensor]:
+    """``(F, ΔW)`` of :func:`shaping_term` from W(x) and W̄(x') (checked arguments)."""
     delta = w_bar - w
     if mode == "difference":
         term = delta * -beta
@@ -183,9 +195,9 @@ def check_finite(value: Tensor, state: Tensor, where: str, steps: Optional[Tenso
         where: what was evaluated (``"W(x')"``, ``"W(x0) at reset"``), for the message.
         steps: the env's episode step counter ``(*batch, 1)``, if known.
     """
-    flat = value.reshape(-1)
-    if bool(torch.isfinite(flat).all()):
+    if _all_finite(value):
         return
+    flat = value.reshape(-1)
     i = int((~torch.isfinite(flat)).nonzero()[0, 0])
     states = state.reshape(-1, state.shape[-1])
     step = "" if steps is None else f", episode step {int(steps.reshape(-1)[i])}"
@@ -194,6 +206,12 @@ def check_finite(value: Tensor, state: Tensor, where: str, steps: Optional[Tenso
                        f"{[round(float(v), 6) for v in states[i]]}); {count} of {flat.numel()} "
                        f"values are not finite. Refusing to put a non-finite shaping term into "
                        f"the reward: check that the states stay where W is defined")
+
+
+def _all_finite(value: Tensor) -> bool:
+    """Whether every entry is finite, by one reduction: the sum is finite only if every entry is
+    (NaN and ±inf propagate); a sum overflowing on finite entries falls back to the full check."""
+    return math.isfinite(float(value.sum())) or bool(torch.isfinite(value).all())
 
 
 def check_shaping_args(mode: str, beta: float, clip: Optional[float]) -> None:
@@ -311,33 +329,39 @@ class DCLFShaping(Transform):
     # -- stepping
     def _shape(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase,
                reward: Tensor) -> TensorDictBase:
+        # Hot path (once per env step): W once, one sync for finiteness and one for terminations;
+        # the episode step and the success/failure flags are read only when needed. The float
+        # ops are those of shaping_term, so rewards are the same bit for bit.
         k = self.tensor_keys
         x_next = next_tensordict.get(k.state)
-        steps = next_tensordict.get(k.episode_step, None)
         w = tensordict.get(k.W, None)
         if w is None:
             x = tensordict.get(k.state)
             both = _evaluate(self.W, torch.stack([x, x_next]))
             w, w_next = both[0], both[1]
-            check_finite(w, x, "W(x)", tensordict.get(k.episode_step, None))
+            if not _all_finite(w):
+                check_finite(w, x, "W(x)", tensordict.get(k.episode_step, None))
         else:
             w_next = _evaluate(self.W, x_next)
-        check_finite(w_next, x_next, "W(x')", steps)
+        if not _all_finite(w_next):
+            check_finite(w_next, x_next, "W(x')", next_tensordict.get(k.episode_step, None))
         terminated = next_tensordict.get(k.terminated, None)
         if terminated is None:
             raise KeyError(f"DCLFShaping needs the key {k.terminated!r} in 'next' (true "
                            f"termination, not truncation); the env writes only "
                            f"{sorted(map(str, next_tensordict.keys()))}. Set it with "
                            f"set_keys(terminated=...)")
-        success = next_tensordict.get(k.success, None)
-        failure = next_tensordict.get(k.failure, None)
         shape = w.shape
-        term, delta = shaping_term(
-            w, w_next, terminated.reshape(shape), beta=self.beta, mode=self.mode,
-            gamma=self.gamma, clip=self.clip,
-            success=None if success is None else success.reshape(shape),
-            failure=None if failure is None else failure.reshape(shape),
-            terminal_W=self.terminal_W)
+        terminated = terminated.reshape(shape)
+        w_bar = w_next  # what _terminal_value returns when nothing terminated
+        if bool(terminated.any()):
+            success = next_tensordict.get(k.success, None)
+            failure = next_tensordict.get(k.failure, None)
+            w_bar = _terminal_value(w_next, terminated,
+                                    None if success is None else success.reshape(shape),
+                                    None if failure is None else failure.reshape(shape),
+                                    self.terminal_W)
+        term, delta = _term(w, w_bar, self.beta, self.mode, self.gamma, self.clip)
         term = term.reshape(reward.shape).to(reward.dtype)
         if self.schedule is not None:
             term = term * self.schedule.factor(self.frames)
@@ -453,10 +477,9 @@ class DCLFShapingWrapper(gym.Wrapper):
         self._steps += 1
         w_next = self._value(obs, info, "W(x')")
         success, failure = self._kind(obs, reward, info) if terminated else (None, None)
-        term, delta = shaping_term(self._w, w_next, torch.tensor(bool(terminated)),
-                                   beta=self.beta, mode=self.mode, gamma=self.gamma,
-                                   clip=self.clip, success=success, failure=failure,
-                                   terminal_W=self.terminal_W)
+        w_bar = _terminal_value(w_next, torch.tensor(bool(terminated)), success, failure,
+                                self.terminal_W)
+        term, delta = _term(self._w, w_bar, self.beta, self.mode, self.gamma, self.clip)
         if self.schedule is not None:
             term = term * self.schedule.factor(self.frames)
             self.frames += 1
