@@ -308,3 +308,60 @@ def test_shaped_ndclf_envs_pass_torchrl_spec_check(name):
     check_env_specs(env)  # raises if the declared keys/shapes differ from the data
     td = env.rollout(5)
     torch.testing.assert_close(td["next", "W"][..., 0], td["next", "state"].norm(dim=-1))
+
+
+def _toy_dclf():
+    from ndclf.neural.dclf import DCLF
+    from ndclf.neural.model import SubsystemCLVF
+    net = SubsystemCLVF([-2.0], [2.0], [False], scale=3.0, epsilon=0.01, hidden=[16, 16],
+                        generator=torch.Generator().manual_seed(0))
+    return DCLF([net], [(0,)], 1)
+
+
+def _fitted_dubins_dclf():
+    from pathlib import Path
+
+    from ndclf.neural.dclf import load_dclf
+    path = Path(__file__).resolve().parents[2] / "checkpoints" / "dubins"
+    if not (path / "dclf.json").is_file():
+        pytest.skip("no Dubins checkpoint")
+    return load_dclf(path)
+
+
+@pytest.mark.parametrize("setup", ["toy", "dubins"])
+@pytest.mark.parametrize("mode,clip,terminal", [("difference", None, None),
+                                                ("potential", None, {"failure": 20.0}),
+                                                ("difference", 0.05, {"success": "value"})])
+def test_dclf_rollout_rewards_are_bit_identical_to_shaping_term(setup, mode, clip, terminal):
+    """The transform's hot path (W(x) carried from the previous step or the reset, terminal
+    kinds read only on terminations) gives, bit for bit, what shaping_term gives on W(x) and
+    W(x') computed afresh: rewards, terms, ΔW and the carried W, over resets of every kind."""
+    from ndclf.rl.envs import make_env
+
+    if setup == "toy":
+        W, base, n, steps = _toy_dclf(), ToyEnv(num_envs=8, horizon=12, dt=0.3), 8, 80
+    else:
+        W, n, steps = _fitted_dubins_dclf(), 5, 80
+        base = make_env("dubins", n, seed=0, settings={  # short episodes ending every way
+            "dt": 0.5, "max_steps": 12, "start_distance": (1.0, 4.5),
+            "start_heading_offset": math.pi})
+    env = TransformedEnv(base, DCLFShaping(W, beta=7.0, mode=mode, gamma=0.9, clip=clip,
+                                           terminal_W=terminal))
+    env.set_seed(0)
+    torch.manual_seed(0)
+    td = env.rollout(steps, break_when_any_done=False)
+    nxt = td["next"]
+    for kind in ("truncated", "success", "failure"):
+        assert bool(nxt[kind].any()), kind
+    for t in range(steps):
+        with torch.no_grad():
+            w = W(td["state"][:, t]).unsqueeze(-1)  # batch n, as in the env step
+            wn = W(nxt["state"][:, t]).unsqueeze(-1)
+        term, delta = shaping_term(w, wn, nxt["terminated"][:, t], beta=7.0, mode=mode,
+                                   gamma=0.9, clip=clip, success=nxt["success"][:, t],
+                                   failure=nxt["failure"][:, t], terminal_W=terminal)
+        assert torch.equal(td["W"][:, t], w), t  # the carried W(x), also right after resets
+        assert torch.equal(nxt["W"][:, t], wn), t
+        assert torch.equal(nxt["delta_W"][:, t], delta), t
+        assert torch.equal(nxt["shaping"][:, t], term), t
+        assert torch.equal(nxt["reward"][:, t], nxt["env_reward"][:, t] + term), t
