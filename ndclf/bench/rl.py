@@ -9,10 +9,11 @@ batch 256, replay 1e4, uniform sampling):
 * ``sb3`` (anchor; optional, ``pip install --no-deps stable-baselines3``):
   ``SAC.train(gradient_steps=N)`` with the same sizes.
 
-Shaping overhead: per training frame (``num_envs`` env copies, one update per frame), the time
-the ``DCLFShaping`` transform adds to an env step against the time of the whole training step
-(env step + update). W is the fitted DCLF of ``--checkpoint`` when present, else a stand-in of the
-same shape (two 2→64→64→1 networks).
+Shaping overhead (:func:`bench_shaping`): per training frame (``num_envs`` env copies, one update
+per frame), what a step of the shaped training env costs over a step of the unshaped one (both
+as ``build_train_env`` makes them, stepped like the collector does), against the whole training
+step (shaped env step + update). W is the fitted DCLF of ``--checkpoint`` when present, else a
+stand-in of the same shape (two 2→64→64→1 networks).
 """
 
 from __future__ import annotations
@@ -169,12 +170,23 @@ def interleaved_best(fns: dict, n: int, repeats: int) -> dict:
 
 
 def bench_shaping(args, update_seconds: float) -> dict:
-    """Per-frame cost of the shaping transform against the whole training step."""
+    """Per-frame cost of the shaping against the whole training step (seconds).
+
+    The envs are those :func:`ndclf.rl.loop.build_train_env` builds for training (Dubins,
+    ``--num-envs`` copies, ``RewardSum`` on the env reward), unshaped and shaped by W, stepped
+    as the collector steps them (``step_and_maybe_reset``, seeded random actions, so episodes
+    end and reset as in training). The shaping overhead is what the shaped env's step costs
+    over the unshaped one's; the training step at n envs is one shaped env step plus n SAC
+    updates (one per frame, the default ``updates_per_batch``). Also reported: the bare env
+    (no transforms; the reference of earlier versions of this benchmark) and the transform's
+    ``_step`` alone on a hand-built transition.
+    """
     import torch
-    from torchrl.envs import TransformedEnv
-    from torchrl.envs.utils import step_mdp
+    from tensordict import TensorDict
 
     from ndclf.rl.envs import make_env
+    from ndclf.rl.loop import build_train_env
+    from ndclf.rl.settings import RLSettings
     from ndclf.rl.shaping import DCLFShaping
 
     source = "stand-in (2 × 2→64→64→1)"
@@ -194,34 +206,41 @@ def bench_shaping(args, update_seconds: float) -> dict:
             return nets[0](x[:, [0, 2]]).squeeze(-1) + nets[1](x[:, [1, 2]]).squeeze(-1)
 
     n = args.num_envs
-    plain = make_env("dubins", n, seed=0)
-    shaped = TransformedEnv(make_env("dubins", n, seed=0), DCLFShaping(W, beta=1.0))
+    rl = RLSettings(num_envs=n, seed=0)
+
+    def factory(num_envs, seed):
+        return make_env("dubins", num_envs, seed=seed)
 
     def stepper(env):
-        state = {"td": env.reset()}
-        action = torch.zeros(n, 1)
+        state = {"td": env.reset(), "i": 0}
+        gen = torch.Generator().manual_seed(0)
+        actions = [torch.rand(n, 1, generator=gen) * 2 - 1 for _ in range(101)]
 
         def step():
             td = state["td"]
-            td.set("action", action)
-            state["td"] = step_mdp(env.step(td))
+            td.set("action", actions[state["i"] % 101])
+            state["i"] += 1
+            state["td"] = env.step_and_maybe_reset(td)[1]
         return step
-    reps = max(args.updates, 300)
-    from tensordict import TensorDict
+    # many short timings: their best is the least disturbed by other jobs on the cores
+    reps, repeats = 100, 3 * args.repeats
     x = torch.randn(n, 3)
+    false = torch.zeros(n, 1, dtype=torch.bool)
     root = TensorDict(state=x, W=torch.zeros(n, 1), batch_size=[n])
-    nxt = TensorDict(state=x, reward=torch.zeros(n, 1),
-                     terminated=torch.zeros(n, 1, dtype=torch.bool), batch_size=[n])
+    nxt = TensorDict(state=x, reward=torch.zeros(n, 1), terminated=false, success=false,
+                     failure=false, batch_size=[n])
     transform = DCLFShaping(W)
-    best = interleaved_best({"plain": stepper(plain), "shaped": stepper(shaped),
-                             "transform": lambda: transform._step(root, nxt)}, reps, args.repeats)
-    t_plain, t_shaped, t_w = best["plain"], best["shaped"], best["transform"]
-    # one update per frame: a batched step of n frames is followed by n updates
-    step_total = t_shaped + n * update_seconds
-    return {"source": source, "env_step_plain": t_plain, "env_step_shaped": t_shaped,
-            "transform_step": t_w, "train_step": step_total,
-            "overhead_fraction": max(t_shaped - t_plain, 0.0) / step_total,
-            "transform_fraction": t_w / step_total}
+    best = interleaved_best({"bare": stepper(factory(n, 0)),
+                             "unshaped": stepper(build_train_env(factory, rl)),
+                             "shaped": stepper(build_train_env(factory, rl, potential=W)),
+                             "transform": lambda: transform._step(root, nxt)}, reps, repeats)
+    step_total = best["shaped"] + n * update_seconds
+    return {"source": source, "env_step_bare": best["bare"],
+            "env_step_unshaped": best["unshaped"], "env_step_shaped": best["shaped"],
+            "transform_step": best["transform"], "train_step": step_total,
+            "overhead_fraction": max(best["shaped"] - best["unshaped"], 0.0) / step_total,
+            "over_bare_fraction": max(best["shaped"] - best["bare"], 0.0) / step_total,
+            "transform_fraction": best["transform"] / step_total}
 
 
 def main(args) -> int:
@@ -249,11 +268,16 @@ def main(args) -> int:
         print(f"  stable-baselines3   : {1 / t_sb3:8.1f} updates/s  ({t_sb3 * 1e3:.2f} ms)  "
               f"ndclf/SB3 = {ratio:.2f}x  (target >= 1.5x: {'met' if ratio >= 1.5 else 'NOT met'})")
     sh = bench_shaping(args, t_ours)
-    print(f"Shaping overhead, W = {sh['source']}, {args.num_envs} env(s), 1 update per frame:")
-    print(f"  env step plain {sh['env_step_plain'] * 1e6:.0f} us, shaped "
-          f"{sh['env_step_shaped'] * 1e6:.0f} us, transform alone {sh['transform_step'] * 1e6:.0f}"
-          f" us; training step {sh['train_step'] * 1e3:.2f} ms")
-    print(f"  overhead = {100 * sh['overhead_fraction']:.2f}% of the training step (transform "
-          f"alone {100 * sh['transform_fraction']:.2f}%; target <= 2%: "
-          f"{'met' if sh['overhead_fraction'] <= 0.02 else 'NOT met'})")
+    print(f"Shaping overhead, W = {sh['source']}, {args.num_envs} env(s); training step = one "
+          f"shaped env step (collector's step_and_maybe_reset) + {args.num_envs} SAC update(s) "
+          f"(batch {args.batch_size}, replay sampling included):")
+    print(f"  env step: bare {sh['env_step_bare'] * 1e6:.0f} us, unshaped training env (RewardSum) "
+          f"{sh['env_step_unshaped'] * 1e6:.0f} us, shaped {sh['env_step_shaped'] * 1e6:.0f} us; "
+          f"transform alone {sh['transform_step'] * 1e6:.0f} us; training step "
+          f"{sh['train_step'] * 1e3:.2f} ms")
+    print(f"  overhead = {100 * sh['overhead_fraction']:.2f}% of the training step (shaped - "
+          f"unshaped env step; target <= 2%: "
+          f"{'met' if sh['overhead_fraction'] <= 0.02 else 'NOT met'}); shaped - bare env "
+          f"{100 * sh['over_bare_fraction']:.2f}%, transform alone "
+          f"{100 * sh['transform_fraction']:.2f}%")
     return 0
