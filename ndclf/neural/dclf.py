@@ -246,16 +246,17 @@ class DCLF(nn.Module):
         p = self._derived()
         with torch.no_grad():
             x = x.to(p.matrix.dtype)
-            B, S, C, H0 = x.shape[0], p.num_subsystems, p.block, p.width
+            B, S, H0, E = x.shape[0], p.num_subsystems, p.width, p.floor_width
+            row = S * (H0 + E)
             inputs = x
             if p.angle_index is not None:
                 u, du = apply_features(x.index_select(1, p.angle_index), p.angle_kind,
                                        p.angle_a, p.angle_b)
                 inputs = torch.cat([x, u], 1)
-            # (B, S·C): subsystem s in columns s·C …, its first pre-activation then its e
+            # (B, S·(H₀ + E)): every first pre-activation, subsystem by subsystem, then every e
             # (fresh and contiguous, so the as_strided views below index it directly)
             out = torch.addmm(p.bias, inputs, p.matrix)
-            h = out.as_strided((S, B, H0), (C, S * C, 1))
+            h = out.as_strided((S, B, H0), (H0, row, 1))
             saved = []  # per hidden layer: the tanh output, or the softplus input
             for weight, bias in p.layers:
                 if p.tanh:
@@ -268,7 +269,7 @@ class DCLF(nn.Module):
             d = h  # (S, B, q): (φ − φ*)/√q
             q = torch.linalg.vecdot(d, d)
             if p.floor_width:  # e = √ε (f − f*) on the non-angle slots, (S, B, E)
-                e = out.as_strided((S, B, p.floor_width), (C, S * C, 1), H0)
+                e = out.as_strided((S, B, E), (E, row, 1), S * H0)
                 q = q.add_(torch.linalg.vecdot(e, e))
             root = torch.add(q, p.delta_squared).sqrt_()
             values = torch.div(q, root + self.delta).mul_(self.scale)
@@ -281,7 +282,7 @@ class DCLF(nn.Module):
             coef = coef.unsqueeze(-1)
             g = d * coef
             grad_out = torch.empty_like(out)
-            g_first = grad_out.as_strided((S, B, H0), (C, S * C, 1))
+            g_first = grad_out.as_strided((S, B, H0), (H0, row, 1))
             if not p.layers:
                 g_first.copy_(g)
             for li in range(len(p.layers) - 1, -1, -1):
@@ -295,7 +296,7 @@ class DCLF(nn.Module):
                          else torch.ops.aten.softplus_backward.grad_input(
                              g, saved[li], 1.0, 20.0, grad_input=dest))
             if p.floor_width:
-                torch.mul(e, coef, out=grad_out.as_strided((S, B, p.floor_width), (C, S * C, 1), H0))
+                torch.mul(e, coef, out=grad_out.as_strided((S, B, E), (E, row, 1), S * H0))
             grad = torch.mm(grad_out, p.matrix_t)  # (B, n + angle slots)
             if p.angle_index is not None:
                 n = self.state_dim
@@ -312,23 +313,25 @@ class DCLF(nn.Module):
 class _Plan:
     """Tensors derived from a :class:`DCLF`'s buffers for ``forward`` and ``value_and_grad``.
 
-    The first layer as one matrix on full states: ``matrix`` ``(n + A, S·C)``, ``bias``
-    ``(S·C,)``, C = H₀ + E per subsystem block (H₀ the first layer's width, E the most floor slots
-    of a subsystem). In block s, column k < H₀ of row i < n holds Σ a_j·weight0[s, j, k] over the
-    affine feature slots j of subsystem s reading state i (f_j = a_j·x_i + b_j), and the bias
-    bias0[s, k] + Σ b_j·weight0[s, j, k]; the A rows after n are the weights of the angle slots
-    (sin or cos of a state, computed on the way in: ``angle_index``, ``angle_kind``, ``angle_a``,
-    ``angle_b`` of shape ``(A,)``, None without angles). The last E columns of a block give the
-    floor term e = √ε·(f − f*) of the subsystem's floor slots (linear in x; zero columns pad a
-    subsystem with fewer). So ``inputs @ matrix + bias`` is every first pre-activation and every
-    e at once, and ``grad_out @ matrix_t`` takes their gradients back to the inputs.
+    The first layer as one matrix on full states: ``matrix`` ``(n + A, S·(H₀ + E))`` and
+    ``bias`` ``(S·(H₀ + E),)``, H₀ the first layer's width, E the most floor slots of a
+    subsystem. Column block s of the first S·H₀ columns is subsystem s's first pre-activation:
+    row i < n holds Σ a_j·weight0[s, j, :] over the affine feature slots j of subsystem s that
+    read state i (f_j = a_j·x_i + b_j), the bias holds bias0[s] + Σ b_j·weight0[s, j]; the A rows
+    after n are the weights of the angle slots (sin or cos of a state, computed on the way in:
+    ``angle_index``, ``angle_kind``, ``angle_a``, ``angle_b`` of shape ``(A,)``, None without
+    angles). The last S·E columns, E per subsystem, give the floor term e = √ε·(f − f*) of its
+    floor slots (linear in x; zero columns pad a subsystem with fewer). So ``inputs @ matrix +
+    bias`` is every first pre-activation and every e at once, and ``grad_out @ matrix_t`` takes
+    their gradients back to the inputs. (The pre-activations side by side let the first
+    activation run over S·H₀ contiguous values per row.)
 
     ``all_layers``: ``(weight (S, in, out), bias (S, 1, out))`` of every stacked layer (the
     buffers themselves), ``layers`` those after the first, ``transposed`` their weights
     transposed (contiguous), for the backward; ``delta_squared`` δ² ``(S, 1)``; ``is_sin``,
     ``is_cos`` the angle-slot masks ``(S, 1, F)``; ``slot_index``, ``slot_a``, ``slot_b``,
-    ``f_star``, ``sqrt_floor``, ``scale``, ``delta``: the buffers themselves. The folded matrix is built in float64 and
-    stored in the buffers' dtype and device.
+    ``f_star``, ``sqrt_floor``, ``scale``, ``delta``: the buffers themselves. The folded
+    matrix is built in float64 and stored in the buffers' dtype and device.
     """
 
     def __init__(self, W: "DCLF"):
@@ -345,22 +348,21 @@ class _Plan:
         angles = [(s, j) for s in range(S) for j in range(F) if kind[s][j] != 0]
         floors = [[j for j in range(F) if float(floor[s, j]) > 0] for s in range(S)]
         E = max(len(f) for f in floors)
-        C = H + E
-        matrix = torch.zeros(n + len(angles), S * C, dtype=torch.float64, device=device)
-        bias = torch.zeros(S * C, dtype=torch.float64, device=device)
+        matrix = torch.zeros(n + len(angles), S * (H + E), dtype=torch.float64, device=device)
+        bias = torch.zeros(S * (H + E), dtype=torch.float64, device=device)
         for s in range(S):
-            cols = slice(s * C, s * C + H)
+            cols = slice(s * H, (s + 1) * H)
             bias[cols] = b0[s]
             for j in range(F):
                 if kind[s][j] == 0:  # affine slot (padding slots have a = b = 0)
                     matrix[index[s][j], cols] += a[s, j] * w0[s, j]
                     bias[cols] += b[s, j] * w0[s, j]
             for m, j in enumerate(floors[s]):
-                matrix[index[s][j], s * C + H + m] = floor[s, j] * a[s, j]
-                bias[s * C + H + m] = floor[s, j] * (b[s, j] - f_star[s, j])
+                matrix[index[s][j], S * H + s * E + m] = floor[s, j] * a[s, j]
+                bias[S * H + s * E + m] = floor[s, j] * (b[s, j] - f_star[s, j])
         for k, (s, j) in enumerate(angles):
-            matrix[n + k, s * C:s * C + H] = w0[s, j]
-        self.num_subsystems, self.width, self.block, self.floor_width = S, H, C, E
+            matrix[n + k, s * H:(s + 1) * H] = w0[s, j]
+        self.num_subsystems, self.width, self.floor_width = S, H, E
         self.tanh = W.activation == "tanh"
         self.matrix = matrix.to(dtype)
         self.matrix_t = self.matrix.T.contiguous()
