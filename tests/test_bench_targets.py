@@ -39,7 +39,8 @@ def test_bench_shaping_reports_the_overhead_against_the_unshaped_training_env():
     from ndclf.bench.rl import bench_shaping
 
     args = argparse.Namespace(num_envs=1, checkpoint="checkpoints/dubins", repeats=1)
-    sh = bench_shaping(args, update_seconds=0.01)
-    assert sh["env_step_shaped"] > 0 and sh["env_step_unshaped"] > 0
-    assert sh["train_step"] == sh["env_step_shaped"] + 0.01
+    calls = []
+    sh = bench_shaping(args, update=lambda: calls.append(1))
+    assert sh["env_step_shaped"] > 0 and sh["env_step_unshaped"] > 0 and calls
+    assert sh["train_step"] == sh["env_step_shaped"] + sh["update"]
     assert 0 <= sh["overhead_fraction"] < 1

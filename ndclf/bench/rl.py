@@ -19,6 +19,7 @@ stand-in of the same shape (two 2→64→64→1 networks).
 from __future__ import annotations
 
 import os
+import statistics
 import time
 from pathlib import Path
 
@@ -169,17 +170,22 @@ def interleaved_best(fns: dict, n: int, repeats: int) -> dict:
     return best
 
 
-def bench_shaping(args, update_seconds: float) -> dict:
+def bench_shaping(args, update) -> dict:
     """Per-frame cost of the shaping against the whole training step (seconds).
 
     The envs are those :func:`ndclf.rl.loop.build_train_env` builds for training (Dubins,
     ``--num-envs`` copies, ``RewardSum`` on the env reward), unshaped and shaped by W, stepped
-    as the collector steps them (``step_and_maybe_reset``, seeded random actions, so episodes
-    end and reset as in training). The shaping overhead is what the shaped env's step costs
+    as the collector steps them (``step_and_maybe_reset`` under ``torch.no_grad``, seeded random
+    actions, so episodes end and reset as in training). The shaping overhead is what the shaped env's step costs
     over the unshaped one's; the training step at n envs is one shaped env step plus n SAC
     updates (one per frame, the default ``updates_per_batch``). Also reported: the bare env
     (no transforms; the reference of earlier versions of this benchmark) and the transform's
     ``_step`` alone on a hand-built transition.
+
+    ``update``: a function doing one SAC update (:func:`make_ndclf`); it is timed in the same
+    rounds as the env steps, in turn with them (10 updates per timing, 100 env steps). The
+    fractions are medians over rounds of each round's own ratio, so that a change of load on a
+    shared machine between rounds cancels; the best figures of all rounds are reported too.
     """
     import torch
     from tensordict import TensorDict
@@ -216,6 +222,7 @@ def bench_shaping(args, update_seconds: float) -> dict:
         gen = torch.Generator().manual_seed(0)
         actions = [torch.rand(n, 1, generator=gen) * 2 - 1 for _ in range(101)]
 
+        @torch.no_grad()  # as the collector's rollout
         def step():
             td = state["td"]
             td.set("action", actions[state["i"] % 101])
@@ -230,17 +237,35 @@ def bench_shaping(args, update_seconds: float) -> dict:
     nxt = TensorDict(state=x, reward=torch.zeros(n, 1), terminated=false, success=false,
                      failure=false, batch_size=[n])
     transform = DCLFShaping(W)
-    best = interleaved_best({"bare": stepper(factory(n, 0)),
-                             "unshaped": stepper(build_train_env(factory, rl)),
-                             "shaped": stepper(build_train_env(factory, rl, potential=W)),
-                             "transform": lambda: transform._step(root, nxt)}, reps, repeats)
-    step_total = best["shaped"] + n * update_seconds
+
+    @torch.no_grad()
+    def transform_step():
+        transform._step(root, nxt)
+    fns = {"bare": stepper(factory(n, 0)), "unshaped": stepper(build_train_env(factory, rl)),
+           "shaped": stepper(build_train_env(factory, rl, potential=W)),
+           "transform": transform_step, "update": update}
+    calls = {name: 10 if name == "update" else reps for name in fns}
+    rounds = {name: [] for name in fns}
+    for _ in range(repeats):  # in turn, A B C … A B C …
+        for name, fn in fns.items():
+            rounds[name].append(_best(fn, calls[name], 1))
+    best = {name: min(times) for name, times in rounds.items()}
+
+    def fraction(extra: str, base: str) -> float:
+        """Median over rounds of (extra − base env step) / (shaped step + n updates), each
+        round's figures timed back to back (robust to the load changing between rounds)."""
+        return statistics.median(max(e - b, 0.0) / (s + n * u) for e, b, s, u in zip(
+            rounds[extra], rounds[base], rounds["shaped"], rounds["update"]))
+    step_total = best["shaped"] + n * best["update"]
     return {"source": source, "env_step_bare": best["bare"],
             "env_step_unshaped": best["unshaped"], "env_step_shaped": best["shaped"],
-            "transform_step": best["transform"], "train_step": step_total,
-            "overhead_fraction": max(best["shaped"] - best["unshaped"], 0.0) / step_total,
-            "over_bare_fraction": max(best["shaped"] - best["bare"], 0.0) / step_total,
-            "transform_fraction": best["transform"] / step_total}
+            "transform_step": best["transform"], "update": best["update"],
+            "train_step": step_total,
+            "overhead_fraction": fraction("shaped", "unshaped"),
+            "over_bare_fraction": fraction("shaped", "bare"),
+            "transform_fraction": statistics.median(t / (s + n * u) for t, s, u in zip(
+                rounds["transform"], rounds["shaped"], rounds["update"])),
+            "best_overhead_fraction": max(best["shaped"] - best["unshaped"], 0.0) / step_total}
 
 
 def main(args) -> int:
@@ -267,17 +292,18 @@ def main(args) -> int:
         ratio = t_sb3 / t_ours
         print(f"  stable-baselines3   : {1 / t_sb3:8.1f} updates/s  ({t_sb3 * 1e3:.2f} ms)  "
               f"ndclf/SB3 = {ratio:.2f}x  (target >= 1.5x: {'met' if ratio >= 1.5 else 'NOT met'})")
-    sh = bench_shaping(args, t_ours)
+    sh = bench_shaping(args, fns["ndclf"])
     print(f"Shaping overhead, W = {sh['source']}, {args.num_envs} env(s); training step = one "
           f"shaped env step (collector's step_and_maybe_reset) + {args.num_envs} SAC update(s) "
           f"(batch {args.batch_size}, replay sampling included):")
     print(f"  env step: bare {sh['env_step_bare'] * 1e6:.0f} us, unshaped training env (RewardSum) "
           f"{sh['env_step_unshaped'] * 1e6:.0f} us, shaped {sh['env_step_shaped'] * 1e6:.0f} us; "
-          f"transform alone {sh['transform_step'] * 1e6:.0f} us; training step "
-          f"{sh['train_step'] * 1e3:.2f} ms")
+          f"transform alone {sh['transform_step'] * 1e6:.0f} us; SAC update (timed in turn "
+          f"with these) {sh['update'] * 1e3:.2f} ms; training step {sh['train_step'] * 1e3:.2f} ms")
     print(f"  overhead = {100 * sh['overhead_fraction']:.2f}% of the training step (shaped - "
-          f"unshaped env step; target <= 2%: "
-          f"{'met' if sh['overhead_fraction'] <= 0.02 else 'NOT met'}); shaped - bare env "
-          f"{100 * sh['over_bare_fraction']:.2f}%, transform alone "
+          f"unshaped env step, median over rounds; target <= 2%: "
+          f"{'met' if sh['overhead_fraction'] <= 0.02 else 'NOT met'}); from the best figures "
+          f"{100 * sh['best_overhead_fraction']:.2f}%; shaped - bare env "
+          f"{100 * sh['over_bare_fraction']:.2f}%; transform alone "
           f"{100 * sh['transform_fraction']:.2f}%")
     return 0

@@ -175,9 +175,11 @@ def _term(w: Tensor, w_bar: Tensor, beta: float, mode: str, gamma: float,
     return term, delta
 
 
-@torch.no_grad()
 def _evaluate(W: Callable[[Tensor], Tensor], state: Tensor) -> Tensor:
     """W on states of shape (*batch, n) -> (*batch, 1), float32, without autograd."""
+    if torch.is_grad_enabled():  # TorchRL's collectors step envs with grad off already
+        with torch.no_grad():
+            return _evaluate(W, state)
     flat = state if state.dim() == 2 else state.reshape(-1, state.shape[-1])
     value = W(flat)
     if value.shape != flat.shape[:1]:
