@@ -362,19 +362,12 @@ def load_checked(cfg, system, variant: str):
     """``(W, gamma, combine)`` of ``variant``, checked against the config's system: W made for
     the same system and state dimension (ValueError naming the file otherwise);
     FileNotFoundError where its files are missing."""
+    from ndclf.rl.potentials import potential_mismatch
+
     W, gamma, combine = load_variant(cfg, variant)
-    meta = getattr(W, "metadata", None)
-    name = meta.get("system") if isinstance(meta, dict) else None
-    if name and name != system.name:
-        raise ValueError(f"--W {variant}: W in {cfg.checkpoint_path} was made for system "
-                         f"{name!r}, but the config's system is {system.name!r}; point "
-                         f"checkpoint_dir at {system.name}'s networks")
-    dim = getattr(W, "state_dim", None)
-    if dim is None and hasattr(W, "grid"):
-        dim = W.grid.ndim
-    if dim is not None and int(dim) != system.state_dim:
-        raise ValueError(f"--W {variant}: W takes {int(dim)}-dimensional states, but system "
-                         f"{system.name!r} has {system.state_dim}")
+    problem = potential_mismatch(W, system)
+    if problem:
+        raise ValueError(f"--W {variant} ({cfg.checkpoint_path}): {problem}")
     if not (math.isfinite(gamma) and gamma >= 0):
         raise ValueError(f"--W {variant}: the decay rate γ read with W is {gamma!r}; pass --gamma")
     return W, gamma, combine

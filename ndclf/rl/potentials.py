@@ -195,3 +195,23 @@ def load_potential(cfg) -> Optional[Callable[[Tensor], Tensor]]:
     if getattr(W, "combine", None) == "smoothmax":
         W.temperature = float(cfg.rl.combine_temperature)
     return W
+
+
+def potential_mismatch(W, system) -> Optional[str]:
+    """Why ``W`` does not fit ``system`` (a ``ControlAffineSystem``), or None: the system name W
+    records (``metadata["system"]`` or ``system_name``) differs, or its state dimension
+    (``state_dim``, or a grid's ``ndim``) does. The message names both sides and the fix."""
+    meta = getattr(W, "metadata", None) or {}
+    name = meta.get("system") if isinstance(meta, dict) else None
+    if name is None:
+        name = getattr(W, "system_name", None) or None
+    if name and name != system.name:
+        return (f"W was made for system {name!r}, but the config's system is {system.name!r}; "
+                f"point checkpoint_dir at {system.name}'s networks")
+    dim = getattr(W, "state_dim", None)
+    if dim is None and hasattr(W, "grid"):
+        dim = W.grid.ndim
+    if dim is not None and int(dim) != system.state_dim:
+        return (f"W takes {int(dim)}-dimensional states, but system {system.name!r} has "
+                f"{system.state_dim}")
+    return None

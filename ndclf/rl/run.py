@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Callable, Iterator, Optional
 
 from ndclf.rl.potentials import (ShapingSourceError, check_shaping_source, load_potential,
-                                 shaping_source)
+                                 potential_mismatch, shaping_source)
 from ndclf.rl.run_folder import (RunFolderError, check_run_folder, clear_run_folder, holds_run,
                                  run_config, run_lock)
 from ndclf.validation import ConfigError, field_message, to_dict
@@ -113,21 +113,9 @@ def _check_potential_matches(cfg, W) -> None:
     """W's system name (where it records one) and state dimension against ``cfg.system``."""
     from ndclf.systems import get_system
 
-    system = get_system(cfg.system)
-    meta = getattr(W, "metadata", None) or {}
-    name = meta.get("system") if isinstance(meta, dict) else None
-    if name is None:
-        name = getattr(W, "system_name", None) or None
-    where = f"rl.shaping={cfg.rl.shaping!r} ({shaping_source(cfg)})"
-    if name and name != system.name:
-        raise ConfigError(f"{where}: W was made for system {name!r}, but the config's system is "
-                          f"{system.name!r}; point checkpoint_dir at {system.name}'s networks")
-    dim = getattr(W, "state_dim", None)
-    if dim is None and hasattr(W, "grid"):
-        dim = W.grid.ndim
-    if dim is not None and int(dim) != system.state_dim:
-        raise ConfigError(f"{where}: W takes {dim}-dimensional states, but system "
-                          f"{system.name!r} has {system.state_dim}")
+    problem = potential_mismatch(W, get_system(cfg.system))
+    if problem:
+        raise ConfigError(f"rl.shaping={cfg.rl.shaping!r} ({shaping_source(cfg)}): {problem}")
 
 
 def _build_env(cfg, factory: EnvFactory):

@@ -87,3 +87,29 @@ def test_a_study_run_goes_through_the_same_path(tmp_path, counted):
     record = run_one(RunSpec(str(cfg_path), overrides, "v", 0, str(ROOT), 0.0))
     assert record["result"]["finished"]
     assert counted == {"make_env": 2, "load_potential": 1}
+
+
+def test_a_W_of_another_system_or_dimension_is_named_by_both_callers():
+    from types import SimpleNamespace
+
+    import ndclf.commands.control as control
+    from ndclf.rl.potentials import potential_mismatch
+    from ndclf.systems import get_system
+
+    dubins = get_system("dubins")
+    fits = SimpleNamespace(metadata={"system": "dubins"}, state_dim=3)
+    other = SimpleNamespace(metadata={"system": "drone"}, state_dim=3)
+    wide = SimpleNamespace(metadata={}, state_dim=10)
+    assert potential_mismatch(fits, dubins) is None
+    assert "made for system 'drone'" in potential_mismatch(other, dubins)
+    assert "10-dimensional" in potential_mismatch(wide, dubins)
+    cfg = SimpleNamespace(checkpoint_path="ck")
+    for W, match in [(other, "W was made for system 'drone'"), (wide, "W takes 10-dimensional")]:
+        def load_variant(cfg, variant, W=W):
+            return W, 0.2, "sum"
+        original, control.load_variant = control.load_variant, load_variant
+        try:
+            with pytest.raises(ValueError, match=rf"--W dclf \(ck\): {match}"):
+                control.load_checked(cfg, dubins, "dclf")
+        finally:
+            control.load_variant = original
