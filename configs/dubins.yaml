@@ -130,6 +130,6 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     # variant of the tuning seeds (reach_full at 0.9: IQM 7000 steps on seeds 0-9, 0.45x) and the
     # best-tuned baseline (no shaping at 0.99, the best of its 4-setting sweep).
     - {name: sac-reach_full-g0.9-fresh, overrides: {rl.algo: sac, rl.shaping: reach_full,
-       rl.gamma: 0.9}, baseline: sac-none-g0.99-fresh, first_seed: 100, seeds: 10}
+       rl.gamma: 0.9}, first_seed: 100, seeds: 10}   # compared in study.comparisons (headline)
     - {name: sac-none-g0.99-fresh, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
        first_seed: 100, seeds: 10}
