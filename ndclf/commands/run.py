@@ -120,12 +120,14 @@ def job_overrides(job: MainJob, label: str, user: list, log_root: str) -> list:
 
 
 def steps_to_criterion(evals_csv: Path, metric: str, threshold: float):
-    """First evaluation's frame count with ``metric >= threshold`` (None: never), and the rows."""
+    """First evaluation's frame count with ``metric >= threshold`` (None: never; the study's
+    rule, :func:`ndclf.study.stats.first_reaching`), and the rows."""
+    from ndclf.study.stats import first_reaching
+
     with evals_csv.open() as fh:
         rows = [{k: float(v) for k, v in r.items() if v not in ("", None)}
                 for r in csv.DictReader(fh)]
-    hit = next((r["frames"] for r in rows if r.get(metric, float("-inf")) >= threshold - 1e-6),
-               None)
+    hit = first_reaching(rows, metric, threshold)
     return (None if hit is None else int(hit)), rows
 
 

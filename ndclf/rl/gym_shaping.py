@@ -94,15 +94,21 @@ class ObservationState(Transform):
         return self._write(tensordict, None, None)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape, device = observation_spec.shape, observation_spec.device
-        observation_spec["state"] = Unbounded(shape=(*shape, self.state_dim), dtype=torch.float32,
-                                              device=device)
-        for key in ("success", "failure"):
-            observation_spec[key] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
-                                                device=device)
-        observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
-                                                 device=device)
-        return observation_spec
+        return add_state_specs(observation_spec, self.state_dim)
+
+
+def add_state_specs(observation_spec: Composite, state_dim: int) -> Composite:
+    """``observation_spec`` with the keys a state transform writes beside the observation:
+    ``"state"`` (float32, ``state_dim`` wide), ``"success"`` / ``"failure"`` (bool flags) and
+    ``"distance"`` (float32), each of the spec's batch shape and device."""
+    shape, device = observation_spec.shape, observation_spec.device
+    observation_spec["state"] = Unbounded(shape=(*shape, state_dim), dtype=torch.float32,
+                                          device=device)
+    for key in ("success", "failure"):
+        observation_spec[key] = Categorical(2, shape=(*shape, 1), dtype=torch.bool, device=device)
+    observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
+                                             device=device)
+    return observation_spec
 
 
 def _real(name: str, value, lo: float, hi: float = math.inf, *, lo_open=False,

@@ -28,9 +28,10 @@ from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.data import Composite
 from torchrl.envs import GymEnv, GymWrapper, Transform, TransformedEnv
 
+from ndclf.rl.gym_shaping import add_state_specs
 from ndclf.systems.lunar_lander import ENV_ID, LunarLanderEnvSettings, observation_to_state
 
 #: reward Gymnasium gives on the step where the lander comes to rest (it replaces the step's
@@ -114,15 +115,7 @@ class LunarLanderState(Transform):
         return self._call(tensordict_reset)  # not terminated at reset: both flags false
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape, device = observation_spec.shape, observation_spec.device
-        observation_spec["state"] = Unbounded(shape=(*shape, 6), dtype=torch.float32,
-                                              device=device)
-        for flag in ("success", "failure"):
-            observation_spec[flag] = Categorical(2, shape=(*shape, 1), dtype=torch.bool,
-                                                 device=device)
-        observation_spec["distance"] = Unbounded(shape=(*shape, 1), dtype=torch.float32,
-                                                 device=device)
-        return observation_spec
+        return add_state_specs(observation_spec, 6)
 
 
 def _vector_env(num_envs: int, kwargs: dict):

@@ -59,15 +59,20 @@ def check_rl_settings(cfg) -> None:
         ConfigError: ``rl.<field>: …``.
     """
     from ndclf.rl.loop import frames_per_batch
-    from ndclf.rl.settings import RLSettings
     try:
         cfg.rl.validate()
         frames_per_batch(cfg.rl)
     except ConfigError:
         raise
     except ValueError as exc:
-        names = [f.name for f in dataclasses.fields(RLSettings)]
-        raise ConfigError(field_message("rl", exc, names)) from exc
+        raise _rl_error(exc) from exc
+
+
+def _rl_error(exc: ValueError) -> ConfigError:
+    """``exc`` as ``rl.<field>: …`` where its message starts with an ``RLSettings`` field, else
+    ``rl: …``."""
+    from ndclf.rl.settings import RLSettings
+    return ConfigError(field_message("rl", exc, [f.name for f in dataclasses.fields(RLSettings)]))
 
 
 def _short(exc: Exception) -> str:
@@ -129,9 +134,7 @@ def _build_env(cfg, factory: EnvFactory):
     except ConfigError:
         raise
     except ValueError as exc:
-        from ndclf.rl.settings import RLSettings
-        names = [f.name for f in dataclasses.fields(RLSettings)]
-        raise ConfigError(field_message("rl", exc, names)) from exc
+        raise _rl_error(exc) from exc
 
 
 def check_run(cfg, env_factory: Optional[EnvFactory] = None) -> None:

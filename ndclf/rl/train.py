@@ -253,7 +253,7 @@ def _train_locked(prepared: PreparedRun) -> TrainResult:
 
     cfg, resume, potential = prepared.cfg, prepared.resume, prepared.potential
     rl: RLSettings = cfg.rl
-    run_dir = run_dir_for(cfg)
+    run_dir = prepared.run_dir
     os.environ["OMP_NUM_THREADS"] = "1"
     torch.set_num_threads(1)
     seed_everything(rl.seed)

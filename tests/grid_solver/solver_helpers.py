@@ -2,6 +2,8 @@
 
 import torch
 
+from ndclf.bench.grid import double_integrators  # noqa: F401 (the one model of the product case)
+
 
 def integrator(a: float = 1.0, dim: int = 1, periodic=None):
     """ẋ_i = u_i, |u_i| <= a_i: the closed-form test system of facts.md §2."""
@@ -18,28 +20,6 @@ def closed_form(x: torch.Tensor, a: float, gamma: float) -> torch.Tensor:
     """V(x) = |x| for |x| <= a/γ, (a/γ) exp(γ|x|/a − 1) beyond (facts.md §2)."""
     r = x.abs()
     return torch.where(r <= a / gamma, r, (a / gamma) * torch.exp(gamma * r / a - 1.0))
-
-
-
-
-def double_integrators(count: int = 1):
-    """``count`` decoupled double integrators (x₁, v₁, x₂, v₂, …): ẋᵢ = vᵢ, v̇ᵢ = uᵢ, |uᵢ| <= 1."""
-    from ndclf.systems import ControlAffineSystem
-
-    def drift(x):
-        f = torch.zeros_like(x)
-        f[..., 0::2] = x[..., 1::2]
-        return f
-
-    def gain(x):
-        G = torch.zeros(*x.shape, count, dtype=x.dtype)
-        for j in range(count):
-            G[..., 2 * j + 1, j] = 1.0
-        return G
-
-    return ControlAffineSystem(2 * count, count, drift=drift, control_matrix=gain,
-                               control_lo=[-1.0] * count, control_hi=[1.0] * count,
-                               name=f"double_integrator_x{count}")
 
 
 #: the box of each double integrator of the product tests, (x, v) in [-3, 3] x [-2.5, 2.5]
