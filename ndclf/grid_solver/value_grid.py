@@ -57,18 +57,18 @@ def interpolate(fields: Tensor, grid: Grid, x: Tensor) -> Tensor:
     flat = fields.reshape(c, -1)
     lower, upper, frac = _cell_coordinates(x, grid)
     strides = [math.prod(grid.shape[i + 1:]) for i in range(grid.ndim)]
+    # All 2^k cell corners at once, (corners, batch): corner j has bit i set when it takes the
+    # upper node on axis i. Indices and weights are built axis by axis in the same order, and the
+    # corners summed one by one, so the result is bit-identical to a corner-by-corner loop.
+    index = torch.zeros(1, x.shape[0], dtype=lower[0].dtype, device=x.device)
+    weight = torch.ones(1, x.shape[0], dtype=frac[0].dtype, device=x.device)
+    for i in range(grid.ndim):
+        index = torch.cat([index + lower[i] * strides[i], index + upper[i] * strides[i]])
+        weight = torch.cat([weight * (1 - frac[i]), weight * frac[i]])
+    terms = weight * flat[:, index]                     # (c, corners, batch)
     out = torch.zeros(c, x.shape[0], dtype=fields.dtype, device=fields.device)
-    for corner in range(1 << grid.ndim):
-        index = torch.zeros_like(lower[0])
-        weight = torch.ones_like(frac[0])
-        for i in range(grid.ndim):
-            if (corner >> i) & 1:
-                index = index + upper[i] * strides[i]
-                weight = weight * frac[i]
-            else:
-                index = index + lower[i] * strides[i]
-                weight = weight * (1 - frac[i])
-        out += weight * flat[:, index]
+    for corner in range(terms.shape[1]):
+        out += terms[:, corner]
     return out
 
 

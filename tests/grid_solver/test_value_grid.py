@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from ndclf.grid_solver import Grid, ValueGrid
-from ndclf.grid_solver.value_grid import node_gradient
+from ndclf.grid_solver.value_grid import interpolate, node_gradient
 
 
 def _bilinear_grid():
@@ -27,6 +27,44 @@ def test_multilinear_interpolation_is_exact_for_bilinear_functions():
     assert torch.allclose(grad[:, 1], -3.0 + 0.5 * x[:, 0], atol=1e-12)
     v2, g2 = vg.value_and_grad(x)
     assert torch.equal(v2, vg(x)) and torch.allclose(g2, grad, atol=1e-14)
+
+
+def _corner_by_corner(fields, grid, x):
+    """Reference multilinear interpolant: one cell corner at a time, weights multiplied in axis
+    order, corners summed in order (the rounding committed reach-shaped rows were made with)."""
+    flat = fields.reshape(fields.shape[0], -1)
+    cells = [grid.bracket(i, x[:, i]) for i in range(grid.ndim)]
+    strides = [math.prod(grid.shape[i + 1:]) for i in range(grid.ndim)]
+    out = torch.zeros(fields.shape[0], x.shape[0], dtype=fields.dtype)
+    for corner in range(1 << grid.ndim):
+        index, weight = torch.zeros_like(cells[0][0]), torch.ones_like(cells[0][2])
+        for i, (i0, i1, t) in enumerate(cells):
+            up = (corner >> i) & 1
+            index = index + (i1 if up else i0) * strides[i]
+            weight = weight * (t if up else 1 - t)
+        out += weight * flat[:, index]
+    return out
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_4d_interpolation_exact_on_multilinear_and_bit_identical_to_the_corner_loop(dtype):
+    grid = Grid([-1.0, 0.0, -math.pi, -2.0], [1.0, 2.0, math.pi, 2.0], [7, 5, 8, 6],
+                [False, False, True, False])
+    X = grid.states(dtype)
+
+    def f(z):  # linear in each coordinate separately (the periodic axis enters only at nodes)
+        return 1.0 + z[..., 0] - 2.0 * z[..., 1] * z[..., 3] + 0.5 * z[..., 0] * z[..., 1] * z[..., 3]
+    vg = ValueGrid(f(X) + torch.cos(X[..., 2]), grid)
+    gen = torch.Generator().manual_seed(1)
+    x = torch.rand(300, 4, dtype=dtype, generator=gen)
+    x = x * torch.tensor([2.0, 2.0, 2 * math.pi, 4.0], dtype=dtype) \
+        + torch.tensor([-1.0, 0.0, -math.pi, -2.0], dtype=dtype)
+    x[:, 2] = grid.axis(2, dtype)[torch.randint(0, 8, (300,), generator=gen)]  # on theta nodes
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    assert torch.allclose(vg(x), f(x) + torch.cos(x[:, 2]), atol=tol)
+    fields = torch.stack([vg.values, 2 * vg.values - 1])
+    x = torch.rand(300, 4, dtype=dtype, generator=gen) * 6 - 3   # off-box and wrapped states too
+    assert torch.equal(interpolate(fields, grid, x), _corner_by_corner(fields, grid, x))
 
 
 def test_off_grid_states_are_clamped_to_the_box():
