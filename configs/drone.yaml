@@ -73,6 +73,8 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
   comparisons:
     - {variant: sac-dclf-g0.85, against: sac-none-g0.97, label: "paper pair"}
     - {variant: ppo-dclf-g0.85, against: ppo-none-g0.95, label: "paper pair"}
+    - {variant: ppo-reach-g0.95-fresh, against: ppo-none-g0.95-fresh,
+       label: "headline, fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.97, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
        claim: "3.6e3 s of data"}
@@ -104,3 +106,12 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     - {name: sac-reach-g0.97-guide, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.97,
        rl.beta: 5.0, rl.explore.guide: greedy, rl.explore.handover_steps: 25,
        rl.explore.handover_until: 50000}, baseline: sac-none-g0.97}
+    # Issue 22 headline rows on fresh seeds 100-109, never used for tuning. PPO: the tuned
+    # baseline (no shaping at 0.95, the best PPO baseline of seeds 0-4) and the shaped PPO variant
+    # with the lowest IQM steps to success 0.9 on seeds 0-2: the exact reach potential maxᵢTᵢ at
+    # 0.95, β 5 (30720, 30720, seed 2 pending when declared; the DCLF at 0.95: 36864, 30720, 36864;
+    # at 0.85: 36864, 40960, 36864). The baseline row is run first, the shaped one after seed 2.
+    - {name: ppo-none-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95},
+       first_seed: 100, seeds: 10}
+    - {name: ppo-reach-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: reach, rl.gamma: 0.95,
+       rl.beta: 5.0}, first_seed: 100, seeds: 10}   # compared in study.comparisons (headline)
