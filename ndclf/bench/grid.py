@@ -29,6 +29,10 @@ hj-reachability jax jaxlib``; without it they are skipped.
   and beside it hj_reachability marching the same
   CLVF cold at its ``very_high`` accuracy with the same residual test, up to
   ``--hj-max-seconds``.
+* ``product5d``: the same two double integrators and a single integrator ẏ = u, |u| <= 1,
+  y ∈ [−3, 3], target max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖, |y|), on 21⁵ (11⁵ with ``--quick``); exact CLVF
+  max(V₂, V₂, |y|) (|y| is the single integrator's CLVF while γ|y| <= 1). The 5D feasibility row:
+  the same report, without the hj anchor.
 * ``di2d``: the double integrator of issue 26 on [−3, 3] × [−2.5, 2.5] at 121 × 101, γ = 0.2
   and 0.5: converged or not, steps, time, the nodes the stall fallback moved to a lower
   scheme, the diverged nodes.
@@ -46,7 +50,7 @@ from pathlib import Path
 import torch
 
 PROBLEMS = ("dubins2d", "dubins3d", "drone4d")
-CONVERGE = ("product4d", "di2d")
+CONVERGE = ("product4d", "product5d", "di2d")
 #: the box of each double integrator of the convergence cases: (x, v) in [−3, 3] × [−2.5, 2.5]
 DI_LO, DI_HI = (-3.0, -2.5), (3.0, 2.5)
 SCHEMES = {"first": ("first", 1, "low"), "weno5": ("weno5", 3, "very_high")}
@@ -279,30 +283,36 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
             "dtype": dtype_name, "bandwidth_bound_pts_per_s": 2e9, "memory": memory}
 
 
-def double_integrators(count: int):
-    """``count`` independent double integrators, state (x₁, v₁, x₂, v₂, …), ẋᵢ = vᵢ, v̇ᵢ = uᵢ,
-    |uᵢ| <= 1 (a :class:`~ndclf.systems.ControlAffineSystem`)."""
+def double_integrators(count: int, singles: int = 0):
+    """``count`` independent double integrators and ``singles`` single integrators, state
+    (x₁, v₁, …, x_c, v_c, y₁, …, y_s): ẋᵢ = vᵢ, v̇ᵢ = uᵢ, ẏⱼ = u_{c+j}, every |u| <= 1
+    (a :class:`~ndclf.systems.ControlAffineSystem`; no state shares a control)."""
     from ndclf.systems import ControlAffineSystem
 
     def drift(x):
         f = torch.zeros_like(x)
-        f[..., 0::2] = x[..., 1::2]
+        f[..., 0:2 * count:2] = x[..., 1:2 * count:2]
         return f
 
     def gain(x):
-        G = torch.zeros(*x.shape, count, dtype=x.dtype, device=x.device)
+        G = torch.zeros(*x.shape, count + singles, dtype=x.dtype, device=x.device)
         for j in range(count):
             G[..., 2 * j + 1, j] = 1.0
+        for j in range(singles):
+            G[..., 2 * count + j, count + j] = 1.0
         return G
 
-    return ControlAffineSystem(2 * count, count, drift=drift, control_matrix=gain,
-                               control_lo=[-1.0] * count, control_hi=[1.0] * count,
-                               name=f"double_integrator_x{count}")
+    name = f"double_integrator_x{count}" + (f"_integrator_x{singles}" if singles else "")
+    return ControlAffineSystem(2 * count + singles, count + singles, drift=drift,
+                               control_matrix=gain, control_lo=[-1.0] * (count + singles),
+                               control_hi=[1.0] * (count + singles), name=name)
 
 
 def product_target(x: torch.Tensor) -> torch.Tensor:
-    """max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖) for states ``(batch, 4)``."""
-    return torch.maximum(x[:, :2].norm(dim=-1), x[:, 2:].norm(dim=-1))
+    """max(‖(x₁, v₁)‖, ‖(x₂, v₂)‖, |y₁|, …) for states ``(batch, 4 + s)`` (two double
+    integrators, then s single integrators)."""
+    pairs = torch.maximum(x[:, 0:2].norm(dim=-1), x[:, 2:4].norm(dim=-1))
+    return torch.maximum(pairs, x[:, 4:].abs().amax(dim=-1)) if x.shape[1] > 4 else pairs
 
 
 def _cpu_seconds() -> float:
@@ -331,7 +341,7 @@ def _reference_2d(n: int, factors: tuple[int, int]):
                  "wall_s": wall, "cpu_s": cpu, "lower_order_nodes": vg.extras["lower_order_nodes"]}
 
 
-def _final_step_memory(system, grid, vg) -> dict:
+def _final_step_memory(system, grid, vg, target=product_target) -> dict:
     """Peak memory of one step of the solve's final march (its settings and grid, the
     first-order edge band included, a stall fallback's extra masks not), eager and, if that
     march was compiled, compiled."""
@@ -344,10 +354,10 @@ def _final_step_memory(system, grid, vg) -> dict:
 
     s = SolverSettings(**vg.settings)
     dtype = getattr(torch, s.dtype)
-    g = target_on_grid(product_target, grid, dtype)
+    g = target_on_grid(target, grid, dtype)
     dyn = grid_dynamics(system, grid, dissipation=s.dissipation, dtype=dtype)
     dt, _ = time_steps(dyn, grid, GAMMA, s.cfl, s.time_step, s.max_time)
-    pinned, _ = pin_mask(system, grid, g, product_target, s.pin_radius)
+    pinned, _ = pin_mask(system, grid, g, target, s.pin_radius)
     band = edge_band(grid, GHOST_WIDTH[s.scheme]) if s.edge_order == "first" else None
     fallback = [] if band is None else [(band, "first")]
     held = [g, pinned, band, dt if isinstance(dt, torch.Tensor) else None] + dynamics_tensors(dyn)
@@ -362,32 +372,40 @@ def _final_step_memory(system, grid, vg) -> dict:
     return out
 
 
-def run_product(quick: bool, hj_seconds: float, hj_available: bool) -> dict:
-    """The 4D product case on default settings (module docstring); returns its report row."""
+def run_product(quick: bool, hj_seconds: float, hj_available: bool, singles: int = 0) -> dict:
+    """The product case on default settings (module docstring): ``singles = 0`` is ``product4d``,
+    ``singles = 1`` adds a single integrator (``product5d``, 21⁵; no hj anchor); its report row."""
     from ndclf.grid_solver import Grid, solve_clvf
 
-    n = 17 if quick else 31
-    grid = Grid(DI_LO * 2, DI_HI * 2, [n] * 4)
-    system = double_integrators(2)
+    ndim = 4 + singles
+    n = (17 if quick else 31) if singles == 0 else (11 if quick else 21)
+    grid = Grid(DI_LO * 2 + (DI_LO[0],) * singles, DI_HI * 2 + (DI_HI[0],) * singles, [n] * ndim)
+    system = double_integrators(2, singles)
     vg, wall, cpu = _timed(lambda: solve_clvf(system, grid, gamma=GAMMA, target=product_target,
                                               progress=False))
     ref, ref_info = _reference_2d(n, (4, 5))
     check, check_info = _reference_2d(n, (2, 3))
     exact = torch.maximum(ref[:, :, None, None], ref[None, None, :, :])
+    for j in range(singles):
+        # ẏ = u, |u| <= 1, target |y|: moving straight to 0 keeps e^{γt}|y(t)| non-increasing while
+        # γ|y| <= 1 (|y| <= 3 here, γ = 0.2), so the CLVF is |y| itself
+        y = grid.axis(4 + j).abs()
+        exact = torch.maximum(exact.unsqueeze(-1), y.view(*([1] * exact.ndim), -1))
     scale = float(exact.max())
 
     idx = torch.arange(n)
     edge = torch.minimum(idx, n - 1 - idx)
-    depth = torch.minimum(torch.minimum(edge[:, None, None, None], edge[None, :, None, None]),
-                          torch.minimum(edge[None, None, :, None], edge[None, None, None, :]))
-    interior = depth >= 5  # nodes at least 5 nodes from every box edge
+    depth = edge.view(*([1] * (ndim - 1)), n)
+    for axis in range(ndim - 1):
+        depth = torch.minimum(depth, edge.view(*([1] * axis), n, *([1] * (ndim - 1 - axis))))
+    interior = depth.expand(*grid.shape) >= 5  # nodes at least 5 nodes from every box edge
 
     def errors(values):
         d = (values.double() - exact).abs()
         return {"max_rel": float(d.max()) / scale, "rms_rel": float(d.pow(2).mean().sqrt()) / scale,
-                "interior_max_rel": float(d[interior].max()) / scale}
+                "interior_max_rel": float(d[interior].max()) / scale if interior.any() else None}
 
-    row = {"case": "product4d", "shape": list(grid.shape), "points": grid.num_points,
+    row = {"case": f"product{ndim}d", "shape": list(grid.shape), "points": grid.num_points,
            "gamma": GAMMA, "settings": "default", "converged": vg.converged,
            "residual": vg.residual, "iterations": vg.iterations, "wall_s": wall, "cpu_s": cpu,
            "stages": vg.extras["stages"], "lower_order_nodes": vg.extras["lower_order_nodes"],
@@ -395,7 +413,7 @@ def run_product(quick: bool, hj_seconds: float, hj_available: bool) -> dict:
            "reference": ref_info, "reference_check": check_info,
            "reference_vs_check_max_rel": float((ref - check).abs().max()) / scale,
            "memory": _final_step_memory(system, grid, vg)}
-    if hj_available:
+    if hj_available and singles == 0:
         row["hj"] = _hj_converge(grid, system, hj_seconds, errors)
     return row
 
@@ -494,6 +512,10 @@ def run_di2d(quick: bool) -> list[dict]:
     return rows
 
 
+def _percent(x) -> str:
+    return "n/a" if x is None else f"{100 * x:.2f}%"
+
+
 def _print_converge(r: dict) -> None:
     head = (f"{r['case']:<9} {'x'.join(map(str, r['shape'])):<12} γ={r['gamma']:g} "
             f"{'converged' if r['converged'] else 'NOT converged'} residual {r['residual']:.2e} "
@@ -506,7 +528,7 @@ def _print_converge(r: dict) -> None:
                        for st in r["stages"])
     print(f"{head}\n  stages: {stages}\n  error vs exact: max {100 * r['error']['max_rel']:.2f}%"
           f", rms {100 * r['error']['rms_rel']:.2f}%, max at 5+ nodes from the box edges "
-          f"{100 * r['error']['interior_max_rel']:.2f}% of max V (reference {r['reference']['shape']}"
+          f"{_percent(r['error']['interior_max_rel'])} of max V (reference {r['reference']['shape']}"
           f", its gap to {r['reference_check']['shape']}: "
           f"{100 * r['reference_vs_check_max_rel']:.2f}%)\n  peak memory of a final-grid step: "
           f"{_memory_text(r['memory'])}", flush=True)
@@ -554,8 +576,11 @@ def main(args) -> int:
             _print_row(row)
             rows.append(row)
     for case in args.converge:
-        found = ([run_product(args.quick, args.hj_max_seconds, hj_available)]
-                 if case == "product4d" else run_di2d(args.quick))
+        if case == "di2d":
+            found = run_di2d(args.quick)
+        else:
+            found = [run_product(args.quick, args.hj_max_seconds, hj_available,
+                                 singles=int(case[len("product")]) - 4)]
         for row in found:
             _print_converge(row)
             rows.append(row)

@@ -30,8 +30,8 @@ from tqdm.auto import tqdm
 
 from ndclf.grid_solver.derivatives import GHOST_WIDTH, upwind_derivatives
 from ndclf.grid_solver.grid import Grid
-from ndclf.grid_solver.hamiltonian import (GridDynamics, accumulate, column_split, grid_dynamics,
-                                          lax_friedrichs, lax_friedrichs_axis, subtract_abs)
+from ndclf.grid_solver.hamiltonian import (GridDynamics, accumulate, axis_fields, axis_terms,
+                                          column_split, grid_dynamics, lax_friedrichs, subtract_abs)
 from ndclf.grid_solver.pinning import pin_mask
 from ndclf.grid_solver.scis import scis_level
 from ndclf.grid_solver.settings import SolverSettings
@@ -117,7 +117,7 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
               dt: float | Tensor, threshold: float, scheme: str, rk_order: int,
               fallback: Optional[list[tuple[Tensor, str]]] = None,
               boundary: str = "linear", compile: bool | str = False,
-              cache: Optional[dict] = None) -> Callable:
+              cache: Optional[dict] = None, slabs: int | str = "auto") -> Callable:
     """One full march step ``step(V, with_rate=False) -> (V_new, rate)``.
 
     Args:
@@ -140,6 +140,11 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
             third of the graph is compiled (the three stages share it), and the masks of
             ``fallback`` are graph inputs, so ``cache`` (a dict kept by the caller) lets a later
             step with other masks of the same lower schemes reuse the graphs.
+        slabs: control-affine systems (not with ``compile="step"``): each axis's share is
+            computed on this many slabs of the grid along another axis (:func:`slab_plan`;
+            ``"auto"``: 4 on grids of 3+ axes and 1e5+ points), so that its derivative and WENO
+            temporaries cover a slab at a time. Axis i's derivatives read no neighbour across the
+            slab axis, so the values are bit for bit those of one whole-grid pass.
     Returns:
         ``step``: with ``with_rate`` the second output is the projected update rate ∂V/∂τ per
         node (V_new − V = dt·rate up to rounding, 0 on pinned and frozen nodes), computed from
@@ -165,37 +170,61 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
             del lm, lp
         return pm, pp
 
-    if dyn.kind == "affine":
+    affine = dyn.kind == "affine"
+    if affine:
         single, coupled = column_split(dyn)
 
-        def axis_share(W: Tensor, i: int, masks: tuple):
+        def axis_share(W: Tensor, i: int, masks: tuple, fields: tuple):
             pm, pp = pair(W, i, masks)
-            return lax_friedrichs_axis(dyn, i, pm, pp, single[i], coupled)
+            return axis_terms(pm, pp, fields)
     else:
-        axis_share = pair
+        def axis_share(W: Tensor, i: int, masks: tuple, fields: tuple):
+            return pair(W, i, masks)
     if compile is True:
         compile = "axis"
     by_axis = compile == "axis"
     if by_axis and cache is not None and lows in cache:
         compiled_shares = cache[lows]
     else:
-        compiled_shares = [(lambda W, m, i=i: axis_share(W, i, m)) for i in range(grid.ndim)]
+        compiled_shares = [(lambda W, m, f, i=i: axis_share(W, i, m, f)) for i in range(grid.ndim)]
         if by_axis:
             compiled_shares = [_compiled_share(f) for f in compiled_shares]
             if cache is not None:
                 cache[lows] = compiled_shares
-    shares = [(lambda W, f=f: f(W, masks)) for f in compiled_shares]
+    # Each axis's share of the affine Hamiltonian, slab by slab along another axis (its
+    # derivatives read no neighbour across that axis, so the values are those of one whole-grid
+    # pass): the derivative and WENO temporaries then cover a slab, not the grid.
+    plan = slab_plan(grid, slabs if affine and compile != "step" else 1)
+    pieces = []  # per axis: [(slab axis, start, length, masks, fields)]
+    for i in range(grid.ndim):
+        fields = axis_fields(dyn, i, single[i], coupled) if affine else ()
+        j, cuts = plan[i]
+        pieces.append([(j, a, n, tuple(_narrow(m, j, a, n) for m in masks),
+                        _narrow_fields(fields, j, a, n)) for a, n in cuts])
 
     def hamiltonian(W: Tensor) -> Tensor:
-        if dyn.kind != "affine":
-            pm, pp = zip(*(f(W) for f in shares))
+        if not affine:
+            pm, pp = zip(*(f(W, masks, ()) for f in compiled_shares))
             return lax_friedrichs(dyn, list(pm), list(pp))
         H, sums = None, [None] * len(coupled)
-        for f in shares:
-            term, parts = f(W)
-            H = term if H is None else H.add_(term)
-            del term
-            sums = accumulate(sums, list(parts))
+        for i, f in enumerate(compiled_shares):
+            whole = len(pieces[i]) == 1
+            for j, a, n, m, fields in pieces[i]:
+                term, parts = f(W if whole else W.narrow(j, a, n), m, fields)
+                if whole:
+                    H = term if H is None else H.add_(term)
+                    sums = accumulate(sums, list(parts))
+                    del term, parts  # not held while the next axis computes its share
+                    continue
+                if H is None:
+                    H = torch.empty_like(W)
+                (H.narrow(j, a, n).copy_ if i == 0 else H.narrow(j, a, n).add_)(term)
+                for c, part in enumerate(parts):
+                    if part is not None:
+                        if sums[c] is None:
+                            sums[c] = torch.zeros_like(W)
+                        sums[c].narrow(j, a, n).add_(part)
+                del term, parts
         return subtract_abs(H, sums)
 
     def rhs(W: Tensor, active: Tensor) -> Tensor:
@@ -204,20 +233,29 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         return H.masked_fill_(~active, 0.0)
 
     def step(V: Tensor, with_rate: bool = False) -> tuple[Tensor, Optional[Tensor]]:
+        # in-place where it saves a grid-sized array (V + dt·R is computed as dt·R + V: the same
+        # rounding); one stage value and the increment R are held, never every stage
         active = free & (V < threshold)
         R = rhs(V, active)
         if rk_order >= 2:
-            k2 = rhs(V + dt * R, active)
+            k2 = rhs(torch.mul(R, dt).add_(V), active)
             R = R.add_(k2).mul_(0.5 if rk_order == 2 else 0.25)
             del k2
             if rk_order == 3:
-                k3 = rhs(V + dt * R, active)
+                k3 = rhs(torch.mul(R, dt).add_(V), active)
                 R = R.add_(k3).mul_(2.0 / 3.0)
                 del k3
-        Vn = torch.where(pinned, g, torch.maximum(V + dt * R, g)).clamp_(max=threshold)
+        Vn = torch.mul(R, dt).add_(V)
+        Vn = torch.maximum(Vn, g, out=Vn)
+        Vn = torch.where(pinned, g, Vn, out=Vn).clamp_(max=threshold)
         if not with_rate:
             return Vn, None
-        rate = torch.minimum(torch.maximum(R, (g - V) / dt), (threshold - V) / dt)
+        rate = torch.sub(g, V).div_(dt)
+        rate = torch.maximum(R, rate, out=rate)
+        del R
+        ceiling = torch.rsub(V, threshold).div_(dt)
+        rate = torch.minimum(rate, ceiling, out=rate)
+        del ceiling
         return Vn, rate.masked_fill_(~active, 0.0)
 
     if compile == "step":
@@ -226,23 +264,62 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
     return step
 
 
+#: slabs of each axis's Hamiltonian share on grids of 3+ axes and at least
+#: :data:`SLAB_MIN_POINTS` points (``slabs="auto"``); measured on the 31⁴ product case (WENO5 +
+#: RK3, compiled): 1 slab 11.0 grid-sized arrays at the peak, 4 slabs 7.4, 8 slabs 6.6, with the
+#: step time of 4 slabs between those of 1 and 8
+AUTO_SLABS = 4
+SLAB_MIN_POINTS = 100_000
+
+
+def slab_plan(grid: Grid, slabs: int | str = "auto") -> list[tuple[int, list[tuple[int, int]]]]:
+    """Per axis i: the axis j != i the share of axis i is cut along, and ``(start, length)`` of
+    each of (at most) ``slabs`` slabs. ``"auto"``: :data:`AUTO_SLABS` on grids of 3+ axes and
+    :data:`SLAB_MIN_POINTS`+ points, else one (on small grids the pieces only add overhead)."""
+    if slabs == "auto":
+        slabs = AUTO_SLABS if grid.ndim >= 3 and grid.num_points >= SLAB_MIN_POINTS else 1
+    if isinstance(slabs, bool) or not isinstance(slabs, int) or slabs < 1:
+        raise ValueError(f"slabs must be 'auto' or an integer >= 1, got {slabs!r}")
+    plan = []
+    for i in range(grid.ndim):
+        j = 0 if i != 0 else min(1, grid.ndim - 1)
+        n = grid.shape[j]
+        size = math.ceil(n / (min(slabs, n) if grid.ndim > 1 else 1))
+        plan.append((j, [(a, min(size, n - a)) for a in range(0, n, size)]))
+    return plan
+
+
+def _narrow(t: Optional[Tensor], j: int, a: int, n: int) -> Optional[Tensor]:
+    """``t`` on the slab [a, a + n) of axis j, for a tensor broadcastable to the grid (a size-1 or
+    0-dim tensor is kept whole)."""
+    if t is None or t.ndim == 0 or t.shape[j] == 1:
+        return t
+    return t.narrow(j, a, n)
+
+
+def _narrow_fields(fields, j: int, a: int, n: int):
+    if isinstance(fields, tuple):
+        return tuple(_narrow_fields(f, j, a, n) for f in fields)
+    return _narrow(fields, j, a, n)
+
+
 #: compiled graphs allowed per code object: every axis of every march compiles the same lambda
 #: (torch.compile's default of 8 would silently send the ninth to eager)
 RECOMPILE_LIMIT = 512
 
 
 def _compiled_share(fn: Callable) -> Callable:
-    """``torch.compile(fn)`` for ``fn(W, masks)``, called with the recompile limit raised to
-    :data:`RECOMPILE_LIMIT`."""
+    """``torch.compile(fn)`` for ``fn(W, masks, *rest)``, called with the recompile limit raised
+    to :data:`RECOMPILE_LIMIT`."""
     import torch._dynamo
 
     fused = torch.compile(fn, dynamic=False)
     limits = {"recompile_limit": RECOMPILE_LIMIT,
               "accumulated_recompile_limit": 4 * RECOMPILE_LIMIT}
 
-    def call(W: Tensor, masks: tuple):
+    def call(W: Tensor, masks: tuple, *rest):
         with torch._dynamo.config.patch(**limits):
-            return fused(W, masks)
+            return fused(W, masks, *rest)
 
     return call
 

@@ -190,6 +190,27 @@ def column_split(dyn: GridDynamics) -> tuple[list[list[Tensor]], list[list[Optio
     return single, coupled
 
 
+def axis_fields(dyn: GridDynamics, i: int, single: list[Tensor],
+                coupled: list[list[Optional[Tensor]]]) -> tuple:
+    """The dynamics tensors axis i's share of Ĥ reads, as a flat tuple for :func:`axis_terms`:
+    ``(α_i, f̃_i or None, (G̃_ij of the single columns), (G̃_ij or None of the coupled columns))``."""
+    return (dyn.alpha[i], dyn.drift[i], tuple(single), tuple(col[i] for col in coupled))
+
+
+def axis_terms(pm: Tensor, pp: Tensor, fields: tuple) -> tuple[Tensor, list[Optional[Tensor]]]:
+    """Axis i's share of Ĥ from its one-sided derivatives and :func:`axis_fields` (any common
+    slab of the grid: every operation is per node)."""
+    alpha, drift, single, coupled = fields
+    pbar = 0.5 * (pm + pp)
+    term = 0.5 * alpha * (pp - pm)
+    if drift is not None:
+        term = term + pbar * drift
+    for gain in single:
+        term = term - (pbar * gain).abs()
+    parts = [None if c is None else pbar * c for c in coupled]
+    return term, parts
+
+
 def lax_friedrichs_axis(dyn: GridDynamics, i: int, pm: Tensor, pp: Tensor,
                         single: list[Tensor], coupled: list[list[Optional[Tensor]]]
                         ) -> tuple[Tensor, list[Optional[Tensor]]]:
@@ -199,14 +220,7 @@ def lax_friedrichs_axis(dyn: GridDynamics, i: int, pm: Tensor, pp: Tensor,
     p̄_i G̃_ij for each coupled column j (None where G̃_ij = 0), with p̄_i = (p⁻_i + p⁺_i)/2 and
     ``(single, coupled)`` from :func:`column_split`; Ĥ = Σ_i term_i − Σ_j |Σ_i parts_i[j]|.
     """
-    pbar = 0.5 * (pm + pp)
-    term = 0.5 * dyn.alpha[i] * (pp - pm)
-    if dyn.drift[i] is not None:
-        term = term + pbar * dyn.drift[i]
-    for gain in single:
-        term = term - (pbar * gain).abs()
-    parts = [None if col[i] is None else pbar * col[i] for col in coupled]
-    return term, parts
+    return axis_terms(pm, pp, axis_fields(dyn, i, single, coupled))
 
 
 def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:

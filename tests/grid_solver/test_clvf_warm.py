@@ -211,3 +211,60 @@ def test_compiled_steps_match_the_eager_step():
     args = (dyn, grid, g, pinned, 0.2, dt, 100.0, "first", 1)
     (a, ra), (b, rb) = make_step(*args)(V, True), make_step(*args, compile="step")(V)
     assert torch.allclose(a, b, atol=1e-6) and torch.allclose(ra, rb, atol=1e-4)
+
+
+def _coupled_system():
+    """Two double integrators whose first control also pushes v₂ with a state-dependent gain (a
+    control column coupling two axes) and a periodic third axis."""
+    from ndclf.systems import ControlAffineSystem
+
+    def drift(x):
+        f = torch.zeros_like(x)
+        f[..., 0], f[..., 2] = x[..., 1], torch.sin(x[..., 3])
+        return f
+
+    def gain(x):
+        G = torch.zeros(*x.shape, 2, dtype=x.dtype)
+        G[..., 1, 0], G[..., 3, 0], G[..., 3, 1] = 1.0, 0.5 + 0.1 * x[..., 0], 1.0
+        return G
+
+    return ControlAffineSystem(4, 2, drift=drift, control_matrix=gain, control_lo=[-1.0, -1.0],
+                               control_hi=[1.0, 1.0], name="coupled_pair")
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_slabbed_hamiltonian_steps_are_bit_identical_to_whole_grid_steps(dtype):
+    from ndclf.grid_solver.clvf import slab_plan
+    grid = Grid([-3.0, -2.5, -math.pi, -2.5], [3.0, 2.5, math.pi, 2.5], [11, 9, 8, 10],
+                [False, False, True, False])
+    g = grid.states(dtype).norm(dim=-1)
+    V = g + 0.4 * torch.rand(grid.shape, dtype=dtype, generator=torch.Generator().manual_seed(3))
+    pinned, band = g <= 0.6, edge_band(grid, 3)
+    for system in (double_integrators(2), _coupled_system()):
+        dyn = grid_dynamics(system, grid, dtype=dtype)
+        dt, _ = time_steps(dyn, grid, 0.2, 0.75, "local", 100.0)
+        for scheme, rk, fallback in [("first", 2, None), ("weno5", 3, [(band, "weno3"), (g > 2, "first")])]:
+            args = (dyn, grid, g, pinned, 0.2, dt, 50.0, scheme, rk, fallback, "nondecreasing")
+            a, ra = make_step(*args, slabs=1)(V, True)
+            for slabs in (2, 3, 11):
+                b, rb = make_step(*args, slabs=slabs)(V, True)
+                assert torch.equal(a, b) and torch.equal(ra, rb), (system.name, scheme, slabs)
+    plan = slab_plan(grid, 3)  # every axis's share covers the grid once, cut along another axis
+    for i, (j, cuts) in enumerate(plan):
+        assert j != i and sum(n for _, n in cuts) == grid.shape[j]
+        assert [a for a, _ in cuts] == [0] + list(torch.tensor([n for _, n in cuts]).cumsum(0)[:-1])
+    assert all(len(c) == 1 for _, c in slab_plan(Grid([0, 0], [1, 1], [400, 400])))  # 2D: whole
+    with pytest.raises(ValueError, match="slabs"):
+        slab_plan(grid, 0)
+
+
+def test_compiled_slabbed_shares_match_the_eager_whole_grid_step():
+    grid = Grid([-3.0, -2.5, -3.0], [3.0, 2.5, 3.0], [13, 11, 10])
+    dyn = grid_dynamics(double_integrators(1, 1), grid, dtype=torch.float32)
+    g = grid.states(torch.float32).norm(dim=-1)
+    dt, _ = time_steps(dyn, grid, 0.2, 0.75, "local", 100.0)
+    V = 1.1 * g + 0.05
+    args = (dyn, grid, g, g <= 0.5, 0.2, dt, 100.0, "weno5", 3, [(edge_band(grid, 3), "first")],
+            "nondecreasing")
+    (a, ra), (b, rb) = make_step(*args, slabs=1)(V, True), make_step(*args, compile="axis", slabs=3)(V, True)
+    assert torch.equal(a, b) and torch.equal(ra, rb)
