@@ -109,8 +109,8 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     # Issue 22 headline rows on fresh seeds 100-109, never used for tuning. PPO: the tuned
     # baseline (no shaping at 0.95, the best PPO baseline of seeds 0-4) and the shaped PPO variant
     # with the lowest IQM steps to success 0.9 on seeds 0-2: the exact reach potential maxᵢTᵢ at
-    # 0.95, β 5 (30720, 30720, seed 2 pending when declared; the DCLF at 0.95: 36864, 30720, 36864;
-    # at 0.85: 36864, 40960, 36864). The baseline row is run first, the shaped one after seed 2.
+    # 0.95, β 5 (30720, 30720, 30720; seed 2 landed after the declaration and confirmed it; the DCLF
+    # at 0.95: 36864, 30720, 36864; at 0.85: 36864, 40960, 36864; the baseline: 40960, 30720, 45056).
     - {name: ppo-none-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95},
        first_seed: 100, seeds: 10}
     - {name: ppo-reach-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: reach, rl.gamma: 0.95,
