@@ -44,3 +44,17 @@ def test_bench_shaping_reports_the_overhead_against_the_unshaped_training_env():
     assert sh["env_step_shaped"] > 0 and sh["env_step_unshaped"] > 0 and calls
     assert sh["train_step"] == sh["env_step_shaped"] + sh["update"]
     assert 0 <= sh["overhead_fraction"] < 1
+
+
+def test_product5d_model_and_target_are_the_closed_forms():
+    from ndclf.bench.grid import double_integrators, product_target
+
+    system = double_integrators(2, 1)
+    x = torch.tensor([[1.0, -0.5, 2.0, 0.25, -1.5], [0.1, 0.2, -0.3, -0.4, 0.5]])
+    u = torch.tensor([[0.3, -1.0, 0.7], [1.0, 0.0, -0.2]])
+    expect = torch.stack([x[:, 1], u[:, 0], x[:, 3], u[:, 1], u[:, 2]], dim=-1)
+    assert torch.allclose(system.dynamics(x, u), expect)
+    assert system.control_dim == 3 and system.state_dim == 5
+    parts = torch.stack([x[:, :2].norm(dim=-1), x[:, 2:4].norm(dim=-1), x[:, 4].abs()])
+    assert torch.equal(product_target(x), parts.amax(0))
+    assert torch.equal(product_target(x[:, :4]), parts[:2].amax(0))  # the 4D case is unchanged
