@@ -341,7 +341,7 @@ def _reference_2d(n: int, factors: tuple[int, int]):
                  "wall_s": wall, "cpu_s": cpu, "lower_order_nodes": vg.extras["lower_order_nodes"]}
 
 
-def _final_step_memory(system, grid, vg, target=product_target) -> dict:
+def _final_step_memory(system, grid, vg) -> dict:
     """Peak memory of one step of the solve's final march (its settings and grid, the
     first-order edge band included, a stall fallback's extra masks not), eager and, if that
     march was compiled, compiled."""
@@ -354,10 +354,10 @@ def _final_step_memory(system, grid, vg, target=product_target) -> dict:
 
     s = SolverSettings(**vg.settings)
     dtype = getattr(torch, s.dtype)
-    g = target_on_grid(target, grid, dtype)
+    g = target_on_grid(product_target, grid, dtype)
     dyn = grid_dynamics(system, grid, dissipation=s.dissipation, dtype=dtype)
     dt, _ = time_steps(dyn, grid, GAMMA, s.cfl, s.time_step, s.max_time)
-    pinned, _ = pin_mask(system, grid, g, target, s.pin_radius)
+    pinned, _ = pin_mask(system, grid, g, product_target, s.pin_radius)
     band = edge_band(grid, GHOST_WIDTH[s.scheme]) if s.edge_order == "first" else None
     fallback = [] if band is None else [(band, "first")]
     held = [g, pinned, band, dt if isinstance(dt, torch.Tensor) else None] + dynamics_tensors(dyn)

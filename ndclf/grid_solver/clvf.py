@@ -265,9 +265,9 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
 
 
 #: slabs of each axis's Hamiltonian share on grids of 3+ axes and at least
-#: :data:`SLAB_MIN_POINTS` points (``slabs="auto"``); measured on the 31⁴ product case (WENO5 +
-#: RK3, compiled): 1 slab 11.0 grid-sized arrays at the peak, 4 slabs 7.4, 8 slabs 6.6, with the
-#: step time of 4 slabs between those of 1 and 8
+#: :data:`SLAB_MIN_POINTS` points (``slabs="auto"``): 7.4 grid-sized arrays at the peak of the 31⁴
+#: product case's compiled WENO5 + RK3 step (``ndclf bench grid --converge product4d``; 10.0 as
+#: one whole-grid pass); more slabs hold less, but each is a separate call of the compiled share
 AUTO_SLABS = 4
 SLAB_MIN_POINTS = 100_000
 
