@@ -56,6 +56,8 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {variant: sac-dclf-g0.9-b2, against: sac-none-g0.99, label: "best β vs tuned baseline"}
     - {variant: sac-reach_full-g0.9-fresh, against: sac-none-g0.99-fresh,
        label: "headline, fresh seeds 100-109"}
+    - {variant: sac-reach_full-g0.99-fresh, against: sac-none-g0.99-fresh,
+       label: "second candidate, fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.99, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
        claim: "3e4 steps"}
@@ -133,3 +135,9 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
        rl.gamma: 0.9}, first_seed: 100, seeds: 10}   # compared in study.comparisons (headline)
     - {name: sac-none-g0.99-fresh, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99},
        first_seed: 100, seeds: 10}
+    # Second candidate on the same fresh seeds (run after the first's result was known; both are
+    # reported): reach_full at the baseline's discount 0.99, the better of the two reach_full
+    # settings on the tuning seeds both ran (0-4: IQM 6000 against 6700 steps, final success
+    # 0.85-1.00 against 0.80-1.00).
+    - {name: sac-reach_full-g0.99-fresh, overrides: {rl.algo: sac, rl.shaping: reach_full,
+       rl.gamma: 0.99}, first_seed: 100, seeds: 10}
