@@ -119,3 +119,10 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
     - {name: ppo-dclf-g0.98-b100, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
                                              rl.beta: 100.0, rl.frames: 1000000},
        baseline: ppo-none-g0.98}
+    # The baseline's equal tuning budget (issue 22 item 4): unshaped PPO at two more discounts,
+    # 3 seeds each on 0-2, so that it too has 4 settings (0.85, 0.95, 0.98, 0.99) and the
+    # headline pair on fresh seeds 100-109 takes the best of each side.
+    - {name: ppo-none-g0.95, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95,
+                                        rl.frames: 1000000}}
+    - {name: ppo-none-g0.99, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
+                                        rl.frames: 1000000}}
