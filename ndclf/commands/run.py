@@ -39,11 +39,12 @@ class MainJob:
 #: per system: what ``ndclf run NAME`` trains (a few minutes each on a 2-core CPU, in parallel)
 JOBS = {
     "dubins": MainJob(
-        recipe=["rl.algo=sac", "rl.shaping=reach_full", "rl.gamma=0.9"],
+        recipe=["rl.algo=sac", "rl.shaping=reach_full", "rl.gamma=0.99"],
         baseline=["rl.algo=sac", "rl.shaping=none", "rl.gamma=0.99"],
         common=["rl.frames=15000", "rl.eval_every=1000", "rl.checkpoint_every=5000"],
-        note="shaped by the full minimum time to reach (β 50, discount 0.9) vs the tuned "
-             "unshaped baseline (discount 0.99); study: 0.45x the baseline's steps to 0.9 success"),
+        note="shaped by the full minimum time to reach (β 50) vs the tuned unshaped baseline, "
+             "both at discount 0.99; study, fresh seeds 100-109: 0.37x [0.30, 0.52] the "
+             "baseline's steps to 0.9 success"),
 }
 #: the recipe's overrides per system (kept for callers of the single-run default)
 DEFAULTS = {name: job.recipe + job.common for name, job in JOBS.items()}

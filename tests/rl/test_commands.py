@@ -74,7 +74,8 @@ def test_train_command_prints_final_line_and_records_config(tmp_path, capsys):
 def test_run_command_trains_recipe_and_baseline_side_by_side(tmp_path, capsys):
     from ndclf.commands import run as run_cmd
 
-    path = _write(tmp_path, BASE)
+    # the config's own discount (0.5) is neither job's, so the recorded one shows the job's won
+    path = _write(tmp_path, {**BASE, "rl": {**BASE["rl"], "gamma": 0.5}})
     # both runs unshaped here (no W to make), tiny budget; the job's own overrides come first
     args = argparse.Namespace(name="dubins", config=str(path), resume=False, no_progress=True,
                               only=None, overrides=["rl.shaping=none", "rl.frames=40",
@@ -87,7 +88,9 @@ def test_run_command_trains_recipe_and_baseline_side_by_side(tmp_path, capsys):
     assert any(line.strip().startswith("baseline ") for line in out)
     png = tmp_path / "runs" / "main_job" / "t_comparison.png"
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    for label, gamma in (("recipe", 0.9), ("baseline", 0.99)):
+    job = run_cmd.JOBS["dubins"]
+    for label, overrides in (("recipe", job.recipe), ("baseline", job.baseline)):
+        gamma = float(next(o for o in overrides if o.startswith("rl.gamma=")).split("=")[1])
         run_dir = tmp_path / "runs" / "main_job" / label / "t" / "sac-none-seed0"
         recorded = yaml.safe_load((run_dir / "config.yaml").read_text())["rl"]
         assert recorded["gamma"] == gamma and recorded["frames"] == 40  # job discount, user budget
