@@ -20,10 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ndclf.files import atomic_write
+
 TAG = "eval/trajectories"
 
 
-def _accumulator(run_dir: Path):
+def load_events(run_dir: Path):
+    """``run_dir``'s TensorBoard events, every image and scalar kept (read once per run)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     if not any(run_dir.glob("events.out.tfevents.*")):
@@ -33,11 +36,11 @@ def _accumulator(run_dir: Path):
     return acc
 
 
-def image_at(run_dir: Path, step: int) -> np.ndarray:
-    """The ``eval/trajectories`` image logged at ``step`` in ``run_dir``, as (H, W, 3) uint8."""
+def image_at(acc, run_dir: Path, step: int) -> np.ndarray:
+    """The ``eval/trajectories`` image logged at ``step`` (events ``acc`` of ``run_dir``), as
+    (H, W, 3) uint8."""
     from PIL import Image
 
-    acc = _accumulator(run_dir)
     if TAG not in acc.Tags().get("images", []):
         raise SystemExit(f"{run_dir}: no {TAG} images (was rl.tb_images off?)")
     events = {e.step: e for e in acc.Images(TAG)}
@@ -46,13 +49,11 @@ def image_at(run_dir: Path, step: int) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(events[step].encoded_image_string)).convert("RGB"))
 
 
-def scalar_at(run_dir: Path, tag: str, step: int):
-    """The scalar ``tag`` logged at ``step`` in ``run_dir`` (None if it was not)."""
-    acc = _accumulator(run_dir)
+def scalar_at(acc, tag: str, step: int):
+    """The scalar ``tag`` logged at ``step`` in the events ``acc`` (None if it was not)."""
     if tag not in acc.Tags().get("scalars", []):
         return None
-    values = {e.step: e.value for e in acc.Scalars(tag)}
-    return values.get(step)
+    return {e.step: e.value for e in acc.Scalars(tag)}.get(step)
 
 
 def main(argv=None) -> int:
@@ -63,16 +64,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from PIL import Image
 
-    images = [image_at(run, args.step) for run in args.runs]
+    events = [load_events(run) for run in args.runs]
+    images = [image_at(acc, run, args.step) for acc, run in zip(events, args.runs)]
     height = max(im.shape[0] for im in images)
     padded = [np.pad(im, ((0, height - im.shape[0]), (0, 0), (0, 0)), constant_values=255)
               for im in images]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(args.out.name + ".tmp")
-    Image.fromarray(np.concatenate(padded, axis=1)).save(tmp, format="PNG")
-    tmp.replace(args.out)
-    for run in args.runs:
-        print(f"{run}: eval/success_rate at {args.step} = {scalar_at(run, 'eval/success_rate', args.step)}")
+    picture = Image.fromarray(np.concatenate(padded, axis=1))
+    atomic_write(args.out, lambda tmp: picture.save(tmp, format="PNG"))
+    for acc, run in zip(events, args.runs):
+        print(f"{run}: eval/success_rate at {args.step} = {scalar_at(acc, 'eval/success_rate', args.step)}")
     print(f"wrote {args.out}")
     return 0
 
