@@ -122,6 +122,12 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
     # The baseline's equal tuning budget (issue 22 item 4): unshaped PPO at two more discounts,
     # 3 seeds each on 0-2, so that it too has 4 settings (0.85, 0.95, 0.98, 0.99) and the
     # headline pair on fresh seeds 100-109 takes the best of each side.
+    # Selection rule, stated before the last tuning rows landed (session of 2026-12-17 17:40): on
+    # each side, the setting with the lowest mean steps to criterion over seeds 0-2 (a seed that
+    # never meets it counted at the budget; rows with 5 seeds use only 0-2), ties broken by the
+    # higher mean final return. Shaped: ppo-dclf-g{0.85,0.98} at beta 1, 5, 20, 100; baseline:
+    # ppo-none-g{0.85,0.95,0.98,0.99}. Both sides then run as `-fresh` variants (first_seed 100,
+    # 10 seeds), declared here before they run.
     - {name: ppo-none-g0.95, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95,
                                         rl.frames: 1000000}}
     - {name: ppo-none-g0.99, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
