@@ -128,6 +128,16 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-reach-smoothmax-g0.9, overrides: {rl.algo: sac, rl.shaping: reach,
        rl.combine: smoothmax, rl.combine_temperature: 0.1, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    # Issue 22 mechanism screen, the beta schedule (declared 2026-12-17 18:00, one setting, 3 seeds
+    # on 0-2): shaped runs at the baseline's discount 0.99 rise early and then sit below it
+    # (sac-reach-g0.99: final success 0.65, 0.80 on seeds 0, 1; sac-dclf-g0.99: 1 of 3 met 0.9, then
+    # fell back), so the term fades linearly from beta 50 to 0 at 1e4 frames (the reach-shaped
+    # rise is at ~5e3, the baseline meets 0.9 at ~1.5e4) and the env reward alone sets the optimum
+    # after it; for the decomposed reach potential and the paper's DCLF.
+    - {name: sac-reach-g0.99-decay, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.99,
+       rl.beta_schedule.kind: linear, rl.beta_schedule.until: 10000}, baseline: sac-none-g0.99}
+    - {name: sac-dclf-g0.99-decay, overrides: {rl.algo: sac, rl.shaping: dclf, rl.gamma: 0.99,
+       rl.beta_schedule.kind: linear, rl.beta_schedule.until: 10000}, baseline: sac-none-g0.99}
     # Issue 22 headline rows on fresh seeds 100-109, never used for tuning: the best shaped
     # variant of the tuning seeds (reach_full at 0.9: IQM 7000 steps on seeds 0-9, 0.45x) and the
     # best-tuned baseline (no shaping at 0.99, the best of its 4-setting sweep).
