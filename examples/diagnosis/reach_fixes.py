@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Optional
 
 from ndclf.study.plots import plot_curves
+from ndclf.study.stats import first_reaching
 
 VARIANTS = ["sac-reach-g0.9", "sac-reach-smoothmax-g0.9", "sac-reach-g0.99",
             "sac-reach-g0.99-guide", "sac-reach-g0.99-decay", "sac-none-g0.99-guide",
@@ -38,8 +39,11 @@ def read_curve(path: Path) -> list[dict]:
 
 
 def steps_to(curve: list[dict], metric: str, threshold: float) -> Optional[int]:
-    """Env steps of the first evaluation with ``metric >= threshold`` (None: never)."""
-    return next((int(e["frames"]) for e in curve if e[metric] >= threshold), None)
+    """Env steps of the first evaluation with ``metric >= threshold`` (None: never), by the
+    study's own rule (:func:`ndclf.study.stats.first_reaching`: older records hold float32 rates,
+    18/20 as 0.8999999762, which count as 0.9)."""
+    hit = first_reaching(curve, metric, threshold)
+    return None if hit is None else int(hit)
 
 
 def load(results: Path, system: str, variants: list[str], seeds: list[int]) -> dict:

@@ -1,6 +1,7 @@
 """examples/diagnosis/reach_fixes.py: steps to the criterion read from the first evaluation at
-or above the threshold, a seed that never meets it counted at the budget (and the mean marked as
-a lower bound), and a missing record refused by name with nothing written."""
+or above the threshold (a float32 18/20 counting as 0.9, as in the study), a seed that never
+meets it counted at the budget (and the mean marked as a lower bound), and a missing record
+refused by name with nothing written."""
 
 import importlib.util
 from pathlib import Path
@@ -25,7 +26,7 @@ def test_steps_means_and_the_never_met_bound(tmp_path, capsys):
     _write(tmp_path, "a", 0, [0.2, 0.9, 0.5, 0.95])   # meets 0.9 at 2000 (first crossing)
     _write(tmp_path, "a", 1, [0.1, 0.3, 0.85, 0.8])   # never: counted at the budget 4000
     _write(tmp_path, "b", 0, [0.95, 1.0, 1.0, 1.0])
-    _write(tmp_path, "b", 1, [0.5, 0.9, 1.0, 1.0])
+    _write(tmp_path, "b", 1, [0.5, 0.8999999761581421, 1.0, 1.0])  # float32 18/20
     png = tmp_path / "fixes.png"
     out = fixes.main(["--results", str(tmp_path), "--system", "toy", "--variants", "a", "b",
                       "--seeds", "0", "1", "--budget", "4000", "--png", str(png)])
