@@ -128,6 +128,12 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-reach-smoothmax-g0.9, overrides: {rl.algo: sac, rl.shaping: reach,
        rl.combine: smoothmax, rl.combine_temperature: 0.1, rl.gamma: 0.9},
        baseline: sac-none-g0.9}
+    # Its second setting (declared 2026-12-17 18:55, after the first's 3 seeds: 15000, 23000,
+    # 15000 steps, all met, against the hard max's never, never, 18000): the same smooth maximum at
+    # the baseline's tuned discount 0.99, which on the full reach grid was the better discount.
+    - {name: sac-reach-smoothmax-g0.99, overrides: {rl.algo: sac, rl.shaping: reach,
+       rl.combine: smoothmax, rl.combine_temperature: 0.1, rl.gamma: 0.99},
+       baseline: sac-none-g0.99}
     # Issue 22 mechanism screen, the beta schedule (declared 2026-12-17 18:00, one setting, 3 seeds
     # on 0-2): shaped runs at the baseline's discount 0.99 rise early and then sit below it
     # (sac-reach-g0.99: final success 0.65, 0.80 on seeds 0, 1; sac-dclf-g0.99: 1 of 3 met 0.9, then
