@@ -2,8 +2,9 @@
 
 Reads the committed study records ``results/<system>/runs/<variant>/seed<k>.csv`` of the given
 variants on the same seeds (default: Dubins, seeds 0-2: the reach shaping at 0.9 and 0.99, with
-the greedy guide, with the smooth maximum, with a fading β, the guide alone, and the tuned
-baseline), and
+the smooth maximum at both, with the greedy guide, with a fading β; the paper's DCLF at 0.99 with
+and without a fading β; the guide alone; the unshaped runs at 0.9 and 0.99, the tuned baseline
+being 0.99), and
 
 * prints one markdown row per variant: steps to the criterion per seed ("never": not within the
   budget), their mean (a seed that never met it counted at the budget, marked "≥"), final and
@@ -27,9 +28,9 @@ from typing import Optional
 from ndclf.study.plots import plot_curves
 from ndclf.study.stats import first_reaching
 
-VARIANTS = ["sac-reach-g0.9", "sac-reach-smoothmax-g0.9", "sac-reach-g0.99",
-            "sac-reach-g0.99-guide", "sac-reach-g0.99-decay", "sac-none-g0.99-guide",
-            "sac-none-g0.99"]
+VARIANTS = ["sac-reach-g0.9", "sac-reach-smoothmax-g0.9", "sac-none-g0.9", "sac-reach-g0.99",
+            "sac-reach-smoothmax-g0.99", "sac-reach-g0.99-guide", "sac-reach-g0.99-decay",
+            "sac-dclf-g0.99", "sac-dclf-g0.99-decay", "sac-none-g0.99-guide", "sac-none-g0.99"]
 
 
 def read_curve(path: Path) -> list[dict]:

@@ -33,6 +33,7 @@ from typing import Optional
 
 from ndclf.files import atomic_write_text
 from ndclf.rl.records import evals_to_csv
+from ndclf.rl.settings import default_combine
 from ndclf.study import stats
 
 ROW_KEYS = ("system", "algo", "shaping", "combine", "gamma", "beta", "seeds", "budget_steps",
@@ -256,10 +257,16 @@ def budget_raised(recorded: dict, current: dict) -> bool:
             and config_differences(comparable(recorded), comparable(current)) == ["rl.frames"])
 
 
+#: kinds whose W is one full-state grid: nothing is combined
+SINGLE_GRID_KINDS = ("clvf", "reach_full")
+
+
 def _combine(rl: dict) -> Optional[str]:
-    if rl["shaping"] in ("none", "clvf"):
+    """The combination a row's W uses: ``rl.combine``, else the kind's default (``"max"`` for
+    ``reach``, else ``"sum"``); None without shaping or for a single full-state grid."""
+    if rl["shaping"] == "none" or rl["shaping"] in SINGLE_GRID_KINDS:
         return None
-    return rl.get("combine") or "sum"
+    return rl.get("combine") or default_combine(rl["shaping"])
 
 
 def mechanism_keys(rl: dict) -> dict:

@@ -260,3 +260,15 @@ def test_summary_rows_name_the_mechanisms_only_when_not_the_defaults():
     assert keys["shaping_mode"] == "potential"
     assert keys["beta_schedule"] == {"kind": "linear", "until": 100}
     assert keys["explore"]["guide"] == "greedy" and keys["combine_temperature"] == 0.1
+
+
+@pytest.mark.parametrize("shaping, combine, named", [
+    ("none", None, None), ("dclf", None, "sum"), ("dclf", "max", "max"),
+    ("reach", None, "max"), ("reach", "smoothmax", "smoothmax"), ("reach", "sum", "sum"),
+    ("clvf", None, None), ("reach_full", None, None)])
+def test_summary_rows_name_the_combination_the_run_used(shaping, combine, named):
+    """A row's ``combine`` is what W was built with: the reach kind's default is the max (a row
+    said "sum" for maxᵢTᵢ before), and a single full-state grid combines nothing."""
+    from ndclf.study.results import _combine
+
+    assert _combine({"shaping": shaping, "combine": combine}) == named
