@@ -7,8 +7,8 @@ and without a fading β; the guide alone; the unshaped runs at 0.9 and 0.99, the
 being 0.99), and
 
 * prints one markdown row per variant: steps to the criterion per seed ("never": not within the
-  budget), their mean (a seed that never met it counted at the budget, marked "≥"), final and
-  best success rate (means over seeds);
+  budget), their mean (a seed that never met it counted at the budget, marked "≥"), and the
+  metric at ``--at`` steps (the early lift), at the end and at its best (means over seeds);
 * writes ``--png``: the success-rate curves (IQM over the seeds with 95% bootstrap bands, as
   ``ndclf study`` draws them) of those variants on env steps.
 
@@ -16,35 +16,31 @@ A variant missing a seed's record is refused by name (nothing is written), so th
 mixes seed sets. Usage::
 
     python examples/diagnosis/reach_fixes.py --png results/dubins/reach_fixes.png
+
+Any system's records work the same way, e.g. Lunar Lander's PPO rows: ``--system lunar_lander
+--metric mean_return --threshold 200 --budget 1000000 --variants ppo-dclf-g0.98-b100``.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 from typing import Optional
 
+from ndclf.rl.records import evals_from_csv
 from ndclf.study.plots import plot_curves
-from ndclf.study.stats import first_reaching
+from ndclf.study.stats import censored, first_reaching
 
 VARIANTS = ["sac-reach-g0.9", "sac-reach-smoothmax-g0.9", "sac-none-g0.9", "sac-reach-g0.99",
             "sac-reach-smoothmax-g0.99", "sac-reach-g0.99-guide", "sac-reach-g0.99-decay",
             "sac-dclf-g0.99", "sac-dclf-g0.99-decay", "sac-none-g0.99-guide", "sac-none-g0.99"]
 
 
-def read_curve(path: Path) -> list[dict]:
-    """The evaluation rows of one run's CSV, every value a float."""
-    with path.open() as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
-
-
-def steps_to(curve: list[dict], metric: str, threshold: float) -> Optional[int]:
-    """Env steps of the first evaluation with ``metric >= threshold`` (None: never), by the
-    study's own rule (:func:`ndclf.study.stats.first_reaching`: older records hold float32 rates,
-    18/20 as 0.8999999762, which count as 0.9)."""
-    hit = first_reaching(curve, metric, threshold)
-    return None if hit is None else int(hit)
+def value_at(curve: list[dict], metric: str, frames: int) -> Optional[float]:
+    """``metric`` of the last evaluation at or before ``frames`` env steps (None: none yet), the
+    curve read as a step function, as the study's figures draw it."""
+    before = [e[metric] for e in curve if e["frames"] <= frames]
+    return before[-1] if before else None
 
 
 def load(results: Path, system: str, variants: list[str], seeds: list[int]) -> dict:
@@ -53,32 +49,38 @@ def load(results: Path, system: str, variants: list[str], seeds: list[int]) -> d
                if not (results / system / "runs" / v / f"seed{k}.csv").is_file()]
     if missing:
         raise FileNotFoundError(f"no record for {', '.join(missing)} in {results / system}")
-    return {v: [read_curve(results / system / "runs" / v / f"seed{k}.csv") for k in seeds]
-            for v in variants}
+    return {v: [evals_from_csv((results / system / "runs" / v / f"seed{k}.csv").read_text())
+                for k in seeds] for v in variants}
 
 
-def rows(curves: dict, metric: str, threshold: float, budget: int) -> list[dict]:
-    """One summary per variant: per-seed steps, their mean (never → budget), final and best."""
+def rows(curves: dict, metric: str, threshold: float, budget: int, at: int) -> list[dict]:
+    """One summary per variant: per-seed steps (the study's :func:`first_reaching`, so a float32
+    18/20 counts as 0.9), their mean (never → budget, :func:`censored`), and the means over seeds
+    of the metric at ``at`` steps, at the end and at its best."""
     out = []
     for name, runs in curves.items():
-        steps = [steps_to(c, metric, threshold) for c in runs]
-        counted = [budget if s is None else s for s in steps]
+        steps = [first_reaching(c, metric, threshold) for c in runs]
+        counted = censored(steps, budget)
+        early = [value_at(c, metric, at) for c in runs]
         out.append({"variant": name, "steps": steps, "mean_steps": sum(counted) / len(counted),
                     "lower_bound": any(s is None for s in steps),
+                    "at": None if None in early else sum(early) / len(early),
                     "final": sum(c[-1][metric] for c in runs) / len(runs),
                     "best": sum(max(e[metric] for e in c) for c in runs) / len(runs)})
     return out
 
 
-def markdown(table_rows: list[dict], seeds: list[int]) -> str:
+def markdown(table_rows: list[dict], seeds: list[int], metric: str, at: int) -> str:
     """The rows as a markdown table."""
     head = " | ".join(f"seed {k}" for k in seeds)
-    lines = [f"| variant | {head} | mean steps | final success | best success |",
-             "|---|" + "---|" * len(seeds) + "---|---|---|"]
+    lines = [f"| variant | {head} | mean steps | {metric} at {at} | final {metric} | "
+             f"best {metric} |", "|---|" + "---|" * len(seeds) + "---|---|---|---|"]
+    fmt = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
     for r in table_rows:
         per = " | ".join("never" if s is None else str(s) for s in r["steps"])
         mean = ("≥ " if r["lower_bound"] else "") + f"{r['mean_steps']:.0f}"
-        lines.append(f"| {r['variant']} | {per} | {mean} | {r['final']:.2f} | {r['best']:.2f} |")
+        lines.append(f"| {r['variant']} | {per} | {mean} | {fmt(r['at'])} | {fmt(r['final'])} | "
+                     f"{fmt(r['best'])} |")
     return "\n".join(lines)
 
 
@@ -91,11 +93,13 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--metric", default="success_rate")
     parser.add_argument("--threshold", type=float, default=0.9)
     parser.add_argument("--budget", type=int, default=30000, help="env steps of every run")
+    parser.add_argument("--at", type=int, default=5000,
+                        help="also report the metric at this many env steps (the early lift)")
     parser.add_argument("--png", default=None, help="write the curves here")
     args = parser.parse_args(argv)
     curves = load(Path(args.results), args.system, args.variants, args.seeds)
-    table_rows = rows(curves, args.metric, args.threshold, args.budget)
-    print(markdown(table_rows, args.seeds))
+    table_rows = rows(curves, args.metric, args.threshold, args.budget, args.at)
+    print(markdown(table_rows, args.seeds, args.metric, args.at))
     if args.png:
         plot_curves(curves, args.metric, args.threshold, "frames", Path(args.png),
                     title=f"{args.system}: the reach plateau's fixes, seeds "

@@ -1,7 +1,8 @@
 """examples/diagnosis/reach_fixes.py: steps to the criterion read from the first evaluation at
 or above the threshold (a float32 18/20 counting as 0.9, as in the study), a seed that never
 meets it counted at the budget (and the mean marked as a lower bound), and a missing record
-refused by name with nothing written."""
+refused by name with nothing written; the early-lift column reads the last evaluation at or
+before the asked step."""
 
 import importlib.util
 from pathlib import Path
@@ -29,14 +30,16 @@ def test_steps_means_and_the_never_met_bound(tmp_path, capsys):
     _write(tmp_path, "b", 1, [0.5, 0.8999999761581421, 1.0, 1.0])  # float32 18/20
     png = tmp_path / "fixes.png"
     out = fixes.main(["--results", str(tmp_path), "--system", "toy", "--variants", "a", "b",
-                      "--seeds", "0", "1", "--budget", "4000", "--png", str(png)])
+                      "--seeds", "0", "1", "--budget", "4000", "--at", "2500", "--png", str(png)])
     a, b = out
     assert a["steps"] == [2000, None] and a["mean_steps"] == 3000 and a["lower_bound"]
     assert b["steps"] == [1000, 2000] and b["mean_steps"] == 1500 and not b["lower_bound"]
     assert a["final"] == pytest.approx((0.95 + 0.8) / 2)
     assert a["best"] == pytest.approx((0.95 + 0.85) / 2)
+    assert a["at"] == pytest.approx((0.9 + 0.3) / 2)  # the evaluation at 2000, not 3000
     text = capsys.readouterr().out
-    assert "| a | 2000 | never | ≥ 3000 |" in text and "| b | 1000 | 2000 | 1500 |" in text
+    assert "| a | 2000 | never | ≥ 3000 | 0.60 |" in text and "| b | 1000 | 2000 | 1500 |" in text
+    assert "| success_rate at 2500 | final success_rate |" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -47,3 +50,10 @@ def test_a_missing_seed_is_refused_by_name(tmp_path):
         fixes.main(["--results", str(tmp_path), "--system", "toy", "--variants", "a",
                     "--seeds", "0", "1", "--png", str(png)])
     assert not png.exists()
+
+
+def test_before_the_first_evaluation_there_is_no_value():
+    curve = [{"frames": 1000, "success_rate": 0.5}, {"frames": 2000, "success_rate": 0.7}]
+    assert fixes.value_at(curve, "success_rate", 999) is None
+    assert fixes.value_at(curve, "success_rate", 1000) == 0.5
+    assert fixes.value_at(curve, "success_rate", 1999) == 0.5
