@@ -30,6 +30,8 @@ from typing import Callable, Optional
 
 import torch
 
+from ndclf.rl.settings import default_combine
+
 Tensor = torch.Tensor
 
 
@@ -88,7 +90,7 @@ def _load_reach(cfg, combine):
     grids = [ValueGrid.load(Path(cfg.grid_dir) / f"reach_{e['name']}.pt")
              for e in meta["subsystems"]]
     return GridDCLF(grids, [e["states"] for e in meta["subsystems"]], meta["state_dim"],
-                    combine=combine or "max", names=[e["name"] for e in meta["subsystems"]])
+                    combine=combine or default_combine("reach"), names=[e["name"] for e in meta["subsystems"]])
 
 
 def _grid_loader(name: str):
@@ -109,7 +111,6 @@ class PotentialKind:
         fix: ``cfg -> str``, what to run when ``source`` is missing.
         load: ``(cfg, combine) -> W``, W on full states ``(B, n) -> (B,)`` (with
             ``value_and_grad`` for the controllers).
-        default_combine: the combination named in run folders when ``rl.combine`` is None.
         subsystem_grids: prefix of the per-subsystem grid files it also needs (None: none).
         certified: it needs the certified level of ``ndclf check``.
     """
@@ -118,9 +119,14 @@ class PotentialKind:
     source: Callable
     fix: Callable
     load: Callable
-    default_combine: str = "sum"
     subsystem_grids: Optional[tuple[str, Callable]] = None
     certified: bool = False
+
+    @property
+    def default_combine(self):
+        """The combination used when ``rl.combine`` is None (``ndclf.rl.settings.KIND_COMBINE``;
+        None: one full-state grid)."""
+        return default_combine(self.name)
 
 
 KINDS: dict[str, PotentialKind] = {k.name: k for k in (
@@ -137,7 +143,7 @@ KINDS: dict[str, PotentialKind] = {k.name: k for k in (
                   _load_dclf_certified, certified=True),
     PotentialKind("reach", _metadata_file,  # names the subsystems and their states
                   lambda c: f"run `ndclf fit CONFIG` and {_reach_fix(c, 'subsystems')}",
-                  _load_reach, default_combine="max",
+                  _load_reach,
                   subsystem_grids=("reach_", lambda c: _reach_fix(c, "subsystems"))),
     PotentialKind("reach_full", lambda c: Path(c.grid_dir) / "reach_full.pt",
                   lambda c: ("" if getattr(c, "full_grid", None) is not None else

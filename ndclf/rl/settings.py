@@ -35,11 +35,25 @@ SCHEDULES: tuple[str, ...] = get_args(Schedule)
 GUIDES: tuple[str, ...] = get_args(Guide)
 
 
-def default_combine(shaping: str) -> str:
-    """The combination a shaping kind uses when ``rl.combine`` is None, as named in run folders:
-    ``"max"`` for ``"reach"`` (maxᵢTᵢ, the lower bound of the full time), else ``"sum"`` (the
-    paper's W = ΣVᵢ; the DCLF kinds take the fit-time combination, ``"sum"`` unless refitted)."""
-    return "max" if shaping == "reach" else "sum"
+#: How each ``rl.shaping`` kind combines its subsystem values when ``rl.combine`` is None: the
+#: one statement of it (read by the run-folder names, the reach potential's loader and the
+#: study's summary rows). "max" for ``reach`` (maxᵢTᵢ, the lower bound of the full time); "sum"
+#: for the DCLF kinds (the paper's W = ΣVᵢ; a network refitted with another combination stores
+#: it in its metadata, which the loader then takes); None where there is nothing to combine
+#: (no shaping, or one full-state grid).
+KIND_COMBINE: dict[str, Optional[str]] = {
+    "none": None, "dclf": "sum", "dclf_grid": "sum", "dclf_certified": "sum", "clvf": None,
+    "reach": "max", "reach_full": None}
+
+
+def default_combine(shaping: str) -> Optional[str]:
+    """``KIND_COMBINE[shaping]``: the combination a shaping kind uses when ``rl.combine`` is None
+    (None: nothing is combined). ValueError naming the kinds for an unknown one."""
+    try:
+        return KIND_COMBINE[shaping]
+    except KeyError:
+        raise ValueError(f"rl.shaping must be one of {', '.join(map(repr, KIND_COMBINE))}; "
+                         f"got {shaping!r}") from None
 
 
 @dataclass
@@ -423,7 +437,9 @@ class RLSettings:
         kind's default combination (``combine`` None, or ``"sum"``; for ``"reach"``, whose default
         is ``"max"``, None or ``"max"``), else ``<algo>-<shaping>-<combine>-seed<k>`` (e.g.
         ``sac-dclf-max-seed0``), so runs that differ only in ``combine`` get separate folders."""
-        if self.combine is None or self.combine == default_combine(self.shaping):
+        # kinds with nothing to combine name an explicit "sum" like None (the layout before
+        # KIND_COMBINE said None for them)
+        if self.combine is None or self.combine == (default_combine(self.shaping) or "sum"):
             return f"{self.algo}-{self.shaping}-seed{self.seed}"
         return f"{self.algo}-{self.shaping}-{self.combine}-seed{self.seed}"
 

@@ -257,14 +257,11 @@ def budget_raised(recorded: dict, current: dict) -> bool:
             and config_differences(comparable(recorded), comparable(current)) == ["rl.frames"])
 
 
-#: kinds whose W is one full-state grid: nothing is combined
-SINGLE_GRID_KINDS = ("clvf", "reach_full")
-
-
 def _combine(rl: dict) -> Optional[str]:
-    """The combination a row's W uses: ``rl.combine``, else the kind's default (``"max"`` for
-    ``reach``, else ``"sum"``); None without shaping or for a single full-state grid."""
-    if rl["shaping"] == "none" or rl["shaping"] in SINGLE_GRID_KINDS:
+    """The combination a row's W uses: ``rl.combine``, else the kind's default
+    (:data:`ndclf.rl.settings.KIND_COMBINE`); None without shaping or for a single full-state
+    grid (whatever ``rl.combine`` says, nothing is combined)."""
+    if default_combine(rl["shaping"]) is None:
         return None
     return rl.get("combine") or default_combine(rl["shaping"])
 

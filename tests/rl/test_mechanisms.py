@@ -204,12 +204,10 @@ def test_the_potentials_table_names_exactly_the_settings_kinds():
     import typing
 
     from ndclf.rl.potentials import KINDS
-    from ndclf.rl.settings import SHAPINGS, default_combine
+    from ndclf.rl.settings import KIND_COMBINE, SHAPINGS
 
     literal = typing.get_args(typing.get_type_hints(RLSettings)["shaping"])
-    assert set(literal) == set(SHAPINGS) == {"none", *KINDS}
-    for name, kind in KINDS.items():
-        assert kind.default_combine == default_combine(name), name
+    assert set(literal) == set(SHAPINGS) == {"none", *KINDS} == set(KIND_COMBINE)
 
 
 def test_the_transform_and_the_gym_wrapper_follow_a_schedule():
