@@ -128,7 +128,16 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
     # higher mean final return. Shaped: ppo-dclf-g{0.85,0.98} at beta 1, 5, 20, 100; baseline:
     # ppo-none-g{0.85,0.95,0.98,0.99}. Both sides then run as `-fresh` variants (first_seed 100,
     # 10 seeds), declared here before they run.
+    # (The rule, machine-readable: `study.selection` below, applied by `ndclf study
+    # configs/lunar_lander.yaml --select`; written down as code in session 6, after the rule
+    # above and before the tuning's last rows landed: ppo-none-g0.99 seed 2, ppo-none-g0.95
+    # seed 2 and the 0.85 sweep were then still running.)
     - {name: ppo-none-g0.95, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.95,
                                         rl.frames: 1000000}}
     - {name: ppo-none-g0.99, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
                                         rl.frames: 1000000}}
+  selection:                      # the rule above as data: `ndclf study CONFIG --select`
+    seeds: [0, 1, 2]
+    shaped: [ppo-dclf-g0.85, ppo-dclf-g0.85-b5, ppo-dclf-g0.85-b20, ppo-dclf-g0.85-b100,
+             ppo-dclf-g0.98, ppo-dclf-g0.98-b5, ppo-dclf-g0.98-b20, ppo-dclf-g0.98-b100]
+    baseline: [ppo-none-g0.85, ppo-none-g0.95, ppo-none-g0.98, ppo-none-g0.99]

@@ -3,7 +3,7 @@ statistics, table and plots.
 
     ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
         [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
-        [--report-only] [--readme README.md] [--rebuild]
+        [--report-only] [--readme README.md] [--rebuild] [--select]
 
 Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
 ``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
@@ -28,6 +28,10 @@ folder wait for each other's runs instead of clearing them (and neither reports 
 as failed). ``--report-only`` and ``--readme`` never replace a table with an empty one ("no
 records for …", exit 2); with ``--results DIR`` nothing is written outside DIR (no all-systems
 summary). ``--set rl.seed=…`` is refused: seeds come from ``--seeds`` and the config.
+
+``--select`` runs nothing and writes nothing: it applies the config's ``study.selection`` rule
+(:mod:`ndclf.study.selection`) to the recorded tuning rows and prints each candidate's per-seed
+steps, its mean and each side's pick (exit 0), or the records still missing (exit 3).
 """
 
 from __future__ import annotations
@@ -70,6 +74,10 @@ def add_arguments(parser) -> None:
                              "invalid) or stale (other settings, or a fingerprint of W, the "
                              "system or the env settings that differs); without it they are "
                              "refused, each named with its reason")
+    parser.add_argument("--select", action="store_true",
+                        help="run and write nothing: print the headline pair that the config's "
+                             "study.selection rule picks from the recorded tuning rows (exit 3 "
+                             "while some are missing)")
 
 
 def main(args) -> int:
@@ -87,6 +95,11 @@ def main(args) -> int:
     if args.rebuild and args.report_only:
         raise ConfigError("--rebuild re-runs bad and stale records; --report-only runs nothing: "
                           "give one of them")
+    if args.select:
+        if args.rebuild or args.report_only or args.readme or args.variants:
+            raise ConfigError("--select runs and writes nothing: give it without --rebuild, "
+                              "--report-only, --readme and --variants")
+        return _select(args.config, overrides, args.results)
     plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only,
                       rebuild=args.rebuild, results_dir=args.results)
     if args.report_only and not plan.finished:
@@ -166,3 +179,32 @@ def _readme(path: str, plan):
     except ValueError as exc:
         raise ConfigError(f"--readme {path}: {exc}") from None
     return p, text
+
+
+def _select(config: str, overrides: list, results: str | None) -> int:
+    """``--select``: print the selection table and picks (exit 0), or what is missing (exit 3)."""
+    from ndclf.config import ConfigError, load_config
+    from ndclf.study.results import load_run
+    from ndclf.study.runner import plan_study
+    from ndclf.study.selection import markdown, select_pair
+
+    sel = load_config(config, overrides).study
+    sel = None if sel is None else sel.selection
+    if sel is None:
+        raise ConfigError(f"{config}: --select needs a study.selection section (the rule that "
+                          f"picks the headline pair: seeds, shaped, baseline)")
+    # the candidates' records, validated and checked against the config as a report would be
+    plan = plan_study(config, overrides, sel.shaped + sel.baseline, preflight_runs=False,
+                      results_dir=results)
+
+    def load(variant, seed):
+        rec = plan.finished.get((variant, seed))
+        return rec if rec is not None else load_run(plan.results_dir, variant, seed)[0]
+
+    crit = plan.study.criterion
+    result = select_pair(sel, load, crit.metric, crit.threshold)
+    print(f"study {plan.cfg.experiment}: headline selection on seeds "
+          f"{', '.join(map(str, sel.seeds))}, steps to {crit.metric} >= {crit.threshold:g} "
+          f"(never: counted at the run's rl.frames; ties: higher mean final {crit.metric})")
+    print(markdown(result, list(sel.seeds), crit.metric, sel.headline), end="")
+    return 0 if result.shaped_pick and result.baseline_pick else 3

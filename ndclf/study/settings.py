@@ -137,6 +137,49 @@ class ComparisonSettings:
 
 
 @dataclass
+class SelectionSettings:
+    """How the headline pair is picked from the tuning rows (``study.selection``), stated in the
+    config before the last tuning row lands, and applied by ``ndclf study CONFIG --select``.
+
+    The rule (:func:`ndclf.study.selection.select_pair`): on each side, the candidate with the
+    lowest mean steps to the criterion over ``seeds`` (a seed that never met it counts at its
+    run's budget, ``rl.frames``), ties broken by the higher mean final value of the criterion's
+    metric; the pick is made only once every candidate has a record on every seed.
+
+    Attributes:
+        seeds: the tuning seeds the means are taken over (e.g. ``[0, 1, 2]``).
+        shaped: the shaped side's candidate variants.
+        baseline: the baseline side's candidate variants.
+        headline: optional ``{pick: fresh variant}`` of either side, e.g.
+            ``{ppo-none-g0.99: ppo-none-g0.99-fresh}``: the fresh-seed rows to run once the
+            pick is known (printed beside it; declared before they run).
+    """
+
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    shaped: list[str] = field(default_factory=list)
+    baseline: list[str] = field(default_factory=list)
+    headline: dict = field(default_factory=dict)
+
+    def validate(self) -> "SelectionSettings":
+        """Check every field; raise ValueError naming the field and the allowed values."""
+        if not self.seeds or any(not isinstance(k, int) or isinstance(k, bool) or k < 0
+                                 for k in self.seeds):
+            raise ValueError(f"seeds must be a non-empty list of seeds >= 0, got {self.seeds!r}")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must not repeat a seed, got {self.seeds!r}")
+        for side in ("shaped", "baseline"):
+            names = getattr(self, side)
+            if not names:
+                raise ValueError(f"{side} must name at least one candidate variant")
+            if len(set(names)) != len(names):
+                raise ValueError(f"{side} names a variant twice: {names!r}")
+        both = sorted(set(self.shaped) & set(self.baseline))
+        if both:
+            raise ValueError(f"shaped: {', '.join(both)} also a baseline candidate")
+        return self
+
+
+@dataclass
 class StudySettings:
     """A study (the ``study:`` section): variants × seeds, criterion, where results go.
 
@@ -156,6 +199,8 @@ class StudySettings:
         bootstrap_reps: bootstrap replications of the confidence intervals.
         comparisons: pairs compared besides each variant and its ``baseline``
             (:class:`ComparisonSettings`).
+        selection: the rule that picks the headline pair from the tuning rows
+            (:class:`SelectionSettings`; None: none stated).
     """
 
     variants: list[VariantSettings] = field(default_factory=list)
@@ -170,6 +215,7 @@ class StudySettings:
     cpus_per_run: float = 1.0
     bootstrap_reps: int = 2000
     comparisons: list[ComparisonSettings] = field(default_factory=list)
+    selection: Optional[SelectionSettings] = None
 
     def validate(self) -> "StudySettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
@@ -190,6 +236,18 @@ class StudySettings:
                                      f"variant; allowed: {', '.join(names)}")
             if c.variant == c.against:
                 raise ValueError(f"comparisons[{i}]: variant and against are both {c.variant!r}")
+        if self.selection is not None:
+            sel = self.selection
+            named = [("shaped", n) for n in sel.shaped] + [("baseline", n) for n in sel.baseline]
+            named += [("headline", n) for pair in sel.headline.items() for n in pair]
+            for side, n in named:
+                if n not in names:
+                    raise ValueError(f"selection.{side}: {n!r} is not a variant; allowed: "
+                                     f"{', '.join(names)}")
+            for pick in sel.headline:
+                if pick not in sel.shaped + sel.baseline:
+                    raise ValueError(f"selection.headline: {pick!r} is not a candidate of "
+                                     f"selection.shaped or selection.baseline")
         check_integer(self, "seeds", 1)
         check_integer(self, "first_seed", 0)
         check_integer(self, "workers", 1, allow_none=True)
