@@ -7,7 +7,8 @@ and without a fading β; the guide alone; the unshaped runs at 0.9 and 0.99, the
 being 0.99), and
 
 * prints one markdown row per variant: steps to the criterion per seed ("never": not within the
-  budget), their mean (a seed that never met it counted at the budget, marked "≥"), and the
+  budget), their mean (a seed that never met it counted at its run's budget, the ``rl.frames``
+  of the record's JSON, marked "≥"), and the
   metric at ``--at`` steps (the early lift), at the end and at its best (means over seeds);
 * writes ``--png``: the success-rate curves (IQM over the seeds with 95% bootstrap bands, as
   ``ndclf study`` draws them) of those variants on env steps.
@@ -24,6 +25,7 @@ Any system's records work the same way, e.g. Lunar Lander's PPO rows: ``--system
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Optional
 
@@ -53,14 +55,38 @@ def load(results: Path, system: str, variants: list[str], seeds: list[int]) -> d
                 for k in seeds] for v in variants}
 
 
-def rows(curves: dict, metric: str, threshold: float, budget: int, at: int) -> list[dict]:
+def budgets(results: Path, system: str, variants: list[str], seeds: list[int],
+            given: Optional[int]) -> dict:
+    """``{variant: [budget per seed]}``: each run's ``rl.frames`` from its record's JSON, else
+    ``given`` (``--budget``). ValueError naming the record where neither says it, or where
+    ``given`` differs from the record."""
+    out = {}
+    for v in variants:
+        out[v] = []
+        for k in seeds:
+            path = results / system / "runs" / v / f"seed{k}.json"
+            frames = (int(json.loads(path.read_text())["config"]["rl"]["frames"])
+                      if path.is_file() else None)
+            if frames is None and given is None:
+                raise ValueError(f"{v}/seed{k}: no {path.name} to read the budget from; give "
+                                 f"--budget")
+            if frames is not None and given is not None and frames != given:
+                raise ValueError(f"{v}/seed{k}: --budget {given} but the run's rl.frames is "
+                                 f"{frames} ({path})")
+            out[v].append(given if frames is None else frames)
+    return out
+
+
+def rows(curves: dict, metric: str, threshold: float, budget, at: int) -> list[dict]:
     """One summary per variant: per-seed steps (the study's :func:`first_reaching`, so a float32
-    18/20 counts as 0.9), their mean (never → budget, :func:`censored`), and the means over seeds
-    of the metric at ``at`` steps, at the end and at its best."""
+    18/20 counts as 0.9), their mean (never → that run's budget: ``budget`` is an int for every
+    run or ``{variant: [per seed]}``), and the means over seeds of the metric at ``at`` steps, at
+    the end and at its best."""
     out = []
     for name, runs in curves.items():
         steps = [first_reaching(c, metric, threshold) for c in runs]
-        counted = censored(steps, budget)
+        bounds = budget[name] if isinstance(budget, dict) else [budget] * len(runs)
+        counted = [censored([s], b)[0] for s, b in zip(steps, bounds)]
         early = [value_at(c, metric, at) for c in runs]
         out.append({"variant": name, "steps": steps, "mean_steps": sum(counted) / len(counted),
                     "lower_bound": any(s is None for s in steps),
@@ -92,13 +118,15 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--metric", default="success_rate")
     parser.add_argument("--threshold", type=float, default=0.9)
-    parser.add_argument("--budget", type=int, default=30000, help="env steps of every run")
+    parser.add_argument("--budget", type=int, default=None,
+                        help="env steps of every run (default: each record's rl.frames)")
     parser.add_argument("--at", type=int, default=5000,
                         help="also report the metric at this many env steps (the early lift)")
     parser.add_argument("--png", default=None, help="write the curves here")
     args = parser.parse_args(argv)
     curves = load(Path(args.results), args.system, args.variants, args.seeds)
-    table_rows = rows(curves, args.metric, args.threshold, args.budget, args.at)
+    bounds = budgets(Path(args.results), args.system, args.variants, args.seeds, args.budget)
+    table_rows = rows(curves, args.metric, args.threshold, bounds, args.at)
     print(markdown(table_rows, args.seeds, args.metric, args.at))
     if args.png:
         plot_curves(curves, args.metric, args.threshold, "frames", Path(args.png),

@@ -5,6 +5,7 @@ refused by name with nothing written; the early-lift column reads the last evalu
 before the asked step."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
@@ -41,6 +42,22 @@ def test_steps_means_and_the_never_met_bound(tmp_path, capsys):
     assert "| a | 2000 | never | ≥ 3000 | 0.60 |" in text and "| b | 1000 | 2000 | 1500 |" in text
     assert "| success_rate at 2500 | final success_rate |" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_budget_comes_from_each_record_and_a_wrong_flag_is_refused(tmp_path):
+    _write(tmp_path, "a", 0, [0.1, 0.2])  # never; its JSON says the run had 6000 frames
+    _write(tmp_path, "a", 1, [0.95, 1.0])
+    d = tmp_path / "toy" / "runs" / "a"
+    for k, frames in ((0, 6000), (1, 2000)):
+        (d / f"seed{k}.json").write_text(json.dumps({"config": {"rl": {"frames": frames}}}))
+    args = ["--results", str(tmp_path), "--system", "toy", "--variants", "a", "--seeds", "0", "1"]
+    (a,) = fixes.main(args)
+    assert a["steps"] == [None, 1000] and a["mean_steps"] == (6000 + 1000) / 2
+    with pytest.raises(ValueError, match=r"a/seed0: --budget 2000 but the run's rl.frames is 6000"):
+        fixes.main(args + ["--budget", "2000"])
+    (d / "seed0.json").unlink()
+    with pytest.raises(ValueError, match="a/seed0: no seed0.json"):
+        fixes.main(args)
 
 
 def test_a_missing_seed_is_refused_by_name(tmp_path):
