@@ -12,15 +12,13 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
+from study_helpers import REPO, fake_record, tiny_config
 
-from ndclf.config import ConfigError, load_config, to_dict
+from ndclf.config import ConfigError, load_config
 from ndclf.study import results as res
 from ndclf.study.runner import plan_study
 from ndclf.study.selection import candidate, markdown, pick, select_pair
 from ndclf.study.settings import SelectionSettings
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _rec(reach_at, frames=1000, final=0.5, metric="success_rate"):
@@ -82,34 +80,18 @@ def test_bad_selections_are_refused_naming_the_field(kwargs, message):
 
 
 def _config(root: Path, selection: dict) -> Path:
-    data = {
-        "experiment": "tiny", "system": "dubins",
-        "checkpoint_dir": str(REPO / "checkpoints" / "dubins"),
-        "output_dir": str(root / "outputs"),
-        "rl": {"algo": "sac", "shaping": "none", "frames": 100, "log_dir": str(root / "runs")},
-        "study": {"seeds": 2, "results_dir": str(root / "res" / "dubins"),
-                  "criterion": {"metric": "success_rate", "threshold": 0.9},
-                  "variants": [{"name": "slow", "overrides": {"rl.gamma": 0.99}},
-                               {"name": "fast", "overrides": {"rl.gamma": 0.95}},
-                               {"name": "shaped", "overrides": {"rl.gamma": 0.9}},
-                               {"name": "shaped-fresh", "overrides": {"rl.gamma": 0.9},
-                                "first_seed": 100}],
-                  "selection": selection}}
-    path = root / "tiny.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+    return tiny_config(root, {
+        "seeds": 2, "criterion": {"metric": "success_rate", "threshold": 0.9},
+        "variants": [{"name": "slow", "overrides": {"rl.gamma": 0.99}},
+                     {"name": "fast", "overrides": {"rl.gamma": 0.95}},
+                     {"name": "shaped", "overrides": {"rl.gamma": 0.9}},
+                     {"name": "shaped-fresh", "overrides": {"rl.gamma": 0.9}, "first_seed": 100}],
+        "selection": selection})
 
 
 def _record(spec, reach_at) -> dict:
-    cfg = load_config(spec.config_path, list(spec.overrides))
-    evals = [{"frames": f, "sim_seconds": f * 0.01, "episodes": f // 20, "wall_time": 1.0,
-              "success_rate": 1.0 if reach_at is not None and f >= reach_at else 0.0,
-              "mean_return": -1.0, "final_distance": 0.5, "episode_length": 20.0}
-             for f in (50, 100)]
-    return {"variant": spec.variant, "seed": spec.seed, "system": "dubins",
-            "config": to_dict(cfg), "resumed": False,
-            "result": {"finished": True, "total_frames": 100, "dt": 0.01, "wall_time": 2.0,
-                       "frames": 100, "episodes": 5, "final_eval": evals[-1], "evals": evals}}
+    """A record of ``spec`` whose success jumps to 1 at ``reach_at`` frames (None: never)."""
+    return fake_record(spec, lambda f: reach_at is not None and f >= reach_at)
 
 
 def test_select_command_prints_the_pick_and_writes_nothing(tmp_path, capsys):

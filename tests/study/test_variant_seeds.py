@@ -6,44 +6,23 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
+from study_helpers import fake_record, tiny_config
 
-from ndclf.config import ConfigError, load_config, to_dict
+from ndclf.config import ConfigError, load_config
 from ndclf.study import results as res
 from ndclf.study.runner import plan_study, summarize
 from ndclf.study.settings import StudySettings, VariantSettings
 
-REPO = Path(__file__).resolve().parents[2]
-
 
 def _config(root: Path, fresh: dict) -> Path:
-    data = {
-        "experiment": "tiny", "system": "dubins",
-        "checkpoint_dir": str(REPO / "checkpoints" / "dubins"),
-        "output_dir": str(root / "outputs"),
-        "rl": {"algo": "sac", "shaping": "none", "frames": 100, "log_dir": str(root / "runs")},
-        "study": {"seeds": 2, "bootstrap_reps": 50, "results_dir": str(root / "res" / "dubins"),
-                  "criterion": {"metric": "success_rate", "threshold": 0.9},
-                  "variants": [
-                      {"name": "tune", "overrides": {"rl.gamma": 0.99}},
-                      {"name": "fresh", "overrides": {"rl.gamma": 0.99}, **fresh},
-                      {"name": "shaped", "overrides": {"rl.gamma": 0.9}, "baseline": "tune"}],
-                  "comparisons": [{"variant": "shaped", "against": "fresh",
-                                   "label": "headline"}]}}
-    path = root / "tiny.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def _fake_record(spec, success: float) -> dict:
-    cfg = load_config(spec.config_path, list(spec.overrides))
-    evals = [{"frames": f, "sim_seconds": f * 0.01, "episodes": f // 20, "wall_time": 1.0,
-              "success_rate": success, "mean_return": -1.0, "final_distance": 0.5,
-              "episode_length": 20.0} for f in (50, 100)]
-    return {"variant": spec.variant, "seed": spec.seed, "system": "dubins",
-            "config": to_dict(cfg), "resumed": False,
-            "result": {"finished": True, "total_frames": 100, "dt": 0.01, "wall_time": 2.0,
-                       "frames": 100, "episodes": 5, "final_eval": evals[-1], "evals": evals}}
+    return tiny_config(root, {
+        "seeds": 2, "bootstrap_reps": 50,
+        "criterion": {"metric": "success_rate", "threshold": 0.9},
+        "variants": [
+            {"name": "tune", "overrides": {"rl.gamma": 0.99}},
+            {"name": "fresh", "overrides": {"rl.gamma": 0.99}, **fresh},
+            {"name": "shaped", "overrides": {"rl.gamma": 0.9}, "baseline": "tune"}],
+        "comparisons": [{"variant": "shaped", "against": "fresh", "label": "headline"}]})
 
 
 def _planned(plan) -> dict:
@@ -96,9 +75,9 @@ def test_report_table_summary_and_comparisons_use_each_variants_seeds(tmp_path, 
     plan = plan_study(str(cfg), preflight_runs=False)
     results_dir = tmp_path / "res" / "dubins"
     for spec in plan.pending:
-        res.write_run(results_dir, _fake_record(spec, 1.0 if spec.variant == "shaped" else 0.0))
+        res.write_run(results_dir, fake_record(spec, 1.0 if spec.variant == "shaped" else 0.0))
     # a record of the fresh variant on a seed outside its list is not part of its row
-    stray = _fake_record(next(s for s in plan.pending if s.variant == "tune"), 0.0)
+    stray = fake_record(next(s for s in plan.pending if s.variant == "tune"), 0.0)
     res.write_run(results_dir, {**stray, "variant": "fresh"})
     # --seeds 1 limits the study's own seeds, not the fresh variant's
     assert main(["study", str(cfg), "--report-only", "--seeds", "1", "--no-plots",
