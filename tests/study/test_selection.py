@@ -148,3 +148,12 @@ def test_lunar_lander_selection_on_the_committed_records():
     assert out.baseline_pick == "ppo-none-g0.98"
     rec = json.loads((root / "runs" / "ppo-none-g0.85" / "seed0.json").read_text())
     assert rec["config"]["rl"]["frames"] == 1_000_000
+
+
+def test_select_without_a_selection_section_is_refused(tmp_path, capsys):
+    from ndclf.cli import main
+    cfg = tiny_config(tmp_path, {"variants": [{"name": "a"}]})
+    assert main(["study", str(cfg), "--select"]) == 2
+    assert "--select needs a study.selection section" in capsys.readouterr().err
+    assert main(["study", str(cfg), "--select", "--report-only"]) == 2
+    assert "--select runs and writes nothing" in capsys.readouterr().err
