@@ -2,8 +2,11 @@
 
 For every system with committed records, this script pairs
 
-* the greedy and CLF-QP controllers of a W (``results/<system>/control.json`` and any
-  ``results/<system>/control_*.json``, written by ``ndclf control``), with
+* the greedy and CLF-QP controllers of a W on the task's own settings
+  (``results/<system>/control.json`` and ``control_reach.json``, written by ``ndclf control``;
+  rows run with other env settings, e.g. the drone at 100 Hz, and other files, e.g. the drone's
+  30 s horizon ``control_horizon30s.json``, are left out: they are not the task the RL runs
+  learned; an ``rl.combine=…`` override names the W's combination), with
 * the study variants shaped by the same W (``results/<system>/runs/<variant>/seed<k>.csv``):
   their plateau (mean success rate over the last ``--last`` evaluations, averaged over seeds),
   their final and their best evaluation success rate (means over seeds).
@@ -19,32 +22,40 @@ prints one markdown table per system and writes the rows as JSON.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from pathlib import Path
+
+from ndclf.rl.records import evals_from_csv
+from ndclf.rl.settings import default_combine
 
 #: control.json variant -> (rl.shaping, rl.combine) of the W it uses
 CONTROL_W = {"sum": ("dclf", "sum"), "max": ("dclf", "max"), "grid_sum": ("dclf_grid", "sum"),
              "grid_max": ("dclf_grid", "max"), "full": ("clvf", None),
              "reach": ("reach", "max"), "reach_full": ("reach_full", None)}
+#: the ``ndclf control`` files whose rows are on the task's own settings
+CONTROL_FILES = ("control.json", "control_reach.json")
 
 
 def _read_evals(path: Path) -> list[float]:
-    with path.open() as fh:
-        return [float(row["success_rate"]) for row in csv.DictReader(fh)]
+    return [e["success_rate"] for e in evals_from_csv(path.read_text())]
 
 
 def _variant_w(record: dict) -> tuple:
+    """``(rl.shaping, combination)`` of a summary row (the kind's default combination where the
+    row's overrides name none: :data:`ndclf.rl.settings.KIND_COMBINE`)."""
     rl = record.get("overrides", {})
     shaping = rl.get("rl.shaping", "none")
-    combine = rl.get("rl.combine")
-    if shaping == "dclf" and combine is None:
-        combine = "sum"
-    if shaping == "dclf_grid" and combine is None:
-        combine = "sum"
-    if shaping == "reach" and combine is None:
-        combine = "max"
-    return shaping, combine
+    return shaping, rl.get("rl.combine") or default_combine(shaping)
+
+
+def _control_w(row: dict) -> tuple | None:
+    """``(rl.shaping, combination)`` of an ``ndclf control`` row on the task's own settings, None
+    for a row run with other settings (any override but ``rl.combine``)."""
+    overrides = dict(o.split("=", 1) for o in (row.get("overrides") or []))
+    if set(overrides) - {"rl.combine"}:
+        return None
+    shaping, combine = CONTROL_W[row["variant"]]
+    return shaping, overrides.get("rl.combine", combine)
 
 
 def plateau_rows(results: Path, system: str, last: int) -> list[dict]:
@@ -71,12 +82,23 @@ def plateau_rows(results: Path, system: str, last: int) -> list[dict]:
 
 
 def controller_rows(results: Path, system: str) -> list[dict]:
-    """The rows of every ``control*.json`` of ``system`` (later files win on a repeated key)."""
+    """The rows of :data:`CONTROL_FILES` of ``system`` on the task's own settings, each with its
+    ``"w"`` = ``(rl.shaping, combination)``; ValueError naming a W and controller measured twice
+    (two rows would make the table's pick arbitrary)."""
     out = {}
-    for path in sorted((results / system).glob("control*.json")):
+    for name in CONTROL_FILES:
+        path = results / system / name
+        if not path.is_file():
+            continue
         for row in json.loads(path.read_text()):
-            if row.get("variant") in CONTROL_W:
-                out[(row["variant"], row["controller"])] = row
+            w = _control_w(row) if row.get("variant") in CONTROL_W else None
+            if w is None:
+                continue
+            key = (w, row["controller"])
+            if key in out:
+                raise ValueError(f"{path}: {row['controller']} of {w} is measured twice on the "
+                                 f"task's settings")
+            out[key] = {**row, "w": w}
     return list(out.values())
 
 
@@ -89,7 +111,7 @@ def table(results: Path, system: str, last: int) -> tuple[str, list[dict]]:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     rows = []
     for p in plateaus:
-        match = [c for c in controls if CONTROL_W[c["variant"]] == (p["shaping"], p["combine"])]
+        match = [c for c in controls if c["w"] == (p["shaping"], p["combine"])]
         greedy = next((c["success_rate"] for c in match if c["controller"] == "greedy"), None)
         qp = next((c["success_rate"] for c in match if c["controller"] == "qp"), None)
         name = "none (env reward)" if p["shaping"] == "none" else (
