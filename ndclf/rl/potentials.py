@@ -90,7 +90,8 @@ def _load_reach(cfg, combine):
     grids = [ValueGrid.load(Path(cfg.grid_dir) / f"reach_{e['name']}.pt")
              for e in meta["subsystems"]]
     return GridDCLF(grids, [e["states"] for e in meta["subsystems"]], meta["state_dim"],
-                    combine=combine or default_combine("reach"), names=[e["name"] for e in meta["subsystems"]])
+                    combine=combine or default_combine("reach"),
+                    names=[e["name"] for e in meta["subsystems"]])
 
 
 def _grid_loader(name: str):
