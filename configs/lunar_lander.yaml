@@ -136,8 +136,15 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
                                         rl.frames: 1000000}}
     - {name: ppo-none-g0.99, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
                                         rl.frames: 1000000}}
+    # The baseline side's pick (`--select`, once ppo-none-g0.99 seed 2 landed, session 6: mean
+    # 4.44e5 against 7.02e5 at 0.98; 0.85 and 0.95 never met it) on the fresh seeds 100-109,
+    # declared before it runs. The shaped side's pick waits for the 0.85 sweep.
+    - {name: ppo-none-g0.99-fresh, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
+                                              rl.frames: 1000000},
+       first_seed: 100, seeds: 10}
   selection:                      # the rule above as data: `ndclf study CONFIG --select`
     seeds: [0, 1, 2]
     shaped: [ppo-dclf-g0.85, ppo-dclf-g0.85-b5, ppo-dclf-g0.85-b20, ppo-dclf-g0.85-b100,
              ppo-dclf-g0.98, ppo-dclf-g0.98-b5, ppo-dclf-g0.98-b20, ppo-dclf-g0.98-b100]
     baseline: [ppo-none-g0.85, ppo-none-g0.95, ppo-none-g0.98, ppo-none-g0.99]
+    headline: {ppo-none-g0.99: ppo-none-g0.99-fresh}
