@@ -207,4 +207,7 @@ def _select(config: str, overrides: list, results: str | None) -> int:
           f"{', '.join(map(str, sel.seeds))}, steps to {crit.metric} >= {crit.threshold:g} "
           f"(never: counted at the run's rl.frames; ties: higher mean final {crit.metric})")
     print(markdown(result, list(sel.seeds), crit.metric, sel.headline), end="")
+    fresh = [sel.headline.get(p) for p in (result.shaped_pick, result.baseline_pick) if p]
+    if len(fresh) == 2 and all(fresh):
+        print(f"run the headline pair: ndclf study {config} --variants {' '.join(fresh)}")
     return 0 if result.shaped_pick and result.baseline_pick else 3

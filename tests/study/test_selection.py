@@ -85,7 +85,8 @@ def _config(root: Path, selection: dict) -> Path:
         "variants": [{"name": "slow", "overrides": {"rl.gamma": 0.99}},
                      {"name": "fast", "overrides": {"rl.gamma": 0.95}},
                      {"name": "shaped", "overrides": {"rl.gamma": 0.9}},
-                     {"name": "shaped-fresh", "overrides": {"rl.gamma": 0.9}, "first_seed": 100}],
+                     {"name": "shaped-fresh", "overrides": {"rl.gamma": 0.9}, "first_seed": 100},
+                     {"name": "fast-fresh", "overrides": {"rl.gamma": 0.95}, "first_seed": 100}],
         "selection": selection})
 
 
@@ -102,7 +103,7 @@ def test_select_command_prints_the_pick_and_writes_nothing(tmp_path, capsys):
     plan = plan_study(str(cfg), preflight_runs=False)
     reach = {"slow": None, "fast": 100, "shaped": 50}
     for spec in plan.pending:
-        if spec.variant != "shaped-fresh" and not (spec.variant == "fast" and spec.seed == 1):
+        if spec.variant in reach and not (spec.variant == "fast" and spec.seed == 1):
             res.write_run(results_dir, _record(spec, reach[spec.variant]))
     before = sorted(p.name for p in results_dir.rglob("*"))
     assert main(["study", str(cfg), "--select"]) == 3  # fast/seed1 missing: no baseline pick
@@ -114,6 +115,7 @@ def test_select_command_prints_the_pick_and_writes_nothing(tmp_path, capsys):
     assert main(["study", str(cfg), "--select"]) == 0
     out = capsys.readouterr().out
     assert "baseline: fast" in out and "| baseline | slow | never | never | ≥ 100 |" in out
+    assert "run the headline pair" not in out  # the baseline's fresh rows are not declared
     after = sorted(p.name for p in results_dir.rglob("*"))
     assert after == sorted(before + ["seed1.csv", "seed1.json"])  # only the record added here
 
@@ -157,3 +159,15 @@ def test_select_without_a_selection_section_is_refused(tmp_path, capsys):
     assert "--select needs a study.selection section" in capsys.readouterr().err
     assert main(["study", str(cfg), "--select", "--report-only"]) == 2
     assert "--select runs and writes nothing" in capsys.readouterr().err
+
+
+def test_select_prints_the_fresh_pairs_command_once_both_sides_are_picked(tmp_path, capsys):
+    from ndclf.cli import main
+    cfg = _config(tmp_path, {"seeds": [0], "shaped": ["shaped"], "baseline": ["fast"],
+                             "headline": {"shaped": "shaped-fresh", "fast": "fast-fresh"}})
+    for spec in plan_study(str(cfg), preflight_runs=False).pending:
+        if spec.variant in ("shaped", "fast") and spec.seed == 0:
+            res.write_run(tmp_path / "res" / "dubins", _record(spec, 100))
+    assert main(["study", str(cfg), "--select"]) == 0
+    assert (f"run the headline pair: ndclf study {cfg} --variants shaped-fresh fast-fresh"
+            in capsys.readouterr().out)
