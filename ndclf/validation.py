@@ -84,7 +84,7 @@ def _coerce(value: Any, tp, where: str) -> Any:
                 return _coerce(value, a, where)
             except ConfigError as exc:
                 errors.append(exc)
-        if len(errors) == 1 and value is not None and isinstance(value, Mapping):
+        if len(errors) == 1 and isinstance(value, Mapping):
             raise errors[0]  # Optional[<settings>] given a mapping: its own field-named error
         raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
     if origin is typing.Literal:

@@ -123,12 +123,6 @@ class PotentialKind:
     subsystem_grids: Optional[tuple[str, Callable]] = None
     certified: bool = False
 
-    @property
-    def default_combine(self):
-        """The combination used when ``rl.combine`` is None (``ndclf.rl.settings.KIND_COMBINE``;
-        None: one full-state grid)."""
-        return default_combine(self.name)
-
 
 KINDS: dict[str, PotentialKind] = {k.name: k for k in (
     PotentialKind("dclf", _metadata_file, lambda c: "run `ndclf fit CONFIG` (after `ndclf solve "

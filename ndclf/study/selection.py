@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-from ndclf.study.stats import first_reaching
+from ndclf.study.stats import censored, first_reaching
 
 
 @dataclass
@@ -48,7 +48,7 @@ class Candidate:
         """Mean steps to the criterion, a never-met seed at its budget (None while incomplete)."""
         if not self.complete:
             return None
-        counted = [b if s is None else s for s, b in zip(self.steps, self.budgets)]
+        counted = censored(self.steps, self.budgets)
         return sum(counted) / len(counted)
 
     @property

@@ -10,8 +10,9 @@ step-function resampling of curves onto a common axis, and censoring at the budg
 
 from __future__ import annotations
 
+import numbers
 from contextlib import contextmanager
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 import scipy.stats
@@ -148,10 +149,15 @@ def first_reaching(evals: Sequence[dict], metric: str, threshold: float,
     return None
 
 
-def censored(values: Sequence[Optional[float]], bound: float) -> list[float]:
-    """``values`` with None (never met within the budget) replaced by ``bound`` (the budget): the
-    IQM of these is then a lower bound wherever a censored value enters the middle half."""
-    return [float(bound) if v is None else float(v) for v in values]
+def censored(values: Sequence[Optional[float]],
+             bound: Union[float, Sequence[float]]) -> list[float]:
+    """``values`` with None (never met within the budget) replaced by ``bound`` (the budget; or
+    one budget per value, for runs of different lengths): the IQM of these is then a lower bound
+    wherever a censored value enters the middle half."""
+    bounds = [bound] * len(values) if isinstance(bound, numbers.Real) else list(bound)
+    if len(bounds) != len(values):
+        raise ValueError(f"censored: {len(values)} values but {len(bounds)} bounds")
+    return [float(b) if v is None else float(v) for v, b in zip(values, bounds)]
 
 
 def step_resample(xs: Sequence[Sequence[float]], ys: Sequence[Sequence[float]],

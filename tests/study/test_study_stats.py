@@ -63,6 +63,10 @@ def test_first_reaching_censoring_and_step_resampling():
     assert stats.first_reaching(evals, "success_rate", 0.95) == 300
     assert stats.first_reaching(evals, "success_rate", 1.01) is None
     assert stats.censored([10, None, 30], 99) == [10.0, 99.0, 30.0]
+    # one budget per run (runs of different lengths)
+    assert stats.censored([None, 5, None], [40, 50, 60]) == [40.0, 5.0, 60.0]
+    with pytest.raises(ValueError, match="3 values but 2 bounds"):
+        stats.censored([None, 5, None], [40, 50])
     out = stats.step_resample([[1, 3], [2, 4]], [[10, 30], [20, 40]], [0, 1, 2, 3, 4])
     np.testing.assert_array_equal(out, [[np.nan, 10, 10, 30, 30], [np.nan, np.nan, 20, 20, 40]])
     np.testing.assert_allclose(stats.common_grid([[1, 5], [2, 4]], points=3), [2, 3, 4])
