@@ -78,6 +78,8 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
   comparisons:
     - {variant: sac-dclf-g0.85, against: sac-none-g0.98, label: "paper pair"}
     - {variant: ppo-dclf-g0.85, against: ppo-none-g0.98, label: "paper pair"}
+    - {variant: ppo-dclf-g0.98-fresh, against: ppo-none-g0.99-fresh,
+       label: "headline, fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.98, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.98},
        claim: "~3000 episodes"}
@@ -142,9 +144,16 @@ study:                            # `ndclf study configs/lunar_lander.yaml` (iss
     - {name: ppo-none-g0.99-fresh, overrides: {rl.algo: ppo, rl.shaping: none, rl.gamma: 0.99,
                                               rl.frames: 1000000},
        first_seed: 100, seeds: 10}
+    # The shaped side's pick (`--select`, once ppo-dclf-g0.85-b100 seed 2 landed, session 7): the
+    # paper's DCLF at 0.98, beta 1 (mean 4.54e5 on seeds 0-2; at 0.85 no beta met the criterion on
+    # any seed), on the fresh seeds 100-109, declared before it runs. Compared in
+    # study.comparisons (headline).
+    - {name: ppo-dclf-g0.98-fresh, overrides: {rl.algo: ppo, rl.shaping: dclf, rl.gamma: 0.98,
+                                              rl.frames: 1000000},
+       first_seed: 100, seeds: 10}
   selection:                      # the rule above as data: `ndclf study CONFIG --select`
     seeds: [0, 1, 2]
     shaped: [ppo-dclf-g0.85, ppo-dclf-g0.85-b5, ppo-dclf-g0.85-b20, ppo-dclf-g0.85-b100,
              ppo-dclf-g0.98, ppo-dclf-g0.98-b5, ppo-dclf-g0.98-b20, ppo-dclf-g0.98-b100]
     baseline: [ppo-none-g0.85, ppo-none-g0.95, ppo-none-g0.98, ppo-none-g0.99]
-    headline: {ppo-none-g0.99: ppo-none-g0.99-fresh}
+    headline: {ppo-none-g0.99: ppo-none-g0.99-fresh, ppo-dclf-g0.98: ppo-dclf-g0.98-fresh}
