@@ -85,8 +85,7 @@ def rows(curves: dict, metric: str, threshold: float, budget, at: int) -> list[d
     out = []
     for name, runs in curves.items():
         steps = [first_reaching(c, metric, threshold) for c in runs]
-        bounds = budget[name] if isinstance(budget, dict) else [budget] * len(runs)
-        counted = censored(steps, bounds)
+        counted = censored(steps, budget[name] if isinstance(budget, dict) else budget)
         early = [value_at(c, metric, at) for c in runs]
         out.append({"variant": name, "steps": steps, "mean_steps": sum(counted) / len(counted),
                     "lower_bound": any(s is None for s in steps),
