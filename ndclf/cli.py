@@ -1,4 +1,5 @@
-"""The ``ndclf`` command line: ``ndclf solve | fit | check | train | run | identify | scale | bench``.
+"""The ``ndclf`` command line:
+``ndclf solve | fit | check | train | run | identify | scale | bench``.
 
 Each sub-command lives in ``ndclf/commands/<name>.py`` (``ndclf bench <what>`` in
 ``ndclf/bench/<what>.py``) and exposes ``add_arguments(parser)`` and ``main(args) -> int``; this
@@ -17,10 +18,13 @@ COMMANDS = {
     "check": "Measure the fraction of full states where the DCLF W can decrease (Assumption 1).",
     "train": "Train one RL run (SAC or PPO, shaped or not) from a config.",
     "study": "Run a config's study (variants x seeds, resumable, local or Ray) and its statistics.",
-    "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, evaluate.",
+    "run": "The main job on its embedded default: solve/fit (or reuse), train shaped SAC, "
+           "evaluate.",
     "identify": "Identify a model's parameters from rollouts of the real environment.",
-    "control": "Run the DCLF (or a grid value) as a CLF-QP/greedy controller on the RL envs; no learning.",
-    "scale": "Measure the shaping term at beta=1 against the env reward (random actions): pick beta.",
+    "control": "Run the DCLF (or a grid value) as a CLF-QP/greedy controller on the RL envs; "
+               "no learning.",
+    "scale": "Measure the shaping term at beta=1 against the env reward (random actions): "
+             "pick beta.",
 }
 BENCHES = {
     "grid": "Grid solver against hj_reachability: point-updates/s, ratio, max difference.",

@@ -33,7 +33,8 @@ def add_arguments(parser) -> None:
                         help="experiment YAML (default configs/drone.yaml)")
     parser.add_argument("--batch", type=int, default=256, help="states per call (default 256)")
     parser.add_argument("--calls", type=int, default=200, help="calls per round (default 200)")
-    parser.add_argument("--rounds", type=int, default=7, help="rounds; the best and the median are printed (default 7)")
+    parser.add_argument("--rounds", type=int, default=7,
+                        help="rounds; the best and the median are printed (default 7)")
     parser.add_argument("--seed", type=int, default=0, help="seed of states and random weights")
 
 
@@ -88,7 +89,8 @@ def build(cfg, seed: int):
     else:
         W, net_source = DCLF(nets, groups, system.state_dim), "untrained networks (no checkpoint)"
     names = [s.name for s in cfg.subsystems]
-    return W, GridDCLF(grids, groups, system.state_dim, names=names), net_source, grid_source, system
+    return (W, GridDCLF(grids, groups, system.state_dim, names=names), net_source, grid_source,
+            system)
 
 
 def reference_mlps(seed: int):

@@ -2,11 +2,12 @@
 
 Two kinds of rows.
 
-**Throughput** (``--problems``). For each problem (2D Dubins (x₁, θ), 3D Dubins, 4D drone (x, vx, θx, ωx)) and scheme order
-(first order + forward Euler = hj "low"; WENO5 + TVD-RK3 = hj "very_high") both solvers march the
-same CLVF from V = g for the same number of steps of the same time step (per-node Lax-Friedrichs bounds,
-linear-extrapolation boundaries, V ← max(V, g), the same pinned nodes) and we print point-updates
-per second (grid points × steps / s), their ratio and the max difference of the two values.
+**Throughput** (``--problems``). For each problem (2D Dubins (x₁, θ), 3D Dubins, 4D drone
+(x, vx, θx, ωx)) and scheme order (first order + forward Euler = hj "low"; WENO5 + TVD-RK3 = hj
+"very_high") both solvers march the same CLVF from V = g for the same number of steps of the same
+time step (per-node Lax-Friedrichs bounds, linear-extrapolation boundaries, V ← max(V, g), the same
+pinned nodes) and we print point-updates per second (grid points × steps / s), their ratio and the
+max difference of the two values.
 
 hj_reachability has no CLVF mode: γV is added to its Hamiltonian (a dynamics subclass) and
 max(V, g) plus the pins are its value post-processor. Both run on one CPU thread (XLA's thread
@@ -318,7 +319,8 @@ def product_target(x: torch.Tensor) -> torch.Tensor:
 def _cpu_seconds() -> float:
     import resource
 
-    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    own, kids = (resource.getrusage(resource.RUSAGE_SELF),
+                 resource.getrusage(resource.RUSAGE_CHILDREN))
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
@@ -507,7 +509,8 @@ def run_di2d(quick: bool) -> list[dict]:
                      "iterations": vg.iterations, "wall_s": wall, "cpu_s": cpu,
                      "lower_order_nodes": vg.extras["lower_order_nodes"],
                      "fallback": vg.extras["fallback"],
-                     "diverged_nodes": vg.extras["diverged_nodes"], "max_value": float(vg.values.max()),
+                     "diverged_nodes": vg.extras["diverged_nodes"],
+                     "max_value": float(vg.values.max()),
                      "divergence_threshold": vg.divergence_threshold})
     return rows
 
@@ -528,7 +531,8 @@ def _print_converge(r: dict) -> None:
                        for st in r["stages"])
     print(f"{head}\n  stages: {stages}\n  error vs exact: max {100 * r['error']['max_rel']:.2f}%"
           f", rms {100 * r['error']['rms_rel']:.2f}%, max at 5+ nodes from the box edges "
-          f"{_percent(r['error']['interior_max_rel'])} of max V (reference {r['reference']['shape']}"
+          f"{_percent(r['error']['interior_max_rel'])} of max V (reference "
+          f"{r['reference']['shape']}"
           f", its gap to {r['reference_check']['shape']}: "
           f"{100 * r['reference_vs_check_max_rel']:.2f}%)\n  peak memory of a final-grid step: "
           f"{_memory_text(r['memory'])}", flush=True)

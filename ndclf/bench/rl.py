@@ -176,10 +176,10 @@ def bench_shaping(args, update) -> dict:
     The envs are those :func:`ndclf.rl.loop.build_train_env` builds for training (Dubins,
     ``--num-envs`` copies, ``RewardSum`` on the env reward), unshaped and shaped by W, stepped
     as the collector steps them (``step_and_maybe_reset`` under ``torch.no_grad``, seeded random
-    actions, so episodes end and reset as in training). The shaping overhead is what the shaped env's step costs
-    over the unshaped one's; the training step at n envs is one shaped env step plus n SAC
-    updates (one per frame, the default ``updates_per_batch``). Also reported: the bare env
-    (no transforms; the reference of earlier versions of this benchmark) and the transform's
+    actions, so episodes end and reset as in training). The shaping overhead is what the shaped
+    env's step costs over the unshaped one's; the training step at n envs is one shaped env step
+    plus n SAC updates (one per frame, the default ``updates_per_batch``). Also reported: the bare
+    env (no transforms; the reference of earlier versions of this benchmark) and the transform's
     ``_step`` alone on a hand-built transition.
 
     ``update``: a function doing one SAC update (:func:`make_ndclf`); it is timed in the same

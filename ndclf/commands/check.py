@@ -3,10 +3,10 @@
 Loads the fitted DCLF from ``checkpoint_path`` and, when the solved grids are present, the
 grid-backed W too; samples full states uniformly in the subsystem boxes and reports, for the sum
 W = Σᵢ Vᵢ and the max W = maxᵢ Vᵢ, the fraction with min_u ∇W·f(x, u) + γW <= tol (see
-:mod:`ndclf.neural.decrease_check`), and for each the certified level c of :mod:`ndclf.control.certify`
-(the largest sublevel set {W < c} on which the subsystems' admissible control sets intersect,
-at the same samples) with the fraction of the sampled box it covers. Prints a table and writes
-``<checkpoint_path>/check.json``.
+:mod:`ndclf.neural.decrease_check`), and for each the certified level c of
+:mod:`ndclf.control.certify` (the largest sublevel set {W < c} on which the subsystems' admissible
+control sets intersect, at the same samples) with the fraction of the sampled box it covers. Prints
+a table and writes ``<checkpoint_path>/check.json``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ def exemption(cfg, system):
 
     def exempt(x):
         return (x[:, pos] - system.goal[pos].to(x)).norm(dim=-1) <= offset
-    return exempt, f"states with |{', '.join(system.state_names[i] for i in pos)}| <= {offset:.6g} (SCIS level)"
+    return exempt, (f"states with |{', '.join(system.state_names[i] for i in pos)}| "
+                    f"<= {offset:.6g} (SCIS level)")
 
 
 def format_table(report: dict) -> str:
@@ -94,7 +95,8 @@ def main(args) -> int:
                                      entries, args.samples, args.seed, tol)
     exempt, exempt_note = exemption(cfg, system)
     boxes = [(e["states"], e["architecture"]["lo"], e["architecture"]["hi"]) for e in entries]
-    states = sample_full_states(system, boxes, args.samples, torch.Generator().manual_seed(args.seed))
+    states = sample_full_states(system, boxes, args.samples,
+                                torch.Generator().manual_seed(args.seed))
     gamma = min(float(e["gamma"]) for e in entries)
     tols = [tol * float(e["architecture"]["scale"]) for e in entries]
     backends = {"network": load_dclf(cfg.checkpoint_path)}
@@ -107,7 +109,8 @@ def main(args) -> int:
                 exempt=exempt)
     report = {"system": cfg.system, "samples": args.samples, "seed": args.seed,
               "decrease_tol": tol, "exempt": exempt_note, "results": results}
-    atomic_write_text(Path(cfg.checkpoint_path) / "check.json", json.dumps(json_safe(report), indent=1))
+    atomic_write_text(Path(cfg.checkpoint_path) / "check.json",
+                      json.dumps(json_safe(report), indent=1))
     print(f"{cfg.system}: decrease check on {args.samples} full states "
           f"(rho = min_u grad W . f + gamma W <= tol)")
     print(format_table(report))

@@ -2,8 +2,8 @@
 
 For each W variant the command runs the CLF-QP or the greedy controller of :mod:`ndclf.control`
 from the task's start distribution on the RL envs (``ndclf.rl.envs.make_env`` with the config's
-env settings) and scores it with the RL evaluation (``ndclf.rl.evaluation.evaluate``, same seed as an RL
-run's evaluation). A second rollout with the same seed (deterministic controller, same starts)
+env settings) and scores it with the RL evaluation (``ndclf.rl.evaluation.evaluate``, same seed as
+an RL run's evaluation). A second rollout with the same seed (deterministic controller, same starts)
 measures what the evaluation does not: the mean time to goal over the successful episodes and
 the fraction of steps with Ẇ = ∇W·(f + Gu) ≤ −γW + tol.
 
@@ -54,7 +54,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
                         help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
-                        help=f"W variant (repeatable; default all available): {', '.join(VARIANTS)}")
+                        help=f"W variant (repeatable; default all available): "
+                             f"{', '.join(VARIANTS)}")
     parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
     parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
     parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")

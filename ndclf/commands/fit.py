@@ -2,8 +2,8 @@
 
 Reads ``<grid_dir>/<subsystem>.pt`` for each entry of ``subsystems``, trains one network per grid
 (:func:`ndclf.neural.fit_subsystem`, settings from the ``fit:`` section), and writes the checkpoint
-folder ``checkpoint_path`` (default ``checkpoints/<system>/``): ``dclf.json``, one ``<subsystem>.pt``
-per network and ``report.md``. TensorBoard logs go to ``fit.log_dir`` (default
+folder ``checkpoint_path`` (default ``checkpoints/<system>/``): ``dclf.json``, one
+``<subsystem>.pt`` per network and ``report.md``. TensorBoard logs go to ``fit.log_dir`` (default
 ``<output_dir>/fit_logs``). A checkpoint folder another experiment or system made (its
 ``dclf.json`` says which) is refused before any fit, unless ``--overwrite``.
 """

@@ -224,5 +224,6 @@ def main(args) -> int:
     print(f"comparison plot: {png}")
     last = curves[labels[0]][-1] if curves[labels[0]] else {}
     print(f"final eval: success_rate={last.get('success_rate', float('nan')):.4f} "
-          f"mean_return={last.get('mean_return', float('nan')):.4f} frames={int(last.get('frames', 0))}")
+          f"mean_return={last.get('mean_return', float('nan')):.4f} "
+          f"frames={int(last.get('frames', 0))}")
     return 0

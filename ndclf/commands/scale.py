@@ -5,8 +5,9 @@ Builds the config's training env as ``ndclf train`` does (same env settings, sam
 runs N episodes of uniformly random actions and prints the median and mean magnitudes per step
 of the env's own reward and of the shaping term at β = 1, the β* at which the medians are
 equal, and, at the config's β (and clip), the ratio median|β·term| / median|r|. The measuring is
-:func:`ndclf.rl.shaping_scale.shaping_scale` (units and conventions in :mod:`ndclf.rl.shaping_scale`).
-``--json PATH`` writes the figures, with the config path, atomically.
+:func:`ndclf.rl.shaping_scale.shaping_scale` (units and conventions in
+:mod:`ndclf.rl.shaping_scale`). ``--json PATH`` writes the figures, with the config path,
+atomically.
 """
 
 from __future__ import annotations

@@ -233,7 +233,8 @@ def solve_reach_one(system, spec, settings, target, path: Path, horizon: float =
 
 def format_table(rows: list[dict]) -> str:
     """The report rows as a fixed-width text table."""
-    head = f"{'grid':<16} {'shape':<18} {'conv':<5} {'residual':>9} {'iters':>7} {'CLF ok':>7} {'time s':>8}"
+    head = (f"{'grid':<16} {'shape':<18} {'conv':<5} {'residual':>9} {'iters':>7} {'CLF ok':>7} "
+            f"{'time s':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['name']:<16} {'x'.join(map(str, r['shape'])):<18} "

@@ -37,7 +37,8 @@ def run_training(cfg, resume: bool = False, overwrite: bool = False) -> int:
         print(f"run folder: {prepared.run_dir}  (tensorboard --logdir {prepared.run_dir.parent})",
               file=sys.stderr)
         result = train(prepared)
-    print(f"TensorBoard logs: {result.run_dir}  (view: tensorboard --logdir {result.run_dir.parent})")
+    print(f"TensorBoard logs: {result.run_dir}  "
+          f"(view: tensorboard --logdir {result.run_dir.parent})")
     print(result.summary_line())
     return 0
 

@@ -124,7 +124,8 @@ def combination_gap(values: Tensor, a: Tensor, b: Tensor, lo: Tensor, hi: Tensor
 
 
 def certified_level(W, system, states: Tensor, *, gamma: float,
-                    tol: float | Sequence[float] = 0.0, exempt: Optional[Callable[[Tensor], Tensor]] = None,
+                    tol: float | Sequence[float] = 0.0,
+                    exempt: Optional[Callable[[Tensor], Tensor]] = None,
                     tie_tol: float = 1e-3) -> dict:
     """The largest level c such that ∩ᵢUᵢ ≠ ∅ on every examined state with W < c.
 
@@ -151,8 +152,10 @@ def certified_level(W, system, states: Tensor, *, gamma: float,
         ex = exempt(states).reshape(-1).to(torch.bool)
         bad = bad & ~ex
     level = float(w[bad].min()) if bool(bad.any()) else math.inf
-    return {"combine": W.combine, "level": level, "covered_fraction": float((w < level).double().mean()),
-            "empty_fraction": float(bad.double().mean()), "exempt_fraction": float(ex.double().mean()),
+    return {"combine": W.combine, "level": level,
+            "covered_fraction": float((w < level).double().mean()),
+            "empty_fraction": float(bad.double().mean()),
+            "exempt_fraction": float(ex.double().mean()),
             "count": int(states.shape[0]), "gamma": float(gamma), "tie_tol": float(tie_tol)}
 
 
@@ -169,7 +172,8 @@ class CertifiedW:
         if not callable(getattr(W, "value_and_grad", None)):
             raise TypeError(f"W must provide value_and_grad, got {type(W).__name__}")
         if not isinstance(level, (int, float)) or math.isnan(level) or level <= 0:
-            raise ValueError(f"level must be a number > 0 (use inf to keep all of W), got {level!r}")
+            raise ValueError(
+                f"level must be a number > 0 (use inf to keep all of W), got {level!r}")
         self.W = W
         self.level = float(level)
         self.state_dim = getattr(W, "state_dim", None)

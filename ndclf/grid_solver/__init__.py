@@ -13,4 +13,5 @@ from ndclf.grid_solver.reach import solve_reach_time
 from ndclf.grid_solver.settings import SolverSettings
 from ndclf.grid_solver.value_grid import ValueGrid
 
-__all__ = ["Grid", "SolverSettings", "ValueGrid", "clf_check_fraction", "solve_clvf", "solve_reach_time"]
+__all__ = ["Grid", "SolverSettings", "ValueGrid", "clf_check_fraction", "solve_clvf",
+           "solve_reach_time"]

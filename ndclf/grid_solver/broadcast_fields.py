@@ -138,7 +138,8 @@ def broadcast_field(fn: Callable[[Tensor], Tensor], grid: Grid, *, dtype=torch.f
             comps[c] = out[..., c]
     # verify on random nodes against direct evaluation
     gen = torch.Generator().manual_seed(seed + 1)
-    idx = torch.stack([torch.randint(0, n, (verify_samples,), generator=gen) for n in grid.shape], 1)
+    idx = torch.stack([torch.randint(0, n, (verify_samples,), generator=gen)
+                       for n in grid.shape], 1)
     X = torch.stack([grid.axis(k)[idx[:, k]] for k in range(grid.ndim)], dim=1)
     direct = fn(X)
     fallback = False

@@ -433,7 +433,8 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
     dtype = getattr(torch, settings.dtype)
     device = torch.device(settings.device)
     if dyn is None:
-        dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype, device=device)
+        dyn = grid_dynamics(system, grid, dissipation=settings.dissipation, dtype=dtype,
+                            device=device)
     dt, dt_min = time_steps(dyn, grid, gamma, settings.cfl, settings.time_step, settings.max_time)
     gmax = float(g.max())
     threshold = (settings.divergence_threshold if settings.divergence_threshold is not None
@@ -479,7 +480,8 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                unit="step", disable=not settings.progress, leave=False)
     try:
         while iterations < settings.max_iterations and marched < settings.max_time:
-            if settings.max_wall_time is not None and time.perf_counter() - start > settings.max_wall_time:
+            if (settings.max_wall_time is not None
+                    and time.perf_counter() - start > settings.max_wall_time):
                 break
             check = (iterations + 1) % settings.check_interval == 0
             try:
@@ -522,7 +524,8 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
                     fallback_events.append(
                         {"step": iterations, "residual": residual,
                          "oscillating_nodes": int(osc.sum()), "box": _state_box(grid, osc),
-                         "nodes": {chain[k]: int((level == k).sum()) for k in range(1, len(chain))}})
+                         "nodes": {chain[k]: int((level == k).sum())
+                                   for k in range(1, len(chain))}})
                     step = build()
             stall.reset(iterations, residual)
     finally:
@@ -608,7 +611,8 @@ def solve_clvf(system, grid: Grid, gamma: Optional[float] = None,
         gamma: decay rate γ >= 0 in 1/s (default ``settings.gamma``).
         target: g, a callable from states ``(batch, n)`` to ``(batch,)``; default the weighted norm
             of :mod:`ndclf.grid_solver.targets` (``settings.target_weights``).
-        settings: :class:`SolverSettings`; ``**overrides`` replace single fields (``scheme="first"``).
+        settings: :class:`SolverSettings`; ``**overrides`` replace single fields
+            (``scheme="first"``).
         on_residual: called as ``on_residual(step, residual, marched_time)`` at every residual
             check of the march (see :func:`march`).
     Returns:

@@ -66,11 +66,13 @@ def first_order(V: Tensor, axis: int, h: float, periodic: bool,
 
 def eno2(V: Tensor, axis: int, h: float, periodic: bool,
          boundary: str = "linear") -> tuple[Tensor, Tensor]:
-    """Second-order ENO: one-sided difference plus the smaller-magnitude second-difference correction."""
+    """Second-order ENO: one-sided difference plus the smaller-magnitude second-difference
+    correction."""
     n = V.shape[axis]
     D = _differences(V, axis, h, 2, periodic, boundary)
     # With 2 ghost cells, D.narrow(axis, j, n)[i] = (V_{i+j-1} - V_{i+j-2}) / h.
-    Dm2, Dm1, D0, Dp1 = (D.narrow(axis, j, n) for j in range(4))  # backward diffs at i-1, i, i+1, i+2
+    # backward diffs at i-1, i, i+1, i+2
+    Dm2, Dm1, D0, Dp1 = (D.narrow(axis, j, n) for j in range(4))
     # second differences (times h): at i-1, i, i+1
     S_im1, S_i, S_ip1 = Dm1 - Dm2, D0 - Dm1, Dp1 - D0
 
@@ -95,7 +97,8 @@ def weno3(V: Tensor, axis: int, h: float, periodic: bool,
     n = V.shape[axis]
     D = _differences(V, axis, h, 2, periodic, boundary)
     # D.narrow(axis, j, n)[i] = (V_{i+j-1} - V_{i+j-2}) / h
-    d = [D.narrow(axis, j, n) for j in range(4)]  # (V_{i-1}-V_{i-2}), (V_i-V_{i-1}), (V_{i+1}-V_i), (V_{i+2}-V_{i+1})
+    # (V_{i-1}-V_{i-2}), (V_i-V_{i-1}), (V_{i+1}-V_i), (V_{i+2}-V_{i+1})
+    d = [D.narrow(axis, j, n) for j in range(4)]
     p_minus = _weno3_side(d[0], d[1], d[2])
     p_plus = _weno3_side(d[3], d[2], d[1])
     return p_minus, p_plus
@@ -114,7 +117,8 @@ def weno5(V: Tensor, axis: int, h: float, periodic: bool,
     D = _differences(V, axis, h, 3, periodic, boundary)
     # D.narrow(axis, j, m)[i] = (V_{i+j-2} - V_{i+j-3}) / h
     m = n + 3
-    a, b, c = D.narrow(axis, 0, m), D.narrow(axis, 1, m), D.narrow(axis, 2, m)  # window j: D_j, D_j+1, D_j+2
+    # window j: D_j, D_j+1, D_j+2
+    a, b, c = D.narrow(axis, 0, m), D.narrow(axis, 1, m), D.narrow(axis, 2, m)
     curv = 13.0 / 12.0 * (a - 2.0 * b + c) ** 2
     left = curv + 0.25 * (a - 4.0 * b + 3.0 * c) ** 2    # β of the upwind-most stencil, left side
     mid = curv + 0.25 * (a - c) ** 2                       # β of the central stencil

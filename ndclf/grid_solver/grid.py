@@ -50,7 +50,8 @@ class Grid:
             minimum = 4 if per_t[i] else 3
             if int(n) < minimum:
                 raise ValueError(f"Grid: shape[{i}] = {n} is too small; at least {minimum} nodes "
-                                 f"are needed on a {'periodic' if per_t[i] else 'non-periodic'} axis")
+                                 f"are needed on a "
+                                 f"{'periodic' if per_t[i] else 'non-periodic'} axis")
             a, b = float(lo_t[i]), float(hi_t[i])
             if not (math.isfinite(a) and math.isfinite(b)):
                 raise ValueError(f"Grid: lo[{i}] and hi[{i}] must be finite, got {a}, {b}")

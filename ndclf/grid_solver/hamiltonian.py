@@ -42,7 +42,8 @@ class GridDynamics:
             ``gain``) or ``"finite"`` (a :class:`~ndclf.systems.FiniteControlSystem`:
             ``velocities``); one of :data:`DYNAMICS_KINDS`, checked on construction.
         drift: affine: f̃_i per axis (None where identically zero).
-        gain: affine: gain[j][i] = G̃_ij (None where zero); control columns that are zero are dropped.
+        gain: affine: gain[j][i] = G̃_ij (None where zero); control columns that are zero are
+            dropped.
         velocities: finite: velocities[k][i] = f_i(x, u_k).
         alpha: per axis, the bound max_u |ẋ_i| (tensor broadcastable to the grid, or 0-dim tensor).
         info: dependency report of the broadcast evaluation.
@@ -57,7 +58,8 @@ class GridDynamics:
 
     def __post_init__(self):
         if self.kind not in DYNAMICS_KINDS:
-            raise ValueError(f"GridDynamics.kind must be one of {DYNAMICS_KINDS}, got {self.kind!r}")
+            raise ValueError(
+                f"GridDynamics.kind must be one of {DYNAMICS_KINDS}, got {self.kind!r}")
 
     def hamiltonian(self, p: list[Tensor]) -> Tensor:
         """min_u p·f(x, u) at every node, for per-axis costates ``p[i]`` of the grid shape."""
@@ -193,7 +195,8 @@ def column_split(dyn: GridDynamics) -> tuple[list[list[Tensor]], list[list[Optio
 def axis_fields(dyn: GridDynamics, i: int, single: list[Tensor],
                 coupled: list[list[Optional[Tensor]]]) -> tuple:
     """The dynamics tensors axis i's share of Ĥ reads, as a flat tuple for :func:`axis_terms`:
-    ``(α_i, f̃_i or None, (G̃_ij of the single columns), (G̃_ij or None of the coupled columns))``."""
+    ``(α_i, f̃_i or None, (G̃_ij of the single columns), (G̃_ij or None of the coupled columns))``.
+    """
     return (dyn.alpha[i], dyn.drift[i], tuple(single), tuple(col[i] for col in coupled))
 
 
@@ -256,7 +259,8 @@ def lax_friedrichs_by_axis(dyn: GridDynamics, pairs) -> Tensor:
     return subtract_abs(H, sums)
 
 
-def accumulate(sums: list[Optional[Tensor]], parts: list[Optional[Tensor]]) -> list[Optional[Tensor]]:
+def accumulate(sums: list[Optional[Tensor]],
+               parts: list[Optional[Tensor]]) -> list[Optional[Tensor]]:
     """``sums[j] += parts[j]`` where parts[j] is not None (a None sum takes the part)."""
     return [a if b is None else (b if a is None else a.add_(b)) for a, b in zip(sums, parts)]
 

@@ -85,7 +85,8 @@ def _equilibrium_controls(system, x: Tensor):
     return system.clip_control(u)
 
 
-def pin_mask(system, grid: Grid, g_values: Tensor, target: Target, radius: float) -> tuple[Tensor, dict]:
+def pin_mask(system, grid: Grid, g_values: Tensor, target: Target,
+             radius: float) -> tuple[Tensor, dict]:
     """Boolean tensor of ``grid.shape`` (on the device of ``g_values``): the nodes to pin.
 
     Args:

@@ -9,11 +9,12 @@ where Ĥ is the Lax-Friedrichs Hamiltonian of min_u ∇V·f (``hamiltonian.py``)
 derivatives, stepped with TVD Runge-Kutta at the CFL time step. V(x, τ) ≤ 0 exactly when x can
 reach the target within τ (V is not floored at 0: a flat floor stalls the Lax-Friedrichs front;
 the kink that the target's minimum leaves inside the tube diffuses outward and delays the front
-by O(h) at first order, ~3% of the distance on ẋ = u at h = 0.05, 1e-4 with WENO5), so T(x) is the first τ at which V(x, τ) crosses 0, found per node by
-linear interpolation between the two steps that bracket the crossing (sub-step accuracy; for a
-target that is a signed distance the error is that of the scheme, not of dt). Nodes with
-target ≤ 0 have T = 0. Nodes not reached within ``horizon`` get T = horizon and are counted in
-``extras["unreached_fraction"]`` (their true value is larger, possibly +∞).
+by O(h) at first order, ~3% of the distance on ẋ = u at h = 0.05, 1e-4 with WENO5), so T(x) is the
+first τ at which V(x, τ) crosses 0, found per node by linear interpolation between the two steps
+that bracket the crossing (sub-step accuracy; for a target that is a signed distance the error is
+that of the scheme, not of dt). Nodes with target ≤ 0 have T = 0. Nodes not reached within
+``horizon`` get T = horizon and are counted in ``extras["unreached_fraction"]`` (their true value is
+larger, possibly +∞).
 
 With a ``constraint`` c (≤ 0 where the state may go) the tube is the reach-avoid one,
 V ← max(V, c) after each step: T is then the minimum time to reach without leaving {c ≤ 0}.
@@ -121,7 +122,8 @@ def solve_reach_time(system, grid: Grid, *, target: Callable[[Tensor], Tensor],
     T = torch.where(g <= 0, torch.zeros_like(g), torch.full_like(g, math.inf))
     tau, iterations, residual, converged = 0.0, 0, math.inf, False
     while iterations < settings.max_iterations and tau < horizon:
-        if settings.max_wall_time is not None and time.perf_counter() - start > settings.max_wall_time:
+        if (settings.max_wall_time is not None
+                and time.perf_counter() - start > settings.max_wall_time):
             break
         Vn = torch.minimum(tvd_rk_step(rhs, V, dt, settings.rk_order), V)  # the tube only grows
         if c is not None:
@@ -279,7 +281,8 @@ def holdable_ellipsoid(system, centre, control, half_widths, *, scales=None,
     c0 = torch.as_tensor(centre, dtype=torch.float64).reshape(-1)
     u0 = torch.as_tensor(control, dtype=torch.float64).reshape(-1)
     if c0.numel() != k:
-        raise ValueError(f"centre needs {k} entries (one per state of {system.name}), got {c0.numel()}")
+        raise ValueError(f"centre needs {k} entries (one per state of {system.name}), got "
+                         f"{c0.numel()}")
     if u0.numel() != m:
         raise ValueError(f"control needs {m} entries (one per control of {system.name}), got "
                          f"{u0.numel()}")
@@ -330,8 +333,8 @@ def holdable_ellipsoid(system, centre, control, half_widths, *, scales=None,
         if rate < 0 and (best is None or score > best[0]):
             best = (score, rho, rate, target)
     if best is None:
-        raise ValueError(f"no LQR ellipsoid inside half_widths {widths} around {c0.tolist()} can be "
-                         f"held by {system.name} (holding rate >= 0 for every ρ tried): widen "
+        raise ValueError(f"no LQR ellipsoid inside half_widths {widths} around {c0.tolist()} can "
+                         f"be held by {system.name} (holding rate >= 0 for every ρ tried): widen "
                          f"the half-widths or check the equilibrium control")
     _, rho, rate, target = best
     scale = float(target.extents[cons[0]])

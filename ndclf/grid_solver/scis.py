@@ -13,11 +13,11 @@ where Φ_u^Δ is the flow over Δ seconds under the constant control u (RK4, 16 
 each control at its lower bound, centre and upper bound (their product; a FiniteControlSystem's
 own rows), and corners(z) are the 2ⁿ nodes of the cell containing z (periodic axes wrapped, a
 flow leaving a non-periodic box has no successor), and ĝ_u(x) is the largest target along the
-flow (g interpolated at its sub-steps, so that a path cannot step over a peak of g). Starting from V = g the iteration is monotone
-and the values stay in the finite set of node targets, so it reaches its fixed point exactly in
-finitely many sweeps: ``converged`` is exact. Choosing the best corner lets the path round
-towards lower values, so the level is a lower bound of the exact one up to the time
-discretization (the optimal control of an invariant circle is constant, exact here); its error
+flow (g interpolated at its sub-steps, so that a path cannot step over a peak of g). Starting from
+V = g the iteration is monotone and the values stay in the finite set of node targets, so it reaches
+its fixed point exactly in finitely many sweeps: ``converged`` is exact. Choosing the best corner
+lets the path round towards lower values, so the level is a lower bound of the exact one up to the
+time discretization (the optimal control of an invariant circle is constant, exact here); its error
 is O(h/(vΔ)): Δ defaults to ``cells`` times the slowest per-axis crossing time of one cell, so a
 step moves several cells and the rounding is a small perturbation. Dubins car over [−3, 3]² ×
 [−π, π), 81×81×48: 1.2254 (−3.8% from 4/π) in 27 sweeps, 8 s on one core (without the path

@@ -30,7 +30,8 @@ class SolverSettings:
             ``"weno3"`` or ``"weno5"``.
         rk_order: order of the TVD Runge-Kutta time stepping (1, 2 or 3).
         cfl: Courant number in (0, 1]; dt = cfl / max_x Σ_i α_i / dx_i.
-        tol: convergence tolerance on max |ΔV|/dt over the cells that have not diverged (1/s·units of V).
+        tol: convergence tolerance on max |ΔV|/dt over the cells that have not diverged
+            (1/s·units of V).
         max_iterations: most time steps (>= 1).
         max_time: most backward time to march, in s (> 0).
         max_wall_time: most wall-clock seconds to spend (None: no limit).
@@ -170,9 +171,10 @@ class SolverSettings:
         if self.target_weights is not None:
             w = list(self.target_weights)
             if not w or any(isinstance(x, bool) or not isinstance(x, (int, float))
-                            or not math.isfinite(x) or x < 0 for x in w) or not any(x > 0 for x in w):
-                raise ValueError(f"target_weights must be a list of finite numbers >= 0 (not all 0), "
-                                 f"got {self.target_weights!r}")
+                            or not math.isfinite(x) or x < 0
+                            for x in w) or not any(x > 0 for x in w):
+                raise ValueError(f"target_weights must be a list of finite numbers >= 0 "
+                                 f"(not all 0), got {self.target_weights!r}")
         return self
 
     def resolved(self, ndim: Optional[int] = None) -> "SolverSettings":

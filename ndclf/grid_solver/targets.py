@@ -85,7 +85,8 @@ def target_on_grid(target: Target, grid: Grid, dtype=torch.float64, device=None,
         val = target(x)
         if not isinstance(val, torch.Tensor) or tuple(val.shape) != (x.shape[0],):
             shape = tuple(val.shape) if isinstance(val, torch.Tensor) else type(val).__name__
-            raise ValueError(f"target must map states (batch, {grid.ndim}) to (batch,), got {shape}")
+            raise ValueError(
+                f"target must map states (batch, {grid.ndim}) to (batch,), got {shape}")
         flat[start:start + x.shape[0]] = val.to(torch.float64)
     if not bool(torch.isfinite(out).all()):
         raise ValueError("target returned non-finite values on the grid")

@@ -99,7 +99,8 @@ class ValueGrid:
         if not isinstance(grid, Grid):
             raise TypeError(f"grid must be an ndclf.grid_solver.Grid, got {type(grid).__name__}")
         if not isinstance(values, torch.Tensor) or tuple(values.shape) != grid.shape:
-            shape = tuple(values.shape) if isinstance(values, torch.Tensor) else type(values).__name__
+            shape = (tuple(values.shape) if isinstance(values, torch.Tensor)
+                     else type(values).__name__)
             raise ValueError(f"values must be a tensor of the grid shape {grid.shape}, got {shape}")
         if not values.is_floating_point():
             raise ValueError(f"values must be floating point, got {values.dtype}")
@@ -113,7 +114,8 @@ class ValueGrid:
         self.scis_level = None if scis_level is None else float(scis_level)
         self.settings = dict(settings or {})
         self.system_name = str(system_name)
-        self.divergence_threshold = None if divergence_threshold is None else float(divergence_threshold)
+        self.divergence_threshold = (None if divergence_threshold is None
+                                     else float(divergence_threshold))
         self.extras = dict(extras or {})
         self._grad_cache: Optional[Tensor] = None
         self._fields_cache: Optional[tuple[Tensor, Tensor]] = None
@@ -178,8 +180,8 @@ class ValueGrid:
     def clf_check(self, system, tol: float = 1e-3) -> float:
         """Fraction of interior, non-diverged cells where min_u ∇V·f + γV <= tol.
 
-        See :func:`ndclf.grid_solver.clf_check.clf_check_fraction` (``system`` must be the system the
-        grid was solved for; ``tol`` is in units of V per second).
+        See :func:`ndclf.grid_solver.clf_check.clf_check_fraction` (``system`` must be the system
+        the grid was solved for; ``tol`` is in units of V per second).
         """
         return clf_check_fraction(self, system, tol=tol)["fraction"]
 
@@ -218,6 +220,6 @@ class ValueGrid:
                    divergence_threshold=meta["divergence_threshold"], extras=meta["extras"])
 
     def __repr__(self) -> str:
-        return (f"ValueGrid(system={self.system_name!r}, shape={self.grid.shape}, gamma={self.gamma}, "
-                f"converged={self.converged}, residual={self.residual:.3g}, "
+        return (f"ValueGrid(system={self.system_name!r}, shape={self.grid.shape}, "
+                f"gamma={self.gamma}, converged={self.converged}, residual={self.residual:.3g}, "
                 f"iterations={self.iterations})")

@@ -76,7 +76,8 @@ def save_checkpoint(directory: str | Path, meta: dict, networks: dict[str, Subsy
     directory = Path(directory)
     names = [e["name"] for e in meta["subsystems"]]
     if sorted(names) != sorted(networks):
-        raise ValueError(f"metadata subsystems {names} do not match the networks {sorted(networks)}")
+        raise ValueError(
+            f"metadata subsystems {names} do not match the networks {sorted(networks)}")
     for entry in meta["subsystems"]:
         save_network(directory / entry["file"], networks[entry["name"]])
     meta = dict(meta, format_version=FORMAT_VERSION)

@@ -38,7 +38,8 @@ SMOOTHMAX_TEMPERATURE = 0.1
 
 def _check_combine(combine: str) -> str:
     if combine not in COMBINATIONS:
-        raise ValueError(f"combine must be one of {', '.join(map(repr, COMBINATIONS))}; got {combine!r}")
+        raise ValueError(
+            f"combine must be one of {', '.join(map(repr, COMBINATIONS))}; got {combine!r}")
     return combine
 
 
@@ -58,7 +59,8 @@ def combine_values(values: Tensor, combine: str,
         return values.sum(0), torch.ones_like(values)
     if combine == "smoothmax":
         if not temperature > 0:
-            raise ValueError(f"temperature must be > 0 for combine='smoothmax', got {temperature!r}")
+            raise ValueError(
+                f"temperature must be > 0 for combine='smoothmax', got {temperature!r}")
         scaled = values / temperature
         w = temperature * (torch.logsumexp(scaled, 0) - torch.log(
             torch.tensor(float(values.shape[0]), dtype=values.dtype)))
@@ -81,8 +83,8 @@ class DCLF(nn.Module):
         metadata: free JSON-serializable facts kept with the module (``load_dclf`` fills it).
 
     The weights are copied at construction: rebuild the DCLF after changing a network.
-    ``W(x)`` returns ``(batch,)`` in the module dtype (float32 unless ``.double()`` is called) and is
-    differentiable by autograd; ``value_and_grad(x)`` uses the hand-written backward pass.
+    ``W(x)`` returns ``(batch,)`` in the module dtype (float32 unless ``.double()`` is called) and
+    is differentiable by autograd; ``value_and_grad(x)`` uses the hand-written backward pass.
     """
 
     def __init__(self, networks: Sequence[SubsystemCLVF], states: Sequence[Sequence[int]],
@@ -129,8 +131,10 @@ class DCLF(nn.Module):
         # √ε on non-angle slots, 0 elsewhere
         self.register_buffer("sqrt_floor", floor.sqrt().unsqueeze(1))
         self.has_floor = bool((floor > 0).any())
-        self.register_buffer("scale", torch.stack([net.scale.detach() for net in networks]).reshape(S, 1))
-        self.register_buffer("delta", torch.stack([net.delta.detach() for net in networks]).reshape(S, 1))
+        self.register_buffer("scale",
+                             torch.stack([net.scale.detach() for net in networks]).reshape(S, 1))
+        self.register_buffer("delta",
+                             torch.stack([net.delta.detach() for net in networks]).reshape(S, 1))
         self.num_layers = len(first.layers)
         out_scale = first.output_features ** -0.5
         with torch.no_grad():
@@ -371,8 +375,10 @@ class _Plan:
         if angles:
             self.angle_index = torch.tensor([index[s][j] for s, j in angles], device=device)
             self.angle_kind = torch.tensor([kind[s][j] for s, j in angles], device=device)
-            self.angle_a = torch.tensor([float(a[s, j]) for s, j in angles], dtype=dtype, device=device)
-            self.angle_b = torch.tensor([float(b[s, j]) for s, j in angles], dtype=dtype, device=device)
+            self.angle_a = torch.tensor([float(a[s, j]) for s, j in angles], dtype=dtype,
+                                        device=device)
+            self.angle_b = torch.tensor([float(b[s, j]) for s, j in angles], dtype=dtype,
+                                        device=device)
         self.all_layers = [(getattr(W, f"weight{li}"), getattr(W, f"bias{li}"))
                            for li in range(W.num_layers)]
         self.layers = self.all_layers[1:]
@@ -402,7 +408,8 @@ class GridDCLF:
                              f"{len(states)} groups")
         for i, (vg, g) in enumerate(zip(grids, states)):
             if len(g) != vg.ndim:
-                raise ValueError(f"grid {i} has {vg.ndim} axes but its group {list(g)} has {len(g)}")
+                raise ValueError(
+                    f"grid {i} has {vg.ndim} axes but its group {list(g)} has {len(g)}")
         self.grids = list(grids)
         self.groups = [tuple(int(j) for j in g) for g in states]
         self.state_dim = int(state_dim)
@@ -419,7 +426,8 @@ class GridDCLF:
     def subsystem_values(self, x: Tensor) -> Tensor:
         """Vᵢ(zᵢ) for every subsystem, ``(S, batch)``."""
         _check_states(x, self.state_dim)
-        return torch.stack([vg(x[:, list(g)]) for vg, g in zip(self.grids, self.groups)]).to(self.dtype)
+        return torch.stack([vg(x[:, list(g)])
+                            for vg, g in zip(self.grids, self.groups)]).to(self.dtype)
 
     def __call__(self, x: Tensor) -> Tensor:
         """W(x) ``(batch,)``."""

@@ -23,7 +23,8 @@ from ndclf.neural.dclf import DCLF, GridDCLF
 Tensor = torch.Tensor
 
 
-def sample_full_states(system, boxes: Sequence[tuple[Sequence[int], Sequence[float], Sequence[float]]],
+def sample_full_states(system,
+                       boxes: Sequence[tuple[Sequence[int], Sequence[float], Sequence[float]]],
                        count: int, generator: torch.Generator, dtype=torch.float32) -> Tensor:
     """``count`` full states ``(count, n)`` uniform in a box.
 

@@ -265,7 +265,8 @@ def make_module(net: SubsystemCLVF, system, gamma: float, settings: FitSettings,
         def training_step(self, batch, batch_idx):
             losses = fit_losses(self.net, system, batch, gamma, settings, self.radius)
             for key, val in losses.items():
-                self.log(f"train/{key}", val, on_step=False, on_epoch=True, batch_size=len(batch[0]))
+                self.log(f"train/{key}", val, on_step=False, on_epoch=True,
+                         batch_size=len(batch[0]))
             return losses["total"]
 
         def validation_step(self, batch, batch_idx):
@@ -276,8 +277,8 @@ def make_module(net: SubsystemCLVF, system, gamma: float, settings: FitSettings,
         def configure_optimizers(self):
             opt = torch.optim.Adam(self.net.parameters(), lr=settings.learning_rate,
                                    weight_decay=settings.weight_decay)
-            sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=settings.max_epochs,
-                                                               eta_min=settings.learning_rate * 0.03)
+            sched = torch.optim.lr_scheduler.CosineAnnealingLR(
+                opt, T_max=settings.max_epochs, eta_min=settings.learning_rate * 0.03)
             return {"optimizer": opt, "lr_scheduler": sched}
 
     return CLVFFitModule()
@@ -352,13 +353,15 @@ def fit_subsystem(vg: ValueGrid, system, settings: Optional[FitSettings] = None,
     tol_abs = settings.decrease_tol * scale
     kinks = kink_weights(vg.values, vg.grid)
     gen = torch.Generator().manual_seed(settings.seed)
-    train = make_targets(vg, system, sample_box(vg.grid.lo, vg.grid.hi, settings.train_samples, gen), cap,
+    train = make_targets(vg, system,
+                         sample_box(vg.grid.lo, vg.grid.hi, settings.train_samples, gen), cap,
                          tol_abs, kinks)
     val = validation_targets(vg, system, settings, cap)
     data = torch.utils.data.TensorDataset(*train.tensors())
     # Whole batches are indexed at once (a per-sample collate costs more than the step itself).
     sampler = torch.utils.data.BatchSampler(
-        torch.utils.data.RandomSampler(data, generator=torch.Generator().manual_seed(settings.seed)),
+        torch.utils.data.RandomSampler(data,
+                                       generator=torch.Generator().manual_seed(settings.seed)),
         batch_size=settings.batch_size, drop_last=False)
     loader = torch.utils.data.DataLoader(data, batch_size=None, sampler=sampler)
     # The validation "loader" yields one dummy item; validation_step evaluates all held-out states.
@@ -382,11 +385,13 @@ def fit_subsystem(vg: ValueGrid, system, settings: Optional[FitSettings] = None,
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         trainer.fit(module, loader, val_loader)
     if ckpt.best_model_path:
-        state = torch.load(ckpt.best_model_path, map_location="cpu", weights_only=True)["state_dict"]
+        state = torch.load(ckpt.best_model_path, map_location="cpu",
+                           weights_only=True)["state_dict"]
         net.load_state_dict({k[len("net."):]: v for k, v in state.items() if k.startswith("net.")})
     net.eval()
     metrics = fit_metrics(net, system, val, vg.gamma, tol_abs, half_ranges(vg.grid))
-    metrics.update({"fit_seconds": time.perf_counter() - start, "epochs": int(trainer.current_epoch),
+    metrics.update({"fit_seconds": time.perf_counter() - start,
+                    "epochs": int(trainer.current_epoch),
                     "scale": scale, "cap": cap, "decrease_tol_abs": tol_abs,
                     "epsilon": float(net.epsilon)})
     from ndclf.neural.fit_images import log_fit_image  # fit/slice: network vs grid, decrease

@@ -67,7 +67,8 @@ def feature_plan(lo: Sequence[float], hi: Sequence[float], periodic: Sequence[bo
         if p:
             w = 2 * math.pi / (h - l)
             for kind in (KIND_SIN, KIND_COS):
-                for key, val in (("state", i), ("kind", kind), ("a", w), ("b", 0.0), ("floor", 0.0)):
+                for key, val in (("state", i), ("kind", kind), ("a", w), ("b", 0.0),
+                                 ("floor", 0.0)):
                     plan[key].append(val)
         else:
             half, centre = 0.5 * (h - l), 0.5 * (h + l)
@@ -107,8 +108,8 @@ class SubsystemCLVF(nn.Module):
         delta: δ > 0, the rounding of the cone tip (units of ``scale``).
         state_names: labels for the metadata.
         generator: seeds the initialization (default: torch's global generator).
-    Call: ``V(z)`` for ``z`` ``(batch, k)`` returns ``(batch,)`` in the module's dtype, differentiable
-    by autograd.
+    Call: ``V(z)`` for ``z`` ``(batch, k)`` returns ``(batch,)`` in the module's dtype,
+    differentiable by autograd.
     """
 
     def __init__(self, lo: Sequence[float], hi: Sequence[float], periodic: Sequence[bool], *,
@@ -138,7 +139,8 @@ class SubsystemCLVF(nn.Module):
         self.hidden = [int(h) for h in hidden]
         self.activation = activation
         self.output_features = int(output_features)
-        self.state_names = list(state_names) if state_names is not None else [f"z{i}" for i in range(k)]
+        self.state_names = (list(state_names) if state_names is not None
+                            else [f"z{i}" for i in range(k)])
         plan = feature_plan(self.lo, self.hi, self.periodic)
         self.plan = plan
         self.register_buffer("slot_state", torch.tensor(plan["state"], dtype=torch.long))
@@ -177,7 +179,8 @@ class SubsystemCLVF(nn.Module):
     def features(self, z: Tensor) -> Tensor:
         """f(z): ``(batch, k) -> (batch, F)``."""
         if z.ndim != 2 or z.shape[1] != self.state_dim:
-            raise ValueError(f"states must have shape (batch, {self.state_dim}), got {tuple(z.shape)}")
+            raise ValueError(
+                f"states must have shape (batch, {self.state_dim}), got {tuple(z.shape)}")
         z = z.to(self.slot_a.dtype)[:, self.slot_state]
         return apply_features(z, self.slot_kind, self.slot_a, self.slot_b)[0]
 

@@ -41,8 +41,8 @@ class FitSettings:
             disagree (a kink of the grid value).
         decrease_weight: λ_d, weight of the hinge on the continuous decrease condition
             min_u ∇V·f + γV <= 0 (>= 0).
-        discrete_weight: weight of the hinge on its one-step form V(z + dt·f(z, u*)) <= e^{−γ dt} V(z)
-            (>= 0).
+        discrete_weight: weight of the hinge on its one-step form V(z + dt·f(z, u*)) <= e^{−γ dt}
+            V(z) (>= 0).
         decrease_dt: dt of the one-step form in s (> 0).
         decrease_tol: tolerance of the decrease check, as a fraction of the output scale per second
             (>= 0): the condition holds where min_u ∇V·f + γV <= decrease_tol · scale.
@@ -122,7 +122,8 @@ class FitSettings:
         flag("kink_weighting")
         flag("progress")
         if self.log_dir is not None and (not isinstance(self.log_dir, str) or not self.log_dir):
-            raise ValueError(f"log_dir must be a non-empty path string or null, got {self.log_dir!r}")
+            raise ValueError(
+                f"log_dir must be a non-empty path string or null, got {self.log_dir!r}")
         return self
 
     def replace(self, **overrides) -> "FitSettings":

@@ -19,9 +19,10 @@ Conventions (the contract of docs/architecture.md):
 * every step writes, under ``"next"``: ``"observation"`` (float32), ``"state"`` (float32,
   ``(N, n)``, physical units, paper state order), ``"success"`` (bool ``(N, 1)``: the goal
   criterion holds at the new state), ``"failure"`` (bool ``(N, 1)``: the new state left the box;
-  every termination is exactly one of success or failure), ``"distance"`` (float32 ``(N, 1)``, metres to the goal
-  position), ``"episode_step"`` (int64 ``(N, 1)``, steps taken since the reset), ``"reward"``
-  (float32 ``(N, 1)``) and bool ``(N, 1)`` ``"done"``, ``"terminated"``, ``"truncated"``;
+  every termination is exactly one of success or failure), ``"distance"`` (float32 ``(N, 1)``,
+  metres to the goal position), ``"episode_step"`` (int64 ``(N, 1)``, steps taken since the reset),
+  ``"reward"`` (float32 ``(N, 1)``) and bool ``(N, 1)`` ``"done"``, ``"terminated"``,
+  ``"truncated"``;
 * reward ``r_k = −cost_scale·ℓ(x_k)`` with ℓ the cost at the pre-step state, plus
   ``success_bonus`` when the new state meets the goal, minus ``exit_penalty`` when it leaves the
   system's state box;

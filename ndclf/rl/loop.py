@@ -32,7 +32,8 @@ REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "rewar
                ("next", "terminated"))
 #: stored besides with a β schedule: the reward is rebuilt as env_reward + s(t)·shaping
 SCHEDULE_KEYS = (("next", "env_reward"), ("next", "shaping"))
-#: eval env seed = ``rl.seed + EVAL_SEED_OFFSET (+ round)``: evaluation starts differ from training's
+#: eval env seed = ``rl.seed + EVAL_SEED_OFFSET (+ round)``: evaluation starts differ from
+#: training's
 EVAL_SEED_OFFSET = 1_000_003
 #: where ``RewardSum`` writes the running episode return of the env's own reward
 EPISODE_RETURN_KEY = "episode_reward"
@@ -45,9 +46,10 @@ LOSS_TAGS = {"loss_qvalue": "loss/qvalue", "loss_actor": "loss/actor", "loss_alp
 
 # ---------------------------------------------------------------------------- envs
 def build_train_env(env_factory: Callable, rl: RLSettings, potential=None, env=None):
-    """``env`` (default ``env_factory(rl.num_envs, rl.seed)``, the raw training env) with ``RewardSum`` (the episode return of the env's
-    reward under :data:`EPISODE_RETURN_KEY`, summed before shaping) and, when ``potential`` is
-    given, :class:`~ndclf.rl.shaping.DCLFShaping` after it.
+    """``env`` (default ``env_factory(rl.num_envs, rl.seed)``, the raw training env) with
+    ``RewardSum`` (the episode return of the env's reward under :data:`EPISODE_RETURN_KEY`, summed
+    before shaping) and, when ``potential`` is given, :class:`~ndclf.rl.shaping.DCLFShaping` after
+    it.
 
     Cost of ``RewardSum`` (collector loop alone, random actions, shaped Dubins, one thread,
     other core busy): 1 env 885 vs 911 frames/s (hand-summed vs RewardSum,
@@ -265,7 +267,8 @@ class EpisodeStats:
                 if k != "shaping/delta_W_sq":
                     out[k] = float(v) / self.count
             if "shaping/delta_W_sq" in self.sums:
-                var = float(self.sums["shaping/delta_W_sq"]) / self.count - out["shaping/delta_W"] ** 2
+                var = (float(self.sums["shaping/delta_W_sq"]) / self.count
+                       - out["shaping/delta_W"] ** 2)
                 out["shaping/delta_W_std"] = math.sqrt(max(var, 0.0))
         if self.episode_returns:
             out["train/episode_return"] = float(torch.cat(self.episode_returns).mean())

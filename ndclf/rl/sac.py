@@ -9,9 +9,9 @@ One update on a batch of transitions (s, a, r, s', terminated):
 * targets θ' ← θ' + τ·(θ − θ').
 
 Why fused: the K critics run as one batched matmul per layer, the next-state actor pass runs
-without autograd, the three losses share one backward and one fused Adam step, and the target update is one
-``_foreach_lerp_``. The random draws are taken in the order TorchRL's SACLoss takes them (next
-state first), so with the same seed both give the same numbers (tests check this).
+without autograd, the three losses share one backward and one fused Adam step, and the target update
+is one ``_foreach_lerp_``. The random draws are taken in the order TorchRL's SACLoss takes them
+(next state first), so with the same seed both give the same numbers (tests check this).
 """
 
 from __future__ import annotations

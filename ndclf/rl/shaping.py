@@ -113,7 +113,8 @@ def _terminal_value(w_next: Tensor, terminated: Tensor, success: Optional[Tensor
     if success is None or failure is None:
         if bool(term.any()):
             missing = [k for k, v in (("success", success), ("failure", failure)) if v is None]
-            raise ShapingError(f"terminated transitions need the {' and '.join(map(repr, missing))} "
+            raise ShapingError(f"terminated transitions need the "
+                               f"{' and '.join(map(repr, missing))} "
                                f"flag(s) to tell a success from a failure (rl.terminal_W); the "
                                f"env does not provide them")
         return w_next
@@ -373,9 +374,11 @@ class DCLFShaping(Transform):
         return next_tensordict
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        return self._shape(tensordict, next_tensordict, next_tensordict.get(self.tensor_keys.reward))
+        return self._shape(tensordict, next_tensordict,
+                           next_tensordict.get(self.tensor_keys.reward))
 
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+    def _reset(self, tensordict: TensorDictBase,
+               tensordict_reset: TensorDictBase) -> TensorDictBase:
         k = self.tensor_keys
         x0 = tensordict_reset.get(k.state)
         w0 = _evaluate(self.W, x0)
@@ -445,7 +448,8 @@ class DCLFShapingWrapper(gym.Wrapper):
         check_shaping_args(mode, beta, clip)
         self.schedule = _schedule(schedule)
         self.frames = 0  # steps shaped so far, for ``schedule``
-        self.W, self.beta, self.mode, self.gamma, self.clip = W, float(beta), mode, float(gamma), clip
+        self.W, self.beta, self.mode, self.gamma, self.clip = (
+            W, float(beta), mode, float(gamma), clip)
         self.terminal_W = _terminal(terminal_W)
         self.state_fn = state_fn or (lambda obs, info: info.get("state", obs))
         self.success_fn = success_fn

@@ -141,8 +141,8 @@ def trajectory_figure(batches: list, view: SliceView, levels=None, title: str = 
                       w_label: Optional[str] = None, size=None):
     """The picture of :data:`TRAJECTORY_TAG`: the episodes of ``batches`` (a list of
     :class:`~ndclf.rl.evaluation.EpisodeBatch`) on ``view``, over ``levels = (xs, ys, Z)`` from
-    :func:`slice_values` when given; the axes span ``view.extent`` and every drawn episode. Returns a matplotlib Figure of ``size`` pixels (default
-    :data:`ndclf.figures.IMAGE_SIZE`)."""
+    :func:`slice_values` when given; the axes span ``view.extent`` and every drawn episode. Returns
+    a matplotlib Figure of ``size`` pixels (default :data:`ndclf.figures.IMAGE_SIZE`)."""
     from matplotlib.lines import Line2D
 
     from ndclf.figures import IMAGE_SIZE, new_figure

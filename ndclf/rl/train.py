@@ -8,8 +8,9 @@ DCLF from the subsystem grids, a reach-time grid or the full-dimensional CLVF, p
 1. takes the run folder's lock, seeds torch, numpy and Python;
 2. wraps the prepared env (``make_env(system, num_envs, cfg.env_settings, seed=rl.seed)``) with
    TorchRL's ``RewardSum`` (episode returns of the env's reward) and
-   :class:`~ndclf.rl.shaping.DCLFShaping`, builds a separate unshaped eval env with ``eval_episodes`` copies reseeded identically at
-   every evaluation, and the agent (:class:`~ndclf.rl.loop.Learner`);
+   :class:`~ndclf.rl.shaping.DCLFShaping`, builds a separate unshaped eval env with
+   ``eval_episodes`` copies reseeded identically at every evaluation, and the agent
+   (:class:`~ndclf.rl.loop.Learner`);
 3. loops like a CleanRL script: collect a batch with TorchRL's ``Collector`` → update (SAC from a
    uniform replay ``LazyTensorStorage``, or PPO epochs) → log (TensorBoard scalars to
    ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) → evaluate every ``eval_every`` frames

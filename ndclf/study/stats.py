@@ -4,8 +4,9 @@ Score arrays follow rliable's convention: ``(runs,)`` or ``(runs, T)`` here, one
 row (rliable's task axis is added internally). Every interval is a stratified bootstrap 95%
 percentile interval over runs (seeds), drawn with NumPy's global generator seeded with ``seed``
 for the call and restored afterwards (rliable 1.2 draws its indices from ``np.random`` and
-ignores its ``random_state``), so the same scores give the same interval. What rliable lacks is written here: steps-to-criterion,
-step-function resampling of curves onto a common axis, and censoring at the budget.
+ignores its ``random_state``), so the same scores give the same interval. What rliable lacks is
+written here: steps-to-criterion, step-function resampling of curves onto a common axis, and
+censoring at the budget.
 """
 
 from __future__ import annotations

@@ -117,7 +117,8 @@ class ControlAffineSystem:
         self.control_names = tuple(control_names) if control_names is not None else tuple(
             f"u{j}" for j in range(control_dim))
         if len(self.state_names) != state_dim:
-            raise ValueError(f"state_names must have {state_dim} entries, got {len(self.state_names)}")
+            raise ValueError(
+                f"state_names must have {state_dim} entries, got {len(self.state_names)}")
         if len(self.control_names) != control_dim:
             raise ValueError(
                 f"control_names must have {control_dim} entries, got {len(self.control_names)}")
@@ -159,13 +160,14 @@ class ControlAffineSystem:
                              f"got {tuple(x.shape)}")
 
     def drift(self, x: Tensor) -> Tensor:
-        """f(x): ``(..., n) -> (..., n)``; raises ValueError if the callable returns another shape."""
+        """f(x): ``(..., n) -> (..., n)``; raises ValueError if the callable returns another
+        shape."""
         self._check_state(x)
         out = self._drift(x)
         if not isinstance(out, torch.Tensor) or out.shape != x.shape:
             shape = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
-            raise ValueError(f"{self.name}: drift must return shape {tuple(x.shape)} for a state of "
-                             f"that shape, got {shape}")
+            raise ValueError(f"{self.name}: drift must return shape {tuple(x.shape)} for a state "
+                             f"of that shape, got {shape}")
         return out
 
     def control_matrix(self, x: Tensor) -> Tensor:
@@ -190,7 +192,8 @@ class ControlAffineSystem:
 
     def control_bounds(self, like: Tensor) -> tuple[Tensor, Tensor]:
         """Control bounds as tensors on the device and dtype of ``like``."""
-        return (self.control_lo.to(like.device, like.dtype), self.control_hi.to(like.device, like.dtype))
+        return (self.control_lo.to(like.device, like.dtype),
+                self.control_hi.to(like.device, like.dtype))
 
     def control_box(self, like: Tensor) -> Box:
         """The control box (centre, half-width) on the device and dtype of ``like``."""
@@ -265,8 +268,8 @@ class ControlAffineSystem:
             name = name or f"{self.name}/{spec.name}"
         idx = tuple(sorted(int(i) for i in states))
         if not idx or len(set(idx)) != len(idx) or not all(0 <= i < self.state_dim for i in idx):
-            raise ValueError(f"subsystem states must be distinct indices in 0..{self.state_dim - 1}, "
-                             f"got {list(states)}")
+            raise ValueError(f"subsystem states must be distinct indices "
+                             f"in 0..{self.state_dim - 1}, got {list(states)}")
         if controls is None:
             controls = self._used_controls(idx)
         cidx = tuple(sorted(int(j) for j in controls))
@@ -319,7 +322,8 @@ class ControlAffineSystem:
         return (lo + r * (hi - lo)).to(dtype)
 
     def project(self, x: Tensor, states: Sequence[int] | str) -> Tensor:
-        """Full states ``(..., n)`` -> subsystem states ``(..., k)`` (index group or declared name)."""
+        """Full states ``(..., n)`` -> subsystem states ``(..., k)`` (index group or declared
+        name)."""
         self._check_state(x)
         idx = self.subsystem_spec(states).states if isinstance(states, str) else tuple(states)
         return x[..., list(idx)]
@@ -344,7 +348,8 @@ class FiniteControlSystem:
         Other keyword arguments as for :class:`ControlAffineSystem`.
     """
 
-    def __init__(self, state_dim: int, control_dim: int, dynamics: Callable[[Tensor, Tensor], Tensor],
+    def __init__(self, state_dim: int, control_dim: int,
+                 dynamics: Callable[[Tensor, Tensor], Tensor],
                  controls, *, name: str = "system", state_names=None, state_lo=None, state_hi=None,
                  periodic=None, goal=None):
         if not isinstance(state_dim, int) or state_dim < 1:

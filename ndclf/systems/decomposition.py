@@ -100,7 +100,8 @@ def _box(system, lo, hi) -> tuple[torch.Tensor, torch.Tensor]:
     lo = system.state_lo if lo is None else lo
     hi = system.state_hi if hi is None else hi
     if lo is None or hi is None:
-        raise ValueError(f"{system.name}: lo and hi are required (the system declares no state box)")
+        raise ValueError(
+            f"{system.name}: lo and hi are required (the system declares no state box)")
     lo_t = torch.as_tensor(lo, dtype=torch.float64).flatten()
     hi_t = torch.as_tensor(hi, dtype=torch.float64).flatten()
     for label, t in (("lo", lo_t), ("hi", hi_t)):
@@ -120,7 +121,8 @@ def _sample_controls(system, count: int, gen: torch.Generator) -> torch.Tensor:
         rows = torch.randint(system.controls.shape[0], (count,), generator=gen)
         return system.controls[rows].clone()
     lo, hi = system.control_lo, system.control_hi
-    return lo + torch.rand(count, system.control_dim, generator=gen, dtype=torch.float64) * (hi - lo)
+    return lo + torch.rand(count, system.control_dim, generator=gen,
+                           dtype=torch.float64) * (hi - lo)
 
 
 def dependency_pattern(system: ControlAffineSystem | FiniteControlSystem, lo=None, hi=None, *,
@@ -138,7 +140,8 @@ def dependency_pattern(system: ControlAffineSystem | FiniteControlSystem, lo=Non
         raise ValueError(f"samples must be >= 1, got {samples}")
     lo_t, hi_t = _box(system, lo, hi)
     gen = torch.Generator().manual_seed(seed)
-    x = lo_t + torch.rand(samples, system.state_dim, generator=gen, dtype=torch.float64) * (hi_t - lo_t)
+    x = lo_t + torch.rand(samples, system.state_dim, generator=gen,
+                          dtype=torch.float64) * (hi_t - lo_t)
     u = _sample_controls(system, samples, gen)
     x.requires_grad_(True)
     u.requires_grad_(True)

@@ -165,7 +165,8 @@ class SystemDefinition:
 
     @property
     def plot_slice(self) -> StateSlice:
-        """``state_slice``, or the first two state axes when it is None (a 1D system: ValueError)."""
+        """``state_slice``, or the first two state axes when it is None (a 1D system:
+        ValueError)."""
         if self.state_slice is not None:
             return self.state_slice
         if self.system.state_dim < 2:

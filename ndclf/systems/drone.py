@@ -22,10 +22,11 @@ with angle commands of ±20°, written as 20/180·π rad, on grids with θ ∈ �
 State box (for grids and sampling): x, y ∈ [−3, 3] m, z ∈ [−1, 4] m (the goal, the landing point,
 is z = 0; starts are 1.5–3 m above it), velocities ∈ [−3, 3] m/s, angles ∈ [−0.35, 0.35] rad,
 rates ∈ [−2.8, 2.8] rad/s. The angle box follows from the attitude loop: (θ, ω) obey a stable
-linear system driven by u with transfer functions 10/(s² + 8s + 10) to θ and 10(s + 8)/(s² + 8s + 10)
-to ω, whose impulse responses are positive (real poles −4 ± √6), so from rest |θ| ≤ |u|max =
-0.262 rad and |ω| ≤ 8·|u|max = 2.09 rad/s for any admissible control; the box adds a third
-for starts that are not at rest. The angles are not periodic (the model is only valid near level).
+linear system driven by u with transfer functions 10/(s² + 8s + 10) to θ and
+10(s + 8)/(s² + 8s + 10) to ω, whose impulse responses are positive (real poles −4 ± √6), so from
+rest |θ| ≤ |u|max = 0.262 rad and |ω| ≤ 8·|u|max = 2.09 rad/s for any admissible control; the box
+adds a third for starts that are not at rest. The angles are not periodic (the model is only valid
+near level).
 
 Decomposition (no shared states or controls): (x, vx, θx, ωx) with u₁, (y, vy, θy, ωy) with u₂,
 (z, vz) with u₃.

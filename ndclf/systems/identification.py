@@ -250,7 +250,8 @@ def semi_implicit_step(system: ControlAffineSystem, x: torch.Tensor, u: torch.Te
 
 
 def constant_velocity_step(x: torch.Tensor, dt: float) -> torch.Tensor:
-    """Baseline one-step prediction for (x, y, vx, vy, θ, ω): velocities kept, positions advanced."""
+    """Baseline one-step prediction for (x, y, vx, vy, θ, ω): velocities kept, positions
+    advanced."""
     out = x.clone()
     out[..., [0, 1, 4]] = x[..., [0, 1, 4]] + dt * x[..., [2, 3, 5]]
     return out
@@ -308,10 +309,10 @@ def identify_lunar_lander(train_episodes: int = 100, test_episodes: int = 50, se
     and a different policy-noise stream.
 
     Returns:
-        A JSON-ready dict: ``params`` (fitted), ``params_stderr``, ``physics_params`` (first-principles reference),
-        ``paper_parameters``, ``errors`` (held-out RMSE of the fitted model, of the physics model
-        and of the constant-velocity baseline), ``throttle_gains`` (:func:`throttle_gains` on the
-        training data), transition counts, the settings used, and the
+        A JSON-ready dict: ``params`` (fitted), ``params_stderr``, ``physics_params``
+        (first-principles reference), ``paper_parameters``, ``errors`` (held-out RMSE of the fitted
+        model, of the physics model and of the constant-velocity baseline), ``throttle_gains``
+        (:func:`throttle_gains` on the training data), transition counts, the settings used, and the
         0.5 % / 99.5 % percentiles of the contact-free states (the basis of the state box).
     """
     from ndclf.systems.lunar_lander import PHYSICS_PARAMS, paper_parameters
@@ -330,7 +331,8 @@ def identify_lunar_lander(train_episodes: int = 100, test_episodes: int = 50, se
         "train_episodes": train_episodes, "test_episodes": test_episodes,
         "train_transitions": len(train), "train_contact_free": len(train.free()),
         "test_transitions": len(test), "test_contact_free": len(test.free()),
-        "params": params.to_dict(), "params_stderr": stderr.to_dict(), "physics_params": PHYSICS_PARAMS.to_dict(),
+        "params": params.to_dict(), "params_stderr": stderr.to_dict(),
+        "physics_params": PHYSICS_PARAMS.to_dict(),
         "paper_parameters": paper_parameters(params),
         "errors": {"fitted_model": fitted["model"], "physics_model": physics["model"],
                    "constant_velocity": fitted["constant_velocity"],

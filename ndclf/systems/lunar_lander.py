@@ -70,7 +70,8 @@ WORLD_H = VIEWPORT_H / SCALE  # 13.33 m
 HELIPAD_Y = WORLD_H / 4  # m
 BOX2D_MASS = 4.816666603088379  # kg, lander body (density 5 × polygon area), without legs
 BOX2D_INERTIA = 0.8333148956298828  # kg m², lander body about its origin, without legs
-BOX2D_COM_OFFSET = 0.10130719095468521  # m, lander body's centre of mass above its origin (body frame)
+# m, lander body's centre of mass above its origin (body frame)
+BOX2D_COM_OFFSET = 0.10130719095468521
 
 # Observation component o_i = state_i / OBS_TO_STATE[i] (see module docstring).
 OBS_TO_STATE = (
@@ -144,10 +145,11 @@ PHYSICS_PARAMS = LunarLanderParams(
 # body origin, a line that (without dispersion) also holds the centre of mass, and Box2D applies
 # no damping. a₂ is 5 % above the rigid-body estimate, probably because the legs hang on motor
 # joints rather than rigidly (not investigated). The gains fitted per throttle band agree within
-# 1 % (a₁) and 6 % (a₂), which supports the action -> control map. Held-out one-step RMSE over 6255 contact-free steps of 0.02 s (constant-velocity
-# baseline in brackets): x 7.7e-4 m (1.3e-3), y 1.4e-3 m (3.3e-3), vx 0.038 m/s (0.063),
-# vy 0.069 m/s (0.167), θ 3.0e-4 rad (1.1e-3), ω 0.015 rad/s (0.055). What remains is the engines'
-# random dispersion (zero-mean impulse noise), which no deterministic model removes.
+# 1 % (a₁) and 6 % (a₂), which supports the action -> control map. Held-out one-step RMSE over 6255
+# contact-free steps of 0.02 s (constant-velocity baseline in brackets): x 7.7e-4 m (1.3e-3),
+# y 1.4e-3 m (3.3e-3), vx 0.038 m/s (0.063), vy 0.069 m/s (0.167), θ 3.0e-4 rad (1.1e-3),
+# ω 0.015 rad/s (0.055). What remains is the engines' random dispersion (zero-mean impulse noise),
+# which no deterministic model removes.
 IDENTIFIED_PARAMS = LunarLanderParams(
     main_accel=17.517907381447905,
     side_accel=2.533211148147668,
@@ -267,7 +269,7 @@ def paper_parameters(params: LunarLanderParams = IDENTIFIED_PARAMS, mass: float 
             "D": inertia * params.damping}
 
 
-# --------------------------------------------------------------------------- observation/action maps
+# -------------------------------------------------------------------------- observation/action maps
 def _scale_like(x, values):
     if isinstance(x, torch.Tensor):
         return torch.tensor(values, dtype=x.dtype if x.is_floating_point() else torch.float64,
@@ -319,10 +321,12 @@ def action_to_control(action):
     """
     _check_last_dim("action", action, (2,))
     if isinstance(action, torch.Tensor):
-        a = action.to(torch.float64 if not action.is_floating_point() else action.dtype).clamp(-1, 1)
+        a = action.to(torch.float64 if not action.is_floating_point()
+                      else action.dtype).clamp(-1, 1)
         a0, a1 = a[..., 0], a[..., 1]
         u1 = torch.where(a0 > 0, (a0.clamp(0, 1) + 1) / 2, torch.zeros_like(a0))
-        u2 = torch.where(a1.abs() > 0.5, torch.sign(a1) * a1.abs().clamp(0.5, 1), torch.zeros_like(a1))
+        u2 = torch.where(a1.abs() > 0.5, torch.sign(a1) * a1.abs().clamp(0.5, 1),
+                         torch.zeros_like(a1))
         return torch.stack([u1, u2], dim=-1)
     a = np.clip(np.asarray(action, dtype=np.float64), -1, 1)
     a0, a1 = a[..., 0], a[..., 1]

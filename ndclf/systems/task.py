@@ -274,8 +274,10 @@ class GoalTask(ControlTask):
                                  f"{system.name!r}), got {len(v)}")
         centre = 0.5 * (system.state_lo + system.state_hi)
         half = 0.25 * (system.state_hi - system.state_lo)
-        lo = torch.tensor(s.start_lo, dtype=torch.float64) if s.start_lo else (centre - half).double()
-        hi = torch.tensor(s.start_hi, dtype=torch.float64) if s.start_hi else (centre + half).double()
+        lo = (torch.tensor(s.start_lo, dtype=torch.float64) if s.start_lo
+              else (centre - half).double())
+        hi = (torch.tensor(s.start_hi, dtype=torch.float64) if s.start_hi
+              else (centre + half).double())
         if bool((lo > hi).any()):
             raise ValueError(f"start_lo must be <= start_hi in every entry, got {lo.tolist()} and "
                              f"{hi.tolist()}")
