@@ -3,9 +3,9 @@
 Columns (the README table's): system, algorithm, variant, discount, β, seeds (with their ids
 when they are not 0 … n − 1), budget (env steps and seconds of data), steps-to-criterion IQM
 [95% CI], episodes and seconds of data to criterion (IQM), seeds that never met the criterion,
-final success / return (IQM over seeds), wall time (mean per run), the paper's claim, the command
-that regenerates the row. An IQM marked "≥" includes seeds that never met the criterion (counted
-at the budget), so it is a lower bound.
+final success / return (IQM over seeds), wall time (mean per run, under the load it ran with), the
+paper's claim, the command that regenerates the row. An IQM marked "≥" includes seeds that never
+met the criterion (counted at the budget), so it is a lower bound.
 
 Below it, the comparisons (``row["stats"]["comparisons"]``: each shaped variant against its
 same-discount baseline, and the study's declared pairs), columns :data:`COMPARISON_HEADER`.
@@ -108,7 +108,9 @@ def markdown_table(rows: list[dict]) -> str:
         c = rows[0]["criterion"]
         lines += ["", f"Criterion: {c['metric']} ≥ {c['threshold']} on the deterministic "
                       f"evaluation (env reward). \"≥\": seeds that never met it counted at the "
-                      f"budget, so the IQM is a lower bound."]
+                      f"budget, so the IQM is a lower bound. Wall time: the mean per run "
+                      f"under whatever load its machine had (runs sharing cores are slower), "
+                      f"so compare data, not wall time, across rows."]
     comps = comparison_table(rows)
     return "\n".join(lines) + "\n" + ("\n" + comps if comps else "")
 
