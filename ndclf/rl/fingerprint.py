@@ -8,7 +8,13 @@ definition are the ones it ran with. :func:`run_fingerprint` records them:
   a moved checkout keeps its fingerprints): ``dclf.json`` and the subsystem networks for
   ``dclf``; ``check.json`` too for ``dclf_certified``; ``dclf.json`` and the subsystem grids
   ``<name>.pt`` (``dclf_grid``) or ``reach_<name>.pt`` (``reach``); ``full.pt`` (``clvf``);
-  ``reach_full.pt`` (``reach_full``). A missing file is recorded as ``"missing"``.
+  ``reach_full.pt`` (``reach_full``). A missing file is recorded as ``"missing"``. A grid
+  file (``grid_dir/…``, written by :meth:`~ndclf.grid_solver.value_grid.ValueGrid.save`) is
+  hashed by what it holds, not by its bytes (:func:`grid_content_sha256`): its values and its
+  metadata without the solve's timings, so solving the same grid again (a fresh clone runs
+  ``ndclf solve``) keeps the records that read it.
+* ``W_bytes``: the byte SHA-256 of those grid files, which records written before content hashes
+  hold under ``W``; :func:`fingerprint_changes` accepts either.
 * ``system``: the system's name and, for a user's own system (``file.py:function`` or
   ``package.module:function``), the SHA-256 of the model file's source; built-in systems are
   part of the package (``"source": "built-in"``).
@@ -49,6 +55,43 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+#: metadata keys of a grid file that say how a solve went (timings, a progress bar), not what
+#: it computed; left out of :func:`grid_content_sha256`, at any depth
+_VOLATILE_GRID_KEYS = frozenset({"wall_time", "progress"})
+
+
+def _without_volatile(node):
+    if isinstance(node, dict):
+        return {k: _without_volatile(v) for k, v in node.items() if k not in _VOLATILE_GRID_KEYS}
+    if isinstance(node, list):
+        return [_without_volatile(v) for v in node]
+    return node
+
+
+def grid_content_sha256(path: Path) -> str:
+    """The SHA-256 (hex) of a grid file's content: its values (dtype, shape and bytes) and its
+    metadata without the keys in :data:`_VOLATILE_GRID_KEYS`. Two solves that computed the same
+    grid get the same hash whatever their wall time. A file that is not a grid file (or cannot
+    be read as one) gets :func:`file_sha256`; a missing one :data:`MISSING`."""
+    import torch
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+        values, meta = data["values"], json.loads(data["metadata"])
+    except FileNotFoundError:
+        return MISSING
+    except Exception:  # not a ValueGrid file: fall back to its bytes
+        return file_sha256(path)
+    h = hashlib.sha256()
+    h.update(f"{values.dtype}{tuple(values.shape)}".encode())
+    h.update(values.detach().contiguous().numpy().tobytes())
+    h.update(json.dumps(_without_volatile(meta), sort_keys=True, allow_nan=True).encode())
+    return h.hexdigest()
+
+
+def _w_hash(key: str, path: Path) -> str:
+    return grid_content_sha256(path) if key.startswith("grid_dir/") else file_sha256(path)
+
+
 def w_files(cfg, kind: str) -> dict[str, Path]:
     """``{key: path}`` of the files W of ``kind`` is read from (module docstring)."""
     ck, gd = Path(cfg.checkpoint_path), Path(cfg.grid_dir)
@@ -76,8 +119,9 @@ def w_files(cfg, kind: str) -> dict[str, Path]:
     return out
 
 
-def w_fingerprint(cfg) -> dict[str, str]:
-    """``{key: sha256}`` of every file W is read from (shaping and guide potentials)."""
+def _w_paths(cfg) -> dict[str, Path]:
+    """``{key: path}`` of every file W is read from: the shaping potential's and, with a guide,
+    the guide's."""
     kinds = [cfg.rl.shaping]
     explore = getattr(cfg.rl, "explore", None)
     if explore is not None and getattr(explore, "guide", "none") != "none":
@@ -86,7 +130,20 @@ def w_fingerprint(cfg) -> dict[str, str]:
     for kind in kinds:
         if kind and kind != "none":
             files.update(w_files(cfg, kind))
-    return {key: file_sha256(path) for key, path in sorted(files.items())}
+    return dict(sorted(files.items()))
+
+
+def w_fingerprint(cfg) -> dict[str, str]:
+    """``{key: sha256}`` of every file W is read from (shaping and guide potentials): grid files
+    by their content (:func:`grid_content_sha256`), the others by their bytes."""
+    return {key: _w_hash(key, path) for key, path in _w_paths(cfg).items()}
+
+
+def w_file_bytes(cfg) -> dict[str, str]:
+    """``{key: sha256 of the bytes}`` of the grid files among W's (``W_bytes`` in the module
+    docstring); the files of ``checkpoint_dir`` are hashed by their bytes in ``W`` already."""
+    return {key: file_sha256(path) for key, path in _w_paths(cfg).items()
+            if key.startswith("grid_dir/")}
 
 
 def _source_file(spec: str) -> Optional[Path]:
@@ -134,11 +191,16 @@ def env_fingerprint(cfg) -> Optional[dict]:
 
 
 def run_fingerprint(cfg) -> dict:
-    """``{"system", "env", "W"}`` of a run config (module docstring), computed once per config
-    object (the W a run starts with is the W it ran with); a copy, as plain data."""
+    """``{"system", "env", "W"}`` of a run config (module docstring), plus ``W_bytes`` when W
+    reads grid files, computed once per config object (the W a run starts with is the W it ran
+    with); a copy, as plain data."""
     if "_fingerprint" not in cfg.__dict__:
-        cfg.__dict__["_fingerprint"] = {"system": system_fingerprint(cfg),
-                                        "env": env_fingerprint(cfg), "W": w_fingerprint(cfg)}
+        fp = {"system": system_fingerprint(cfg), "env": env_fingerprint(cfg),
+              "W": w_fingerprint(cfg)}
+        on_disk = w_file_bytes(cfg)
+        if on_disk:
+            fp["W_bytes"] = on_disk
+        cfg.__dict__["_fingerprint"] = fp
     return json.loads(json.dumps(cfg.__dict__["_fingerprint"]))
 
 
@@ -147,7 +209,9 @@ def fingerprint_changes(old: Optional[dict], new: Optional[dict]) -> list[str]:
     (``"W checkpoint_dir/x1_theta.pt: content changed"``, ``"env.dt: 0.01 -> 0.02"``); empty
     when they agree. Only keys both sides hold are compared (a field added to the env settings
     later keeps its behaviour through its default; W left out of a report is not compared); a
-    current W file that is missing is not a change either (nothing to compare it with).
+    current W file that is missing is not a change either (nothing to compare it with). A
+    recorded W hash matches the current file's content hash or, for a record written before
+    grid files were hashed by content, its byte hash (``new["W_bytes"]``).
     ``old`` None (a legacy record): no changes."""
     if not isinstance(old, dict) or not isinstance(new, dict):
         return []
@@ -164,9 +228,11 @@ def fingerprint_changes(old: Optional[dict], new: Optional[dict]) -> list[str]:
             if oenv[key] != nenv[key]:
                 out.append(f"env.{key}: {oenv[key]!r} -> {nenv[key]!r}")
     ow, nw = old.get("W"), new.get("W")
+    # a record written before grid files were hashed by content holds their byte hashes
+    nbytes = new.get("W_bytes") if isinstance(new.get("W_bytes"), dict) else {}
     if isinstance(ow, dict) and isinstance(nw, dict):
         for key in sorted(set(ow) & set(nw)):
-            if nw[key] != MISSING and ow[key] != nw[key]:
+            if nw[key] != MISSING and ow[key] not in (nw[key], nbytes.get(key)):
                 out.append(f"W {key}: " + ("was missing" if ow[key] == MISSING
                                            else "content changed"))
     return out
