@@ -17,8 +17,9 @@ runs the pending ones on
   Workers return the run's record to the driver, which writes the result files, so the results
   folder is on the driver's machine whatever the cluster.
 
-Each worker takes the run folder's lock first (waiting while another process, e.g. a second
-study on the same folder, holds it), then resumes a killed run from its checkpoint
+Each worker takes the run folder's lock first. A run whose folder another process holds (a
+second study on the same variant, say) goes to the end of the queue, so the free runs start
+first, and is then waited for. The worker resumes a killed run from its checkpoint
 (``train(cfg, resume=True)``) when the run folder holds one written with the same settings and
 fingerprint, returns a run finished meanwhile as it is, else starts it afresh.
 :func:`summarize` then writes ``summary.json``, ``table.md``, the plots and the all-systems
@@ -32,7 +33,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -49,7 +50,9 @@ class RunSpec:
             the run; variant, seed: what it is; cwd: the driver's working directory (relative
             paths in the config resolve against it); gpus: GPUs a Ray task asks for;
             rebuild: the run replaces a bad or stale record (``--rebuild``), and its run folder
-            where that holds a checkpoint of other settings.
+            where that holds a checkpoint of other settings; defer_if_busy: a run folder locked
+            by another process makes the worker raise :class:`RunBusy` at once instead of
+            waiting (the driver puts the run at the end of the queue, to wait there).
     """
 
     config_path: str
@@ -59,6 +62,7 @@ class RunSpec:
     cwd: str
     gpus: float = 0.0
     rebuild: bool = False
+    defer_if_busy: bool = False
 
     @property
     def label(self) -> str:
@@ -126,11 +130,18 @@ def _resume_conflicts(cfg, run_dir: Path) -> list[str]:
 LOCK_POLL = 5.0
 
 
+class RunBusy(RuntimeError):
+    """A run's folder is locked by another live process (a study beside this one on the same
+    variant, or ``ndclf train``): raised by :func:`run_one` for a spec with ``defer_if_busy``,
+    so that the driver starts the other runs first and comes back to this one."""
+
+
 @contextmanager
-def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL):
+def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL, wait: bool = True):
     """Hold the run folder's lock for the block, waiting while another live process holds it
     (another study or ``ndclf train`` on the same run: once it is done, this one finds the run
-    finished or resumable instead of clearing it under a writer). Says once that it waits."""
+    finished or resumable instead of clearing it under a writer). Says once that it waits.
+    ``wait=False``: raise :class:`RunBusy` instead of waiting."""
     from ndclf.rl.run_folder import RunFolderError, run_lock
     said = False
     while True:
@@ -138,6 +149,8 @@ def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL):
             lock = run_lock(run_dir)
             lock.__enter__()
         except RunFolderError as exc:
+            if not wait:
+                raise RunBusy(str(exc)) from None
             if not said:
                 print(f"[{label}] waiting: {exc}", file=sys.stderr, flush=True)
                 said = True
@@ -156,10 +169,12 @@ def run_one(spec: RunSpec) -> dict:
     (``result``: the run's ``result.json``, evaluation curve included; ``fingerprint``: W's
     files, the system's source and the resolved env settings it ran with). One thread.
 
-    The run folder's lock is taken first, waiting while another process holds it, and held
-    while the folder is read, cleared (a run killed before its first checkpoint) and trained in.
+    The run folder's lock is taken first, waiting while another process holds it (or, with
+    ``spec.defer_if_busy``, raising :class:`RunBusy`), and held while the folder is read,
+    cleared (a run killed before its first checkpoint) and trained in.
 
     Raises:
+        RunBusy: ``spec.defer_if_busy`` and another process holds the run folder's lock.
         RuntimeError: the run folder holds a checkpoint of other settings (and not
             ``spec.rebuild``), or the run did not finish.
     """
@@ -178,7 +193,7 @@ def run_one(spec: RunSpec) -> dict:
     run_dir = run_dir_for(cfg)
     # Everything below holds the run folder's lock: it is read, cleared and trained in by one
     # process at a time (another study on the same folder waits, then finds the run done).
-    with _wait_for_lock(run_dir, spec.label):
+    with _wait_for_lock(run_dir, spec.label, wait=not spec.defer_if_busy):
         conflicts = _resume_conflicts(cfg, run_dir)
         resume = not conflicts
         done = read_result(run_dir) if resume else None
@@ -395,11 +410,27 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
 
 
 # ---------------------------------------------------------------------------- execution
-def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable) -> None:
+def _is_busy(exc: BaseException) -> bool:
+    """Whether a worker's exception is :class:`RunBusy` (Ray wraps it: its ``cause``)."""
+    return isinstance(exc, RunBusy) or isinstance(getattr(exc, "cause", None), RunBusy)
+
+
+def _run_later(spec: RunSpec, exc: BaseException, on_busy: Callable) -> RunSpec:
+    """The spec to queue again for a run found busy: this time its worker waits for the lock."""
+    later = replace(spec, defer_if_busy=False)
+    cause = getattr(exc, "cause", None)
+    on_busy(later, cause if isinstance(cause, RunBusy) else exc)  # Ray's wrapper: its cause
+    return later
+
+
+def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable,
+               on_busy: Callable = lambda spec, exc: None) -> None:
     """Run :func:`run_one` for every spec in a ``spawn`` process pool of ``workers`` processes,
-    calling ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends. On any
-    exception in the driver (Ctrl-C, :class:`StudyStopped`) the workers are terminated at once
-    and no further spec starts; a worker whose driver dies ends itself (:func:`_init_worker`)."""
+    calling ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends; a
+    spec whose run was busy (:class:`RunBusy`) is queued again, to wait, after
+    ``on_busy(spec, exc)``. On any exception in the driver (Ctrl-C, :class:`StudyStopped`) the
+    workers are terminated at once and no further spec starts; a worker whose driver dies ends
+    itself (:func:`_init_worker`)."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -412,8 +443,17 @@ def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: 
             for fut in done:
                 spec = futures.pop(fut)
                 try:
-                    on_done(spec, fut.result())
-                except Exception as exc:  # a failed run does not stop the others
+                    value = fut.result()
+                except Exception as exc:
+                    if _is_busy(exc) and spec.defer_if_busy:
+                        later = _run_later(spec, exc, on_busy)
+                        futures[pool.submit(run_one, later)] = later
+                    else:  # a failed run does not stop the others
+                        on_error(spec, exc)
+                    continue
+                try:
+                    on_done(spec, value)
+                except Exception as exc:
                     on_error(spec, exc)
     except BaseException:
         # ``shutdown(wait=True)`` would wait for the running runs (hours); a queued call could
@@ -429,7 +469,9 @@ def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: 
 
 
 def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: float,
-             on_done: Callable, on_error: Callable) -> None:
+             on_done: Callable, on_error: Callable,
+             on_busy: Callable = lambda spec, exc: None) -> None:
+    """:func:`_run_local` as one Ray task per spec (``num_cpus=cpus``, the spec's GPUs)."""
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the install
@@ -444,16 +486,28 @@ def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: f
                      runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
         started = True
     pending: dict = {}
+
+    def submit(s: RunSpec) -> None:
+        task = ray.remote(num_cpus=cpus, num_gpus=s.gpus, max_retries=0)(run_one)
+        pending[task.remote(s)] = s
+
     try:
         for s in specs:
-            task = ray.remote(num_cpus=cpus, num_gpus=s.gpus, max_retries=0)(run_one)
-            pending[task.remote(s)] = s
+            submit(s)
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
                 spec = pending.pop(ref)
                 try:
-                    on_done(spec, ray.get(ref))
+                    value = ray.get(ref)
+                except Exception as exc:
+                    if _is_busy(exc) and spec.defer_if_busy:
+                        submit(_run_later(spec, exc, on_busy))
+                    else:
+                        on_error(spec, exc)
+                    continue
+                try:
+                    on_done(spec, value)
                 except Exception as exc:
                     on_error(spec, exc)
     except BaseException:
@@ -504,13 +558,18 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         failures.append((spec.label, f"{type(exc).__name__}: {exc}"))
         bar.write(f"[{spec.label}] FAILED: {type(exc).__name__}: {exc}")
 
+    def on_busy(spec: RunSpec, exc: BaseException) -> None:
+        bar.write(f"[{spec.label}] busy, run after the others: {exc}")
+
+    # a run that another process holds goes to the end of the queue, once (run_one: RunBusy)
+    specs = [replace(s, defer_if_busy=True) for s in plan.pending]
     restore = _stop_on_signals()
     try:
         n = max(1, min(workers, len(plan.pending)))
         if backend == "ray":
-            _run_ray(plan.pending, n, address, study.cpus_per_run, on_done, on_error)
+            _run_ray(specs, n, address, study.cpus_per_run, on_done, on_error, on_busy)
         else:
-            _run_local(plan.pending, n, on_done, on_error)
+            _run_local(specs, n, on_done, on_error, on_busy)
     finally:
         restore()
         bar.close()

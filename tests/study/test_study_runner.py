@@ -408,3 +408,52 @@ def test_plan_total_counts_a_run_that_finished_mid_study_once():
     assert plan.total == 2
     plan.finished[("b", 0)] = {}
     assert plan.total == 3
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_a_run_held_by_another_process_goes_to_the_end_of_the_queue(tmp_path, capsys, backend):
+    """Two studies on one variant: a run whose folder another live process holds is not waited
+    for while other runs are free. Here the lock of seed 0 names this (live) test process, and
+    is released only once seed 1 is recorded (or after a minute): with one worker, seed 1 must be
+    recorded first, then seed 0 waited for and run."""
+    import os
+    import threading
+    import time
+
+    from ndclf.rl.run import run_dir_for
+    from ndclf.rl.run_folder import lock_path
+
+    if backend == "ray":
+        pytest.importorskip("ray")
+
+    cfg = _config(tmp_path)
+    plan = plan_study(str(cfg), variant_names=[VARIANTS[0]])
+    first = plan.pending[0]
+    assert (first.variant, first.seed) == (VARIANTS[0], 0)
+    lock = lock_path(run_dir_for(load_config(first.config_path, list(first.overrides))))
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    lock.write_text(f"{os.getpid()} elsewhere\n")  # held by a live process that is not a worker
+    results = tmp_path / "res" / "dubins"
+    second_json = res.run_paths(results, VARIANTS[0], 1)[1]
+    released_after_second = []
+
+    def release():
+        deadline = time.monotonic() + 60
+        while not second_json.is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        released_after_second.append(second_json.is_file())
+        lock.unlink()
+
+    thread = threading.Thread(target=release, daemon=True)
+    thread.start()
+    assert execute(plan, backend=backend, workers=1, progress=False) == []
+    thread.join(timeout=70)
+    assert released_after_second == [True], "seed 1 waited behind the busy seed 0"
+    first_json = res.run_paths(results, VARIANTS[0], 0)[1]
+    assert first_json.stat().st_mtime_ns > second_json.stat().st_mtime_ns
+    rec = res.read_run(results, VARIANTS[0], 0)
+    assert rec["result"]["finished"] and rec["result"]["total_frames"] >= 160
+    err = capsys.readouterr()
+    busy = [line for line in (err.out + err.err).splitlines()
+            if line.startswith(f"[{VARIANTS[0]}/seed0] busy, run after the others: run folder")]
+    assert len(busy) == 1 and busy[0].endswith("if no such process runs")  # no Ray traceback
