@@ -139,13 +139,6 @@ def w_fingerprint(cfg) -> dict[str, str]:
     return {key: _w_hash(key, path) for key, path in _w_paths(cfg).items()}
 
 
-def w_file_bytes(cfg) -> dict[str, str]:
-    """``{key: sha256 of the bytes}`` of the grid files among W's (``W_bytes`` in the module
-    docstring); the files of ``checkpoint_dir`` are hashed by their bytes in ``W`` already."""
-    return {key: file_sha256(path) for key, path in _w_paths(cfg).items()
-            if key.startswith("grid_dir/")}
-
-
 def _source_file(spec: str) -> Optional[Path]:
     """The Python file a non-built-in system spec is defined in (None if it cannot be found)."""
     from ndclf.systems.registry import is_file_spec
@@ -195,9 +188,13 @@ def run_fingerprint(cfg) -> dict:
     reads grid files, computed once per config object (the W a run starts with is the W it ran
     with); a copy, as plain data."""
     if "_fingerprint" not in cfg.__dict__:
+        paths = _w_paths(cfg)
         fp = {"system": system_fingerprint(cfg), "env": env_fingerprint(cfg),
-              "W": w_fingerprint(cfg)}
-        on_disk = w_file_bytes(cfg)
+              "W": {key: _w_hash(key, path) for key, path in paths.items()}}
+        # the grid files' byte hashes, which records from before content hashes hold under W
+        # (the files of checkpoint_dir are hashed by their bytes in W already)
+        on_disk = {key: file_sha256(path) for key, path in paths.items()
+                   if key.startswith("grid_dir/")}
         if on_disk:
             fp["W_bytes"] = on_disk
         cfg.__dict__["_fingerprint"] = fp

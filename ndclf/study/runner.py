@@ -34,6 +34,7 @@ import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -410,17 +411,29 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
 
 
 # ---------------------------------------------------------------------------- execution
-def _is_busy(exc: BaseException) -> bool:
-    """Whether a worker's exception is :class:`RunBusy` (Ray wraps it: its ``cause``)."""
-    return isinstance(exc, RunBusy) or isinstance(getattr(exc, "cause", None), RunBusy)
-
-
-def _run_later(spec: RunSpec, exc: BaseException, on_busy: Callable) -> RunSpec:
-    """The spec to queue again for a run found busy: this time its worker waits for the lock."""
-    later = replace(spec, defer_if_busy=False)
-    cause = getattr(exc, "cause", None)
-    on_busy(later, cause if isinstance(cause, RunBusy) else exc)  # Ray's wrapper: its cause
-    return later
+def _settle(spec: RunSpec, get_value: Callable, resubmit: Callable, on_done: Callable,
+            on_error: Callable, on_busy: Callable) -> None:
+    """Hand one ended run to the driver's callbacks: ``on_done(spec, get_value())``, or
+    ``on_error(spec, exc)`` when the run (or ``on_done``) raised. A run that was busy
+    (:class:`RunBusy`, which Ray wraps as the ``cause`` of its error) with
+    ``spec.defer_if_busy`` is given to ``resubmit`` instead, as a spec whose worker waits for
+    the lock this time, after ``on_busy(that spec, the RunBusy)``."""
+    try:
+        value = get_value()
+    except Exception as exc:
+        cause = getattr(exc, "cause", None)  # Ray's error is a RunBusy too, with its traceback
+        busy = cause if isinstance(cause, RunBusy) else exc
+        if isinstance(busy, RunBusy) and spec.defer_if_busy:
+            later = replace(spec, defer_if_busy=False)
+            on_busy(later, busy)
+            resubmit(later)
+        else:  # a failed run does not stop the others
+            on_error(spec, exc)
+        return
+    try:
+        on_done(spec, value)
+    except Exception as exc:
+        on_error(spec, exc)
 
 
 def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable,
@@ -436,25 +449,18 @@ def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: 
 
     ctx = mp.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
-    futures = {pool.submit(run_one, s): s for s in specs}
+    futures: dict = {}
+
+    def submit(s: RunSpec) -> None:
+        futures[pool.submit(run_one, s)] = s
+
+    for s in specs:
+        submit(s)
     try:
         while futures:
             done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
             for fut in done:
-                spec = futures.pop(fut)
-                try:
-                    value = fut.result()
-                except Exception as exc:
-                    if _is_busy(exc) and spec.defer_if_busy:
-                        later = _run_later(spec, exc, on_busy)
-                        futures[pool.submit(run_one, later)] = later
-                    else:  # a failed run does not stop the others
-                        on_error(spec, exc)
-                    continue
-                try:
-                    on_done(spec, value)
-                except Exception as exc:
-                    on_error(spec, exc)
+                _settle(futures.pop(fut), fut.result, submit, on_done, on_error, on_busy)
     except BaseException:
         # ``shutdown(wait=True)`` would wait for the running runs (hours); a queued call could
         # even start one more. Python 3.11 has no public way to stop the workers: terminate them.
@@ -497,19 +503,8 @@ def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: f
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
-                spec = pending.pop(ref)
-                try:
-                    value = ray.get(ref)
-                except Exception as exc:
-                    if _is_busy(exc) and spec.defer_if_busy:
-                        submit(_run_later(spec, exc, on_busy))
-                    else:
-                        on_error(spec, exc)
-                    continue
-                try:
-                    on_done(spec, value)
-                except Exception as exc:
-                    on_error(spec, exc)
+                _settle(pending.pop(ref), partial(ray.get, ref), submit, on_done, on_error,
+                        on_busy)
     except BaseException:
         for ref in pending:  # on a shared cluster the tasks would otherwise run on, unrecorded
             ray.cancel(ref, force=True)
