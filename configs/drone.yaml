@@ -36,6 +36,19 @@ reach:                            # minimum time to reach (issue 22 item 2): `nd
     # so the constraint bites: T(z, 0) matches the state-constrained bang-bang time within 0.01 s
     - {name: z_vz, shape: [105, 111], lo: [-1.1, -3.3], hi: [4.1, 3.3],
        solver: {scheme: weno5, rk_order: 3}}
+  # Issue 37: the sampled-data minimum time T_Δ at the env's 10 Hz (`reach_sampled_<name>.pt`,
+  # rl.shaping: reach_sampled, `ndclf control --W reach_sampled`), same targets. On the reach
+  # grids above (0.2 m, 0.2 m/s cells against a target 0.057 m, 0.11 m/s wide) 92% of the x-axis
+  # nodes stayed unreached within 6 s: the semi-Lagrangian error grows as h²/Δ, so the tilt axes
+  # get their own grid, finer in position and velocity on the part of the box the task visits
+  # (starts |x| <= 1 m at rest): landing points off it count as leaving (an upper bound of T_Δ).
+  sampled: true
+  control_samples: 7              # per control axis, vertices included, plus the hover thrust
+  sampled_grids:
+    - {name: x_vx_thx_wx, shape: [49, 33, 21, 21], lo: [-1.2, -1.6, -0.35, -2.8],
+       hi: [1.2, 1.6, 0.35, 2.8]}
+    - {name: y_vy_thy_wy, shape: [49, 33, 21, 21], lo: [-1.2, -1.6, -0.35, -2.8],
+       hi: [1.2, 1.6, 0.35, 2.8]}
 rl:
   algo: sac
   shaping: dclf

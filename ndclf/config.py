@@ -35,6 +35,7 @@ import yaml
 from ndclf.files import atomic_write_text
 # the one settings parser, its error and to_dict (ndclf.validation), as the config loader's names
 from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # noqa: F401
+                              check_integer,
                               check_number, field_message, from_dict, to_dict, yaml11_number)
 
 
@@ -149,13 +150,33 @@ class ReachGridsConfig:
     stay_in_box: bool = False
     grids: list[SubsystemGridConfig] = field(default_factory=list)
     targets: list[ReachTargetConfig] = field(default_factory=list)
+    #: also solve the sampled-data minimum time T_Δ (``reach_sampled_<name>.pt`` for the
+    #: subsystems with ``subsystems: true``, ``reach_sampled_full.pt`` with ``full: true``) at the
+    #: env's control period Δ = ``rl.env.dt`` (:mod:`ndclf.grid_solver.sampled`), same targets
+    sampled: bool = False
+    #: control samples per control axis of the sampled-data solve (>= 2: the box's vertices and
+    #: evenly spaced interior values), plus the target's holding control
+    control_samples: int = 11
+    #: env steps a control is held in the sampled-data solve (1: the env's own task; k > 1
+    #: solves the task of acting every k·Δ, an upper bound of T_Δ, for a Δ so short that one step
+    #: stays inside its grid cell)
+    hold_steps: int = 1
+    #: a subsystem's grid for the sampled-data solve (entries as ``grids``; default its reach
+    #: grid). Landing points off this grid count as leaving (T = horizon): T_Δ is then an upper
+    #: bound, exact where optimal paths stay on the grid
+    sampled_grids: list[SubsystemGridConfig] = field(default_factory=list)
+    #: the sampled-data sweeps stop when no node moves by more than this, s
+    sampled_tol: float = 1e-4
 
     def validate(self) -> None:
         """Raise ValueError naming the bad field and its allowed values."""
-        for name in ("subsystems", "full", "stay_in_box"):
+        for name in ("subsystems", "full", "stay_in_box", "sampled"):
             check_flag(self, name)
         check_number(self, "horizon", 0.0, lo_open=True)
-        for key in ("grids", "targets"):
+        check_integer(self, "control_samples", 2)
+        check_integer(self, "hold_steps", 1)
+        check_number(self, "sampled_tol", 0.0, lo_open=True)
+        for key in ("grids", "targets", "sampled_grids"):
             names = [e.name for e in getattr(self, key)]
             dup = sorted({n for n in names if names.count(n) > 1})
             if dup:
@@ -169,6 +190,11 @@ class ReachGridsConfig:
     def grid_for(self, spec: "SubsystemGridConfig") -> "SubsystemGridConfig":
         """The reach grid of a ``subsystems:`` entry: its ``grids`` entry, else ``spec``."""
         return next((g for g in self.grids if g.name == spec.name), spec)
+
+    def sampled_grid_for(self, spec: "SubsystemGridConfig") -> "SubsystemGridConfig":
+        """The sampled-data grid of a ``subsystems:`` entry: its ``sampled_grids`` entry, else its
+        reach grid (:meth:`grid_for`)."""
+        return next((g for g in self.sampled_grids if g.name == spec.name), self.grid_for(spec))
 
 
 def reach_systems() -> tuple[str, ...]:
@@ -372,7 +398,7 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
     system = definition.system
     reach = cfg.reach
     known = [s.name for s in cfg.subsystems]
-    for key in ("grids", "targets"):
+    for key in ("grids", "targets", "sampled_grids"):
         for i, entry in enumerate(getattr(reach, key)):
             if entry.name not in known:
                 raise ConfigError(f"{where}.reach.{key}[{i}].name: {entry.name!r} is not in "
@@ -395,16 +421,21 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
             if val is not None and n is not None and len(val) != n:
                 raise ConfigError(f"{where}.reach.targets[{i}].{key}: needs {n} entries (one per "
                                   f"{what} of {t.name}), got {len(val)}")
-    for i, g in enumerate(reach.grids):
-        k = len(system.subsystem_spec(g.name).states)
-        for key in ("shape", "lo", "hi"):
-            val = getattr(g, key)
-            if val is not None and len(val) != k:
-                raise ConfigError(f"{where}.reach.grids[{i}].{key}: needs {k} entries (one per "
-                                  f"state of {g.name}), got {len(val)}")
-        _check_solver_overrides(cfg, g, f"{where}.reach.grids[{i}].solver")
-        _check_box(g, system, list(system.subsystem_spec(g.name).states),
-                   f"{where}.reach.grids[{i}]")
+    for section in ("grids", "sampled_grids"):
+        for i, g in enumerate(getattr(reach, section)):
+            k = len(system.subsystem_spec(g.name).states)
+            for key in ("shape", "lo", "hi"):
+                val = getattr(g, key)
+                if val is not None and len(val) != k:
+                    raise ConfigError(f"{where}.reach.{section}[{i}].{key}: needs {k} entries "
+                                      f"(one per state of {g.name}), got {len(val)}")
+            _check_solver_overrides(cfg, g, f"{where}.reach.{section}[{i}].solver")
+            _check_box(g, system, list(system.subsystem_spec(g.name).states),
+                       f"{where}.reach.{section}[{i}]")
+    if reach.sampled and not reach.any:
+        raise ConfigError(f"{where}.reach.sampled: true solves the sampled-data times of the "
+                          f"reach grids the section asks for, and it asks for none: set "
+                          f"reach.subsystems and/or reach.full to true; allowed: false")
     if reach.any and definition.reach_targets is None:
         have = {t.name for t in reach.targets if t.half_widths is not None
                 and t.control is not None}

@@ -36,10 +36,11 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
+VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full", "reach_sampled",
+            "reach_sampled_sum", "reach_sampled_full")
 #: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
 SEED_LIMIT = 2 ** 62
-CONTROLLERS = ("qp", "greedy")
+CONTROLLERS = ("qp", "greedy", "lookahead")
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
@@ -52,7 +53,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config value (repeatable)")
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
-                        help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
+                        help="CLF-QP, greedy bang-bang on ∇W·G, or the one-step lookahead "
+                             "argmin_u W(F_Δ(x, u)) over control samples at the env's own period "
+                             "(repeatable; default all three; lookahead needs a system with its "
+                             "own task)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
                         help=f"W variant (repeatable; default all available): "
                              f"{', '.join(VARIANTS)}")
@@ -112,6 +116,22 @@ def load_variant(cfg, variant: str):
             raise FileNotFoundError(f"{path} does not exist (run `ndclf solve CONFIG`{how})")
         vg = ValueGrid.load(path)
         return vg, (vg.gamma if variant == "full" else gamma), None
+    if variant == "reach_sampled_full":
+        path = cfg.grid_dir / "reach_sampled_full.pt"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist (run `ndclf solve CONFIG` with "
+                                    f"`reach: {{full: true, sampled: true}}`)")
+        return ValueGrid.load(path), gamma, None
+    if variant in ("reach_sampled", "reach_sampled_sum"):
+        paths = [cfg.grid_dir / f"reach_sampled_{e['name']}.pt" for e in meta["subsystems"]]
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise FileNotFoundError(f"{', '.join(missing)} do not exist (run `ndclf solve CONFIG` "
+                                    f"with `reach: {{subsystems: true, sampled: true}}`)")
+        combine = "sum" if variant.endswith("_sum") else "max"
+        W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
+                     meta["state_dim"], combine=combine)
+        return W, gamma, combine
     if variant == "reach":
         paths = [cfg.grid_dir / f"reach_{e['name']}.pt" for e in meta["subsystems"]]
         missing = [str(p) for p in paths if not p.is_file()]
@@ -158,12 +178,33 @@ class StateMap:
         return td.get("state")
 
 
-def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float):
-    """States ``(N, n)`` → controls ``(N, m)``."""
+def lookahead_samples(cfg, system, u_ref):
+    """The lookahead controller's control samples on the full system: ``reach.control_samples``
+    values per axis (vertices included) and each axis's equilibrium control ``u_ref``."""
+    import torch
+
+    from ndclf.grid_solver.sampled import control_samples
+
+    base = control_samples(system.control_lo, system.control_hi, cfg.reach.control_samples)
+    ref = torch.as_tensor(u_ref, dtype=torch.float64).reshape(-1)
+    axes = [torch.unique(torch.cat([base[:, j], ref[j:j + 1]])) for j in range(system.control_dim)]
+    return torch.cartesian_prod(*axes).reshape(-1, system.control_dim)
+
+
+def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
+                    task=None, samples=None):
+    """States ``(N, n)`` → controls ``(N, m)`` (``task`` and ``samples``: the lookahead's step
+    map, termination and control samples)."""
     from ndclf.control import clf_qp_control, greedy_control
 
     if kind == "greedy":
         return lambda x: greedy_control(W, system, x)
+    if kind == "lookahead":
+        from ndclf.control.lookahead import task_lookahead
+        if task is None:
+            raise ValueError(f"--controller lookahead needs the system's own step map; "
+                             f"{system.name!r} has an external env (no task)")
+        return task_lookahead(W, task, samples)
     return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
                                     slack_weight=slack_weight)
 
@@ -229,7 +270,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     dt = float(dt if dt is not None else definition.env_dt or math.nan)
     smap = StateMap(definition)
     u_ref = equilibrium_control(system)
-    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
+    task = definition.make_task(settings) if definition.task is not None else None
+    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
+                                 task=task, samples=lookahead_samples(cfg, system, u_ref))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
@@ -413,10 +456,15 @@ def main(args) -> int:
             print(f"ndclf control: {exc}", file=sys.stderr)
             return 2
     rows = []
-    for variant, kind in [(v, c) for v in loaded for c in (args.controller or CONTROLLERS)]:
+    from ndclf.systems import get_definition
+    own_task = get_definition(cfg.system).task is not None
+    kinds = [c for c in (args.controller or CONTROLLERS) if own_task or c != "lookahead"]
+    if len(kinds) < len(args.controller or CONTROLLERS):
+        print(f"lookahead: skipped ({cfg.system} has an external env, no step map of its own)")
+    for variant, kind in [(v, c) for v in loaded for c in kinds]:
         row = run_variant(cfg, system, variant, kind, args, loaded=loaded[variant])
         rows.append(row)
-        print(f"{system_label(cfg)} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
+        print(f"{system_label(cfg)} {variant:<10} {kind:<9} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")

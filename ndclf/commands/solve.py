@@ -97,8 +97,9 @@ class LazyTarget:
     ``ndclf solve --only`` may not need it): ``target(z)`` builds it, ``describe()`` its
     report entry (``to_dict()`` of the built target, if it has one)."""
 
-    def __init__(self, build, where: str):
+    def __init__(self, build, where: str, control=None):
         self._build, self.where, self._target = build, where, None
+        self.control = None if control is None else [float(v) for v in control]  # holds it
 
     def get(self):
         """The built target (a callable ``(batch, k) -> (batch,)``)."""
@@ -162,7 +163,7 @@ def subsystem_reach_targets(cfg, system) -> dict:
             raise ConfigError(f"reach.targets: {spec.name!r} needs half_widths and control "
                               f"({system.name!r} has no built-in reach target)")
         out[spec.name] = LazyTarget(partial(holdable_ellipsoid, sub, **fields),
-                                    f"{where} ({spec.name})")
+                                    f"{where} ({spec.name})", control=fields["control"])
     return out
 
 
@@ -199,6 +200,98 @@ def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
             target = product_target(lazy, [system.subsystem_spec(n).states for n in names])
         jobs.append(("reach_full", system, cfg.full_grid, target))
     return jobs
+
+
+def control_period(cfg) -> float:
+    """Δ, the env's control period in s: ``rl.env.dt``, else the system definition's own
+    (Lunar Lander: Gymnasium's 50 Hz)."""
+    import math
+
+    from ndclf.systems import get_definition
+
+    dt = getattr(cfg.env_settings, "dt", None)
+    dt = dt if dt is not None else get_definition(cfg.system).env_dt
+    if dt is None or not (math.isfinite(float(dt)) and float(dt) > 0):
+        raise ValueError(f"{cfg.system}: no control period (rl.env.dt) for the sampled-data "
+                         f"solve")
+    return float(dt)
+
+
+def sampled_jobs(cfg, system) -> list[tuple]:
+    """The sampled-data minimum-time grids of a config (``reach.sampled: true``):
+    ``(name, system, grid spec, target)`` per grid, ``reach_sampled_<subsystem>`` on each
+    subsystem's :meth:`~ndclf.config.ReachGridsConfig.sampled_grid_for` grid (with
+    ``reach.subsystems``) and ``reach_sampled_full`` on the ``full_grid`` (with ``reach.full``),
+    the targets of :func:`reach_jobs`."""
+    jobs = []
+    for name, sys_, spec, target in reach_jobs(cfg, system, subsystems=cfg.reach.subsystems,
+                                               full=cfg.reach.full):
+        sub_name = name[len("reach_"):]
+        if sub_name != "full":
+            spec = cfg.reach.sampled_grid_for(next(s for s in cfg.subsystems
+                                                   if s.name == sub_name))
+        jobs.append((f"reach_sampled_{sub_name}", sys_, spec, target))
+    return jobs
+
+
+def sampled_controls(system, target, per_axis: int):
+    """The control samples of a sampled-data solve: ``per_axis`` values per axis, vertices
+    included, and on each axis the value of the target's holding control (``target.control``,
+    where the target has one), so the set can hold the target exactly."""
+    import torch
+
+    from ndclf.grid_solver.sampled import control_samples
+
+    base = control_samples(system.control_lo, system.control_hi, per_axis)
+    hold = getattr(target, "control", None)
+    if hold is None:
+        return base
+    axes = [torch.unique(torch.cat([base[:, j], torch.tensor([float(hold[j])],
+                                                             dtype=torch.float64)]))
+            for j in range(system.control_dim)]
+    return torch.cartesian_prod(*axes).reshape(-1, system.control_dim)
+
+
+def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: float,
+                      per_axis: int, hold_steps: int = 1, tol: float = 1e-4) -> dict:
+    """Solve and save one sampled-data minimum-time grid
+    (:func:`~ndclf.grid_solver.sampled.solve_sampled_time`) with the env's step map
+    (:func:`~ndclf.systems.integration.held_step`, ``hold_steps`` steps of ``dt`` per control),
+    staying in the system's state box and on the grid; its report row."""
+    import torch
+
+    from ndclf.grid_solver.sampled import box_membership, solve_sampled_time
+    from ndclf.systems.integration import held_step
+
+    grid = grid_for(system, spec)
+    box = box_membership(system)
+    glo = torch.tensor(grid.lo, dtype=torch.float64)
+    ghi = torch.tensor(grid.hi, dtype=torch.float64)
+    periodic = torch.tensor(grid.periodic)
+
+    def in_box(x):
+        on_grid = ((x >= glo.to(x)) & (x <= ghi.to(x))) | periodic.to(x.device)
+        return box(x) & on_grid.all(-1)
+
+    def step(x, u):
+        for _ in range(hold_steps):
+            x = held_step(system, x, u, dt)
+        return x
+
+    controls = sampled_controls(system, target, per_axis)
+    vg = solve_sampled_time(step, grid, target=target, dt=dt * hold_steps, controls=controls,
+                            horizon=horizon, in_box=in_box, tol=tol, name=path.stem,
+                            progress=True)
+    vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis})
+    vg.save(path)
+    describe = getattr(target, "describe", None)
+    return {"name": path.stem, "system": system.name, "shape": list(grid.shape),
+            "kind": "sampled_time", "converged": vg.converged, "residual": vg.residual,
+            "iterations": vg.iterations, "horizon": horizon, "dt": dt * hold_steps,
+            "hold_steps": hold_steps, "controls": int(controls.shape[0]),
+            "unreached_fraction": vg.extras.get("unreached_fraction"),
+            "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path),
+            "target": describe() if describe is not None else None}
 
 
 def solve_reach_one(system, spec, settings, target, path: Path, horizon: float = 30.0,
@@ -281,6 +374,15 @@ def main(args) -> int:
             jobs.append((name, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
                                        horizon=cfg.reach.horizon,
                                        stay_in_box=cfg.reach.stay_in_box)))
+    if cfg.reach.sampled:
+        dt = control_period(cfg)
+        for name, sys_, spec, target in sampled_jobs(cfg, system):
+            grid_for(sys_, spec)
+            jobs.append((name, partial(solve_sampled_one, sys_, spec, target, dt=dt,
+                                       horizon=cfg.reach.horizon,
+                                       per_axis=cfg.reach.control_samples,
+                                       hold_steps=cfg.reach.hold_steps,
+                                       tol=cfg.reach.sampled_tol)))
     if getattr(args, "reach_only", False):
         if not cfg.reach.any:
             raise ConfigError("--reach-only: the config's `reach:` section asks for no reach grid "

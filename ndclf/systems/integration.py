@@ -33,6 +33,50 @@ def rk4_step(dynamics: Callable[[Tensor, Tensor], Tensor], x: Tensor, u: Tensor,
     return torch.add(x, torch.add(k1, k2 + k3, alpha=2.0).add_(k4), alpha=dt / 6.0)
 
 
+def control_affine_rate(system, x: Tensor, u: Tensor) -> Tensor:
+    """ẋ = f(x) + G(x)u of a ``ControlAffineSystem``, ``(..., n)`` from ``(..., n)`` and ``(..., m)``.
+
+    The one evaluation of the dynamics every env step uses (:func:`held_step`).
+    """
+    G = system.control_matrix(x)
+    out = system.drift(x)
+    # m <= 3 here: summing the columns one by one beats a batched (n, m) @ (m,) product or a
+    # broadcast-and-reduce on CPU by 2-3x at batch 4096.
+    for j in range(system.control_dim):
+        out = torch.addcmul(out, G[..., j], u[..., j:j + 1])
+    return out
+
+
+def held_step(system, x: Tensor, u: Tensor, dt: float) -> Tensor:
+    """The sampled-data step map F_Δ(x, u): one RK4 step of ``dt`` (s) with ``u`` held (zero-order
+    hold), periodic axes wrapped into the state box.
+
+    This is the env's own one-step map (:meth:`ndclf.systems.task.ControlTask.integrate` is this
+    function), and the map the sampled-data minimum time
+    (:func:`ndclf.grid_solver.sampled.solve_sampled_time`) and the lookahead controller
+    (:func:`ndclf.control.lookahead.lookahead_control`) step with, so the three agree by
+    construction. Works on a subsystem view (``system.subsystem(name)``) as on the full system.
+
+    Args:
+        system: a ``ControlAffineSystem``; x: states ``(..., n)``; u: controls ``(..., m)`` in
+            physical units (not clipped here: the caller's controls are inside the box).
+    Returns:
+        the states after ``dt``, ``(..., n)``.
+    """
+    dynamics = lambda state, v: control_affine_rate(system, state, v)  # noqa: E731
+    if system.constant_control_matrix:
+        # G u is the same at every RK stage: evaluate it once (G at one state suffices)
+        G = system.control_matrix(x.reshape(-1, x.shape[-1])[:1])[0]  # (n, m)
+        control_term = torch.einsum("nm,...m->...n", G.to(x.dtype), u)
+        dynamics = lambda state, _u: system.drift(state) + control_term  # noqa: E731
+    nxt = rk4_step(dynamics, x, u, float(dt))
+    if any(system.periodic):
+        periodic = torch.tensor(system.periodic, device=x.device)
+        nxt = wrap_periodic(nxt, periodic, system.state_lo.to(x.device, x.dtype),
+                            system.state_hi.to(x.device, x.dtype))
+    return nxt
+
+
 def action_to_control(action: Tensor, control_lo: Tensor, control_hi: Tensor) -> Tensor:
     """Map actions in ``[-1, 1]^m`` affinely onto the box ``[control_lo, control_hi]``.
 

@@ -43,7 +43,7 @@ import torch
 
 from ndclf.systems.base import ControlAffineSystem
 from ndclf.systems.box import Box
-from ndclf.systems.integration import rk4_step, wrap_periodic
+from ndclf.systems.integration import control_affine_rate, held_step, wrap_periodic
 from ndclf.validation import check_integer, check_number, check_vector
 
 Tensor = torch.Tensor
@@ -124,27 +124,12 @@ class ControlTask:
 
     def dynamics(self, x: Tensor, u: Tensor) -> Tensor:
         """ẋ = f(x) + G(x)u via the system's drift and control matrix, ``(..., n)``."""
-        G = self.system.control_matrix(x)
-        out = self.system.drift(x)
-        # m <= 3 here: summing the columns one by one beats a batched (n, m) @ (m,) product or a
-        # broadcast-and-reduce on CPU by 2-3x at batch 4096.
-        for j in range(self.control_dim):
-            out = torch.addcmul(out, G[..., j], u[..., j:j + 1])
-        return out
+        return control_affine_rate(self.system, x, u)
 
     def integrate(self, x: Tensor, u: Tensor) -> Tensor:
-        """One RK4 step of ``dt`` with ``u`` held, periodic axes wrapped: ``(..., n)``."""
-        t = self._tensors(x)
-        dynamics = self.dynamics
-        if self.system.constant_control_matrix:
-            # G u is the same at every RK stage: evaluate it once (G at one state suffices)
-            G = self.system.control_matrix(x.reshape(-1, x.shape[-1])[:1])[0]  # (n, m)
-            control_term = torch.einsum("nm,...m->...n", G, u)
-            dynamics = lambda state, _u: self.system.drift(state) + control_term  # noqa: E731
-        nxt = rk4_step(dynamics, x, u, float(self.settings.dt))
-        if any(self.system.periodic):
-            nxt = wrap_periodic(nxt, t["periodic"], t["state_lo"], t["state_hi"])
-        return nxt
+        """The env's step map F_Δ: one RK4 step of ``dt`` with ``u`` held, periodic axes wrapped
+        (:func:`ndclf.systems.integration.held_step`), ``(..., n)``."""
+        return held_step(self.system, x, u, float(self.settings.dt))
 
     def out_of_bounds(self, x: Tensor) -> Tensor:
         """True where a non-periodic component leaves the state box, bool ``(..., 1)``."""

@@ -1,0 +1,98 @@
+"""The one-step lookahead controller of any W: u = argmin over control samples of W(F_Δ(x, u)).
+
+F_Δ is the env's own step map (:func:`ndclf.systems.integration.held_step`: RK4 over one control
+period with the control held), so this is the controller consistent with a sampled-data value:
+for W = T_Δ (:mod:`ndclf.grid_solver.sampled`) it is the optimal policy of the task the agent
+faces. For any other W it is W's sampled-data greedy, which, unlike the continuous greedy
+(bang-bang on ∇W·G), knows the period it acts at.
+
+Termination is the task's: a sample whose landing state meets the task's success scores −∞ (it
+ends the episode at once), one that leaves the state box scores +∞ (a failure). Ties (common for
+W = maxᵢ Wᵢ, where only the slowest subsystem matters) are broken by the sum of the components
+when W has ``subsystem_values``, so every subsystem keeps descending, then by the first sample.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import torch
+
+Tensor = torch.Tensor
+
+
+def lookahead_scores(W: Callable[[Tensor], Tensor], step: Callable[[Tensor, Tensor], Tensor],
+                     x: Tensor, controls: Tensor,
+                     success: Optional[Callable[[Tensor], Tensor]] = None,
+                     failure: Optional[Callable[[Tensor], Tensor]] = None,
+                     chunk: int = 1 << 17) -> tuple[Tensor, Optional[Tensor]]:
+    """W at every landing state, ``(B, K)``, and the tie-break key (sum of W's components) or None.
+
+    Args:
+        W: ``(N, n) -> (N,)``. step: F_Δ, ``(N, n), (N, m) -> (N, n)``.
+        x: states ``(B, n)``; controls: samples ``(K, m)`` in physical units.
+        success, failure: ``(N, n) -> bool (N,)`` or ``(N, 1)`` (the task's); None: never.
+        chunk: landing states per call of W.
+    """
+    B, K = x.shape[0], controls.shape[0]
+    xs = x.unsqueeze(1).expand(B, K, x.shape[1]).reshape(B * K, -1)
+    us = controls.to(x).unsqueeze(0).expand(B, K, controls.shape[1]).reshape(B * K, -1)
+    y = step(xs, us)
+    parts = hasattr(W, "subsystem_values")
+    score = torch.empty(B * K, dtype=torch.float64, device=x.device)
+    key = torch.empty(B * K, dtype=torch.float64, device=x.device) if parts else None
+    for a in range(0, B * K, chunk):
+        ya = y[a:a + chunk]
+        if parts:
+            v = W.subsystem_values(ya).to(torch.float64)
+            key[a:a + chunk] = v.sum(0)
+        score[a:a + chunk] = W(ya).to(torch.float64).reshape(-1)
+    if success is not None:
+        score = torch.where(success(y).reshape(-1).to(torch.bool),
+                            torch.full_like(score, -math.inf), score)
+    if failure is not None:
+        score = torch.where(failure(y).reshape(-1).to(torch.bool),
+                            torch.full_like(score, math.inf), score)
+    return score.reshape(B, K), (None if key is None else key.reshape(B, K))
+
+
+def lookahead_control(W: Callable[[Tensor], Tensor], step: Callable[[Tensor, Tensor], Tensor],
+                      x: Tensor, controls: Tensor,
+                      success: Optional[Callable[[Tensor], Tensor]] = None,
+                      failure: Optional[Callable[[Tensor], Tensor]] = None,
+                      tie_tol: float = 1e-9) -> Tensor:
+    """Controls ``(B, m)``: for each state the sample minimizing W(F_Δ(x, u)) (module docstring).
+
+    Args:
+        W, step, x, controls, success, failure: as :func:`lookahead_scores`.
+        tie_tol: samples within ``tie_tol`` of the best score count as tied (absolute, W's
+            units); among them the smallest sum of components wins.
+    Returns:
+        the chosen samples, ``(B, m)``, dtype of ``x``.
+    """
+    if x.ndim != 2:
+        raise ValueError(f"x must be (B, n) states, got shape {tuple(x.shape)}")
+    if controls.ndim != 2 or controls.shape[0] < 1:
+        raise ValueError(f"controls must be (K, m) samples, got shape {tuple(controls.shape)}")
+    score, key = lookahead_scores(W, step, x, controls, success, failure)
+    best = score.min(1, keepdim=True).values
+    if key is None:
+        pick = score.argmin(1)
+    else:
+        tied = (score <= best + tie_tol) | (score == best)  # == keeps ±inf ties
+        pick = torch.where(tied, key, torch.full_like(key, math.inf)).argmin(1)
+        # a row whose best is +inf (every sample fails) has no finite key among ties: first one
+        pick = torch.where(torch.isinf(key.gather(1, pick[:, None]))[:, 0]
+                           & torch.isinf(best[:, 0]), score.argmin(1), pick)
+    return controls.to(x)[pick]
+
+
+def task_lookahead(W, task, controls: Tensor) -> Callable[[Tensor], Tensor]:
+    """The lookahead controller of ``W`` on a :class:`~ndclf.systems.task.ControlTask`: its step
+    map (``task.integrate``), success and box exit; states ``(B, n)`` -> controls ``(B, m)``."""
+    def failure(y: Tensor) -> Tensor:
+        return task.out_of_bounds(y) & ~task.success(y)
+
+    return lambda x: lookahead_control(W, task.integrate, x, controls, success=task.success,
+                                       failure=failure)
