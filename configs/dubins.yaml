@@ -17,6 +17,13 @@ full_grid:                        # the 3D CLVF that `rl.shaping: clvf` compares
 reach:                            # minimum-time-to-reach grids `ndclf solve` also writes (issue 10):
   subsystems: true                # <grid_dir>/reach_<subsystem>.pt, read by rl.shaping: reach
   full: true                      # <grid_dir>/reach_full.pt on full_grid, rl.shaping: reach_full
+  # Issue 37: the sampled-data minimum time T_Δ (reach_sampled_<name>.pt, reach_sampled_full.pt).
+  # The env's Δ = 0.01 s moves the car 1 cm, a tenth of a cell: one step stays inside its cell and
+  # interpolation would smear T (error ~ h²/Δ), so the solve holds each control for 10 env steps
+  # (the task of acting every 0.1 s: an upper bound of T_Δ at 0.01 s, which lies within 0.1 s of
+  # it). The lookahead controller still acts every 0.01 s.
+  sampled: true
+  hold_steps: 10
 solver:
   gamma: 0.2                      # CLVF decay rate, 1/s
   dtype: float64                  # what 'auto' gives below 4D; stated so the study's grid-shaped

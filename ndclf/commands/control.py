@@ -181,14 +181,10 @@ class StateMap:
 def lookahead_samples(cfg, system, u_ref):
     """The lookahead controller's control samples on the full system: ``reach.control_samples``
     values per axis (vertices included) and each axis's equilibrium control ``u_ref``."""
-    import torch
-
-    from ndclf.grid_solver.sampled import control_samples
+    from ndclf.grid_solver.sampled import add_axis_values, control_samples
 
     base = control_samples(system.control_lo, system.control_hi, cfg.reach.control_samples)
-    ref = torch.as_tensor(u_ref, dtype=torch.float64).reshape(-1)
-    axes = [torch.unique(torch.cat([base[:, j], ref[j:j + 1]])) for j in range(system.control_dim)]
-    return torch.cartesian_prod(*axes).reshape(-1, system.control_dim)
+    return add_axis_values(base, u_ref)
 
 
 def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
@@ -292,6 +288,25 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
             "seconds": time.perf_counter() - start, "experiment": cfg.experiment,
             "seed": cfg.rl.seed if args.seed is None else args.seed,
             "overrides": list(getattr(args, "overrides", []) or [])}
+
+
+#: lookahead success at the env's own rate from which a W passes the controller gate (issue 37)
+GATE = 0.9
+
+
+def gate_reading(row: dict) -> str:
+    """The rule's reading of a lookahead row (docs: "which potential"): a W whose one-step
+    lookahead controller solves the task at the env's own period (success >= :data:`GATE`) is a
+    candidate for shaping and a guide for ``rl.explore``; below it, shaping by W was never seen
+    to save data in this project's measurements, so run no RL shaped by it."""
+    rate = float(row["success_rate"])
+    if rate >= GATE:
+        return (f"gate: {row['variant']} passes (lookahead success {rate:.3f} >= {GATE} at the "
+                f"env's own rate): a candidate potential for rl.shaping, and a guide for "
+                f"rl.explore")
+    return (f"gate: {row['variant']} fails (lookahead success {rate:.3f} < {GATE} at the env's "
+            f"own rate): its controller does not solve the task the agent faces; shaping by a W "
+            f"below the gate saved no data in any measurement here, so expect none")
 
 
 def row_key(row: dict) -> tuple:
@@ -468,6 +483,9 @@ def main(args) -> int:
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")
+    for row in rows:
+        if row["controller"] == "lookahead":
+            print(gate_reading(row))
     if not rows:
         print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
         return 1

@@ -238,18 +238,11 @@ def sampled_controls(system, target, per_axis: int):
     """The control samples of a sampled-data solve: ``per_axis`` values per axis, vertices
     included, and on each axis the value of the target's holding control (``target.control``,
     where the target has one), so the set can hold the target exactly."""
-    import torch
-
-    from ndclf.grid_solver.sampled import control_samples
+    from ndclf.grid_solver.sampled import add_axis_values, control_samples
 
     base = control_samples(system.control_lo, system.control_hi, per_axis)
     hold = getattr(target, "control", None)
-    if hold is None:
-        return base
-    axes = [torch.unique(torch.cat([base[:, j], torch.tensor([float(hold[j])],
-                                                             dtype=torch.float64)]))
-            for j in range(system.control_dim)]
-    return torch.cartesian_prod(*axes).reshape(-1, system.control_dim)
+    return base if hold is None else add_axis_values(base, hold)
 
 
 def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: float,

@@ -72,6 +72,24 @@ def control_samples(control_lo, control_hi, per_axis: int = 11) -> Tensor:
     return torch.cartesian_prod(*axes).reshape(-1, lo.numel())
 
 
+def add_axis_values(samples: Tensor, values) -> Tensor:
+    """The tensor-product sample set of ``samples`` (``(K, m)``, a product of per-axis values)
+    with one more value per axis (``values``, ``(m,)``: e.g. the control that holds a target),
+    added where the axis has no value within 1e-9 of it (relative to the axis's span)."""
+    m = samples.shape[1]
+    values = torch.as_tensor(values, dtype=torch.float64).reshape(-1)
+    if values.numel() != m:
+        raise ValueError(f"need one value per control axis ({m}), got {values.numel()}")
+    axes = []
+    for j in range(m):
+        axis = torch.unique(samples[:, j])
+        span = float(axis.max() - axis.min()) or 1.0
+        if not bool(((axis - values[j]).abs() <= 1e-9 * span).any()):
+            axis = torch.sort(torch.cat([axis, values[j:j + 1]])).values
+        axes.append(axis)
+    return torch.cartesian_prod(*axes).reshape(-1, m)
+
+
 def _landing_cells(grid: Grid, x: Tensor) -> tuple[Tensor, Tensor]:
     """Flat node indices ``(2^d, N)`` (int64) and weights ``(2^d, N)`` of the multilinear
     interpolation cell of each state ``x`` ``(N, d)`` (the rule of

@@ -62,6 +62,25 @@ def test_single_integrator_matches_the_closed_form_and_tends_to_the_continuous_t
     assert errors[0] > errors[1] > errors[2]
 
 
+def test_a_target_smaller_than_a_cell_is_checked_on_the_landing_state():
+    """ẋ = u on cells of 0.1 with a target |x| ≤ 0.03 that holds one node: landing points are
+    tested against the target itself, so the nodes one step away get T_Δ = Δ exactly (an
+    interpolated test would smear the target over its neighbouring cells), and every node is
+    within one step of the closed form Δ·⌈(|x| − r)/Δ⌉ (further away, landing points fall
+    between nodes and linear interpolation of the staircase lowers T by up to a step)."""
+    dt, r = 0.13, 0.03
+    grid = Grid([-1.0], [1.0], [21])
+    vg = solve_sampled_time(lambda s, u: s + u * dt, grid, target=lambda s: s[:, 0].abs() - r,
+                            dt=dt, controls=control_samples([-1.0], [1.0], 21), horizon=3.0,
+                            dtype=torch.float64)
+    x = grid.axis(0)
+    exact = dt * torch.ceil((x.abs() - r).clamp_min(0) / dt - 1e-9)
+    one_step = (x.abs() - 0.1).abs() < 1e-9
+    assert torch.allclose(vg.values[one_step], torch.full((2,), dt, dtype=torch.float64),
+                          atol=1e-12)
+    assert float((vg.values - exact).abs().max()) <= dt + 1e-9
+
+
 def _min_steps_lp(x0: float, v0: float, dt: float, target, bound: float, k_max: int):
     """The exact discrete-time minimum number of steps of the double integrator from (x0, v0) to
     the box |x| ≤ target[0], |v| ≤ target[1], every state on the way inside the box |x|, |v| ≤

@@ -193,3 +193,39 @@ def test_a_reach_march_that_runs_to_its_horizon_is_no_failure(tmp_path, capsys):
     assert row["converged"] is False and row["reached_horizon"] is True
     assert row["unreached_fraction"] > 0.5
     assert "hzn" in capsys.readouterr().out
+
+
+def test_solve_writes_the_sampled_time_grids_with_the_envs_step(tmp_path):
+    """``reach: {sampled: true}`` adds ``reach_sampled_<name>.pt`` (and ``reach_sampled_full``)
+    solved with the env's own step map, at Δ = rl.env.dt × hold_steps: on the x1 subsystem
+    (ẋ1 = cos θ) heading at the goal, T_Δ is the closed form Δ·⌈(|x1| − r)/Δ⌉ within a step,
+    and at least the continuous T."""
+    from ndclf.config import load_config
+
+    path = _config(tmp_path, reach={"subsystems": True, "full": True, "sampled": True,
+                                    "hold_steps": 5, "horizon": 6.0},
+                   rl={"env": {"dt": 0.02}})
+    grids = tmp_path / "out" / "grids"
+    assert _run([str(path), "--only", "reach_sampled_x1_theta",
+                 "--only", "reach_sampled_full"]) == 0
+    assert sorted(p.name for p in grids.iterdir()) == ["reach_sampled_full.pt",
+                                                        "reach_sampled_x1_theta.pt"]
+    vg = ValueGrid.load(grids / "reach_sampled_x1_theta.pt")
+    assert vg.extras["kind"] == "sampled_time" and vg.converged
+    assert vg.extras["dt"] == pytest.approx(0.1) and vg.extras["hold_steps"] == 5
+    T = float(vg(torch.tensor([[-2.1, 0.0]], dtype=vg.values.dtype))[0])
+    dt, r = 0.1, load_config(path).env_settings.goal_radius
+    assert (2.1 - r) - 1e-6 <= T <= dt * math.ceil((2.1 - r) / dt) + dt
+    full = ValueGrid.load(grids / "reach_sampled_full.pt")
+    assert full.extras["kind"] == "sampled_time" and full.grid.shape == (13, 13, 12)
+    # a sampled-data value is never below the continuous-time one (a held control is one of
+    # the continuous controls): against the closed form of the distance at unit speed
+    x = full.grid.states().reshape(-1, 3)
+    dist = (x[:, :2].norm(dim=-1) - r).clamp_min(0)
+    assert bool((full.values.reshape(-1).double() >= dist - 0.2).all())
+
+
+def test_sampled_needs_a_reach_grid_to_sample(tmp_path):
+    path = _config(tmp_path, reach={"sampled": True})
+    with pytest.raises(ConfigError, match="reach.sampled"):
+        _run([str(path)])
