@@ -16,15 +16,16 @@ Floors, lowest first (a module may import its own floor and those below it, neve
    the settings dataclasses of every floor), ``ndclf.files``, ``ndclf.figures`` (matplotlib
    figures as images) and ``ndclf.progress`` (progress bars and plain progress lines);
 1. ``ndclf.systems``; 2. ``ndclf.grid_solver``; 3. ``ndclf.neural``; 4. ``ndclf.control``;
-5. ``ndclf.rl``;
-6. ``ndclf.config``, which builds the settings of every floor below it, and
+5. ``ndclf.potentials`` (the registry of the kinds of W);
+6. ``ndclf.rl``;
+7. ``ndclf.config``, which builds the settings of every floor below it, and
    ``ndclf.study.settings``, the settings of the config's ``study:`` section (it imports only
    floor 0, so config parses the whole file without reaching up to the study runner);
-7. ``ndclf.study`` (variants × seeds over ``rl``);
-8. ``ndclf.commands``, ``ndclf.cli``, ``ndclf.bench``, ``ndclf.__main__`` (entry points).
+8. ``ndclf.study`` (variants × seeds over ``rl``);
+9. ``ndclf.commands``, ``ndclf.cli``, ``ndclf.bench``, ``ndclf.__main__`` (entry points).
 
 A floor is named by a dotted path under ``ndclf``; the longest one that prefixes a module wins
-(``study.settings`` is on 6, the rest of ``study`` on 7). Importing a module first runs its
+(``study.settings`` is on 7, the rest of ``study`` on 8). Importing a module first runs its
 parent packages' ``__init__``, so a module set below its package's floor also needs the
 module-level imports of those packages to stay on its floor.
 
@@ -50,10 +51,11 @@ FLOORS = {
     "grid_solver": 2,
     "neural": 3,
     "control": 4,
-    "rl": 5,
-    "config": 6, "study.settings": 6,
-    "study": 7,
-    "commands": 8, "cli": 8, "bench": 8, "__main__": 8,
+    "potentials": 5,
+    "rl": 6,
+    "config": 7, "study.settings": 7,
+    "study": 8,
+    "commands": 9, "cli": 9, "bench": 9, "__main__": 9,
 }
 
 #: imports (of any kind) that run up a floor, allowed for a stated reason:
@@ -366,7 +368,8 @@ def test_parser_on_a_fake_package(tmp_path):
 
 def test_floor_of_takes_the_longest_path():
     assert floor_of("ndclf") == 0 and floor_of("ndclf.validation") == 0
-    assert floor_of("ndclf.study.settings") == 6 and floor_of("ndclf.study") == 7
-    assert floor_of("ndclf.study.runner") == 7 and floor_of("ndclf.commands.train") == 8
+    assert floor_of("ndclf.study.settings") == 7 and floor_of("ndclf.study") == 8
+    assert floor_of("ndclf.study.runner") == 8 and floor_of("ndclf.commands.train") == 9
+    assert floor_of("ndclf.potentials.registry") == 5 < floor_of("ndclf.rl.settings") == 6
     with pytest.raises(KeyError):
         floor_of("ndclf.nowhere.module")

@@ -107,7 +107,9 @@ def test_choice_tuples_are_the_literals_arguments():
     from ndclf.study import settings as study
     hints = get_type_hints(rl.RLSettings)
     assert rl.ALGOS == get_args(hints["algo"]) == ("sac", "ppo")
-    assert rl.SHAPINGS == get_args(hints["shaping"])
+    # rl.shaping is checked against the registry of kinds (ndclf.potentials), not a Literal
+    from ndclf.potentials import kind_names
+    assert hints["shaping"] is str and rl.SHAPINGS == kind_names()
     assert rl.COMBINES == get_args(get_args(hints["combine"])[0])
     assert rl.SHAPING_MODES == get_args(hints["shaping_mode"]) == ("difference", "potential")
     assert rl.SCHEDULES == get_args(get_type_hints(rl.BetaScheduleSettings)["kind"])

@@ -25,13 +25,9 @@ import argparse
 import json
 from pathlib import Path
 
+from ndclf.potentials import control_names, control_variant, default_combine
 from ndclf.rl.records import evals_from_csv
-from ndclf.rl.settings import default_combine
 
-#: control.json variant -> (rl.shaping, rl.combine) of the W it uses
-CONTROL_W = {"sum": ("dclf", "sum"), "max": ("dclf", "max"), "grid_sum": ("dclf_grid", "sum"),
-             "grid_max": ("dclf_grid", "max"), "full": ("clvf", None),
-             "reach": ("reach", "max"), "reach_full": ("reach_full", None)}
 #: the ``ndclf control`` files whose rows are on the task's own settings
 CONTROL_FILES = ("control.json", "control_reach.json")
 
@@ -42,7 +38,7 @@ def _read_evals(path: Path) -> list[float]:
 
 def _variant_w(record: dict) -> tuple:
     """``(rl.shaping, combination)`` of a summary row (the kind's default combination where the
-    row's overrides name none: :data:`ndclf.rl.settings.KIND_COMBINE`)."""
+    row's overrides name none: :attr:`ndclf.potentials.PotentialKind.combine`)."""
     rl = record.get("overrides", {})
     shaping = rl.get("rl.shaping", "none")
     return shaping, rl.get("rl.combine") or default_combine(shaping)
@@ -54,7 +50,7 @@ def _control_w(row: dict) -> tuple | None:
     overrides = dict(o.split("=", 1) for o in (row.get("overrides") or []))
     if set(overrides) - {"rl.combine"}:
         return None
-    shaping, combine = CONTROL_W[row["variant"]]
+    shaping, combine = control_variant(row["variant"])  # old names too (sum, grid_max, full …)
     return shaping, overrides.get("rl.combine", combine)
 
 
@@ -91,7 +87,7 @@ def controller_rows(results: Path, system: str) -> list[dict]:
         if not path.is_file():
             continue
         for row in json.loads(path.read_text()):
-            w = _control_w(row) if row.get("variant") in CONTROL_W else None
+            w = _control_w(row) if row.get("variant") in control_names() else None
             if w is None:
                 continue
             key = (w, row["controller"])

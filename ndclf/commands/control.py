@@ -7,12 +7,17 @@ an RL run's evaluation). A second rollout with the same seed (deterministic cont
 measures what the evaluation does not: the mean time to goal over the successful episodes and
 the fraction of steps with Ẇ = ∇W·(f + Gu) ≤ −γW + tol.
 
-W variants (those whose files are missing are skipped with a note):
-``sum``/``max`` (the fitted networks, combined), ``grid_sum``/``grid_max`` (the solved subsystem
-grids), ``full`` (the full-dimensional CLVF ``<grid_dir>/full.pt``), ``reach`` (maxᵢ of the
-subsystems' minimum times to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_full``
-(``<grid_dir>/reach_full.pt``). Each decomposed row also gives the certified level c of its
-combination (from ``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
+W variants (those whose files are missing are skipped with a note) are the kinds of W of
+:mod:`ndclf.potentials` that offer controllers, each as ``<kind>`` (combined by ``rl.combine`` or
+the kind's default) or ``<kind>-<combine>``; by default every kind's own list
+(:func:`ndclf.potentials.control_variants`): ``dclf-sum``/``dclf-max`` (the fitted networks,
+combined), ``dclf_grid-sum``/``dclf_grid-max`` (the solved subsystem grids), ``clvf`` (the
+full-dimensional CLVF ``<grid_dir>/full.pt``), ``reach`` (maxᵢ of the subsystems' minimum times
+to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_full`` (``<grid_dir>/reach_full.pt``). The
+older names ``sum``, ``max``, ``grid_sum``, ``grid_max``, ``full`` are accepted aliases
+(:data:`ndclf.potentials.CONTROL_ALIASES`); a row records the name it was run by. Each row of a
+kind tied to ``ndclf check`` also gives the certified level c of its combination (from
+``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
 
 ``--solve-reach`` first solves the reach-time grids (Dubins: the goal ball ‖p‖ ≤ goal_radius;
 a subsystem's target is its projection |xᵢ| ≤ goal_radius); ``ndclf solve CONFIG`` writes the
@@ -36,10 +41,12 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
+from ndclf.potentials import CONTROLLERS, control_variants
+
+#: the variants run by default (the registry's, at import; :func:`control_variants`: now)
+VARIANTS = control_variants()
 #: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
 SEED_LIMIT = 2 ** 62
-CONTROLLERS = ("qp", "greedy")
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
@@ -54,8 +61,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
                         help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
-                        help=f"W variant (repeatable; default all available): "
-                             f"{', '.join(VARIANTS)}")
+                        help=f"W variant: a kind of W, or <kind>-<combine> (repeatable; "
+                             f"default all available: {', '.join(VARIANTS)})")
     parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
     parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
     parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")
@@ -93,52 +100,25 @@ def solve_reach_grids(cfg, system) -> list[Path]:
 
 # ---------------------------------------------------------------------------- W variants
 def load_variant(cfg, variant: str):
-    """``(W, gamma, combine)`` for a variant, or raise FileNotFoundError naming the file."""
-    from ndclf.grid_solver import ValueGrid
-    from ndclf.neural.dclf import GridDCLF, load_dclf, load_grid_dclf, read_metadata
+    """``(W, gamma, combine)`` for a variant (a kind of W, ``<kind>-<combine>`` or an old alias:
+    :func:`ndclf.potentials.control_variant`), loaded by its registry entry; raise
+    FileNotFoundError naming the missing file, ValueError for an unknown name."""
+    from ndclf.potentials import control_variant, kind_of, load_kind
 
-    if variant in ("sum", "max"):
-        W = load_dclf(cfg.checkpoint_path, combine=variant)
-        return W, min(float(e["gamma"]) for e in W.metadata["subsystems"]), variant
-    meta = read_metadata(cfg.checkpoint_path)
-    gamma = min(float(e["gamma"]) for e in meta["subsystems"])
-    if variant in ("grid_sum", "grid_max"):
-        combine = variant.split("_")[1]
-        return load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir, combine=combine), gamma, combine
-    if variant in ("full", "reach_full"):
-        path = cfg.grid_dir / ("full.pt" if variant == "full" else "reach_full.pt")
-        if not path.is_file():
-            how = ("" if variant == "full" else " with `reach: {full: true}`, or --solve-reach")
-            raise FileNotFoundError(f"{path} does not exist (run `ndclf solve CONFIG`{how})")
-        vg = ValueGrid.load(path)
-        return vg, (vg.gamma if variant == "full" else gamma), None
-    if variant == "reach":
-        paths = [cfg.grid_dir / f"reach_{e['name']}.pt" for e in meta["subsystems"]]
-        missing = [str(p) for p in paths if not p.is_file()]
-        if missing:
-            raise FileNotFoundError(f"{', '.join(missing)} do not exist (run `ndclf solve CONFIG` "
-                                    f"with `reach: {{subsystems: true}}`, or --solve-reach)")
-        # maxᵢ Tᵢ unless rl.combine says otherwise, as for `rl.shaping: reach` (with separate
-        # controls the greedy controller of the sum descends every Tᵢ at once; that of the max
-        # moves only the slowest subsystem and leaves the others at the control box's centre)
-        combine = getattr(cfg.rl, "combine", None) or "max"
-        W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
-                     meta["state_dim"], combine=combine)
-        return W, gamma, combine
-    raise ValueError(f"--W: unknown variant {variant!r}; allowed: {', '.join(VARIANTS)}")
+    name, combine = control_variant(variant, getattr(cfg.rl, "combine", None))
+    W = load_kind(cfg, name, combine)
+    return W, kind_of(name).decay_rate(cfg, W), combine
 
 
 def certified_of(cfg, variant: str, combine):
-    """The certified level of ``variant`` recorded by ``ndclf check`` (None if not recorded)."""
-    if combine is None or variant.startswith("reach"):
+    """The certified level of ``variant`` recorded by ``ndclf check`` (None if not recorded, or
+    for a kind that ``ndclf check`` does not certify)."""
+    from ndclf.potentials import certified_level, control_variant, kind_of
+
+    backend = kind_of(control_variant(variant)[0]).check_backend
+    if combine is None or backend is None:
         return None
-    path = Path(cfg.checkpoint_path) / "check.json"
-    backend = "grid" if variant.startswith("grid") else "network"
-    try:
-        level = json.loads(path.read_text())["results"][backend][combine]["certified"]["level"]
-    except (FileNotFoundError, KeyError, json.JSONDecodeError):
-        return None
-    return math.inf if level is None else float(level)
+    return certified_level(cfg, backend, combine)
 
 
 # ---------------------------------------------------------------------------- rollouts
@@ -256,7 +236,10 @@ def row_key(row: dict) -> tuple:
     seed, γ and the ``--set`` overrides. Rows written before these were recorded lack
     ``experiment`` (then the system's name), ``seed`` (then 0, the default ``rl.seed``) and
     ``overrides`` (then none)."""
-    return (row.get("experiment") or row.get("system"), row.get("variant"),
+    from ndclf.potentials import canonical_variant
+    variant = row.get("variant")
+    return (row.get("experiment") or row.get("system"),
+            canonical_variant(variant) if isinstance(variant, str) else variant,
             row.get("controller"), row.get("episodes"),
             row.get("seed") or 0,
             None if row.get("gamma") is None else round(float(row["gamma"]), 12),
@@ -351,10 +334,11 @@ def check_arguments(args) -> None:
         raise ValueError(f"--gamma must be a finite decay rate >= 0 (1/s), got {args.gamma}")
     if args.seed is not None and not 0 <= args.seed < SEED_LIMIT:
         raise ValueError(f"--seed must be an integer in [0, 2**62), got {args.seed}")
-    unknown = [v for v in (args.variants or []) if v not in VARIANTS]
+    from ndclf.potentials import control_names
+    unknown = [v for v in (args.variants or []) if v not in control_names()]
     if unknown:
         raise ValueError(f"--W: unknown variant(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(VARIANTS)}")
+                         f"{', '.join(control_names())}")
     if args.json:
         _writable(Path(args.json), "--json")
 
@@ -388,7 +372,7 @@ def main(args) -> int:
     except ValueError as exc:
         print(f"ndclf control: {exc}", file=sys.stderr)
         return 2
-    variants = args.variants or list(VARIANTS)
+    variants = args.variants or list(control_variants())
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)

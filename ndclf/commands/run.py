@@ -5,9 +5,10 @@ side, one ``ndclf train`` process per core, on the same seed and frame budget:
 
 1. loads ``configs/<name>.yaml`` (or ``--config``) with the job's overrides and any ``--set``
    on top (applied to both runs);
-2. makes what the recipe's W needs when it is missing (the fitted DCLF: ``ndclf solve`` +
-   ``ndclf fit``; reach-time grids: ``ndclf solve --only reach_…``, about 2 min for the Dubins
-   3D grid on one core), reusing what is on disk;
+2. makes what the recipe's W needs when it is missing, as its kind's registry entry says
+   (:mod:`ndclf.potentials`; the fitted DCLF: ``ndclf solve`` + ``ndclf fit``; reach-time
+   grids: ``ndclf solve --only reach_…``, about 2 min for the Dubins 3D grid on one core),
+   reusing what is on disk;
 3. runs both trainings at once (``<log_dir>/main_job/<label>/…``, TensorBoard in each), then
    prints each run's steps to the study criterion (``study.criterion`` of the config), writes
    ``<log_dir>/main_job/<experiment>_comparison.png`` (both evaluation curves) and ends with the
@@ -80,35 +81,31 @@ def _run_command(name: str, argv: list) -> None:
 
 
 def ensure_potential(cfg, config_path: Path, overrides: list) -> None:
-    """Make the files ``cfg.rl.shaping`` (and ``rl.explore.potential``) need when missing:
-    reuse the fitted DCLF or solve and fit it; solve missing reach-time and full CLVF grids."""
-    from ndclf.rl.potentials import KINDS
+    """Make the files ``cfg.rl.shaping`` (and ``rl.explore.potential``) need when missing, as
+    their registry entries say: reuse the fitted DCLF or solve and fit it (kinds that read the
+    networks), then solve the kinds' missing grids (those the config asks ``ndclf solve`` for)."""
+    from ndclf.potentials import kind_of
 
-    kinds = {cfg.rl.shaping, cfg.rl.explore.potential or cfg.rl.shaping} - {"none"}
+    kinds = [kind_of(k) for k in dict.fromkeys(
+        (cfg.rl.shaping, cfg.rl.explore.potential or cfg.rl.shaping)) if k != "none"]
     if not kinds:
         return
     sets = [a for o in overrides for a in ("--set", o)]
     meta = Path(cfg.checkpoint_path) / "dclf.json"
-    if meta.is_file():
-        print(f"reusing the fitted DCLF in {cfg.checkpoint_path}", file=sys.stderr)
-    else:
-        grids = [Path(cfg.grid_dir) / f"{s.name}.pt" for s in cfg.subsystems]
-        if not grids or not all(p.is_file() for p in grids):
-            print(f"solving the subsystem CLVFs of {config_path}", file=sys.stderr)
-            _run_command("solve", [config_path, *sets])
-        print(f"fitting the DCLF networks of {config_path}", file=sys.stderr)
-        _run_command("fit", [config_path, *sets])
+    if any(kind.fit for kind in kinds):
+        if meta.is_file():
+            print(f"reusing the fitted DCLF in {cfg.checkpoint_path}", file=sys.stderr)
+        else:
+            grids = [Path(cfg.grid_dir) / f"{s.name}.pt" for s in cfg.subsystems]
+            if not grids or not all(p.is_file() for p in grids):
+                print(f"solving the subsystem CLVFs of {config_path}", file=sys.stderr)
+                _run_command("solve", [config_path, *sets])
+            print(f"fitting the DCLF networks of {config_path}", file=sys.stderr)
+            _run_command("fit", [config_path, *sets])
     gdir = Path(cfg.grid_dir)
-    wanted = []
-    for kind in kinds:
-        entry = KINDS[kind]
-        if kind in ("clvf", "reach_full"):
-            stem = "full" if kind == "clvf" else "reach_full"
-            if not (gdir / f"{stem}.pt").is_file():
-                wanted.append(stem)
-        elif entry.subsystem_grids is not None and kind == "reach":
-            wanted += [f"reach_{s.name}" for s in cfg.subsystems
-                       if not (gdir / f"reach_{s.name}.pt").is_file()]
+    wanted = [job.stem for kind in kinds if not kind.fit for job in kind.grids(cfg)
+              if not (gdir / f"{job.stem}.pt").is_file()]
+    wanted = list(dict.fromkeys(wanted))
     if wanted:
         print(f"solving {', '.join(wanted)} for {config_path}", file=sys.stderr)
         _run_command("solve", [config_path, *sets, *[a for w in wanted for a in ("--only", w)]])

@@ -231,6 +231,51 @@ def solve_reach_one(system, spec, settings, target, path: Path, horizon: float =
             "target": describe() if describe is not None else None}
 
 
+def kind_jobs(cfg, system, check_tol: float = CHECK_TOL) -> list[tuple]:
+    """``(file stem, solve: path -> report row)`` of every grid the config asks for, as the kinds
+    of W say (:attr:`ndclf.potentials.PotentialKind.grids`, in registry order; a grid two kinds
+    read is solved once): the subsystem CLVF grids, ``full``, the reach grids, a kind's own.
+    Bad bounds fail here, before anything is solved."""
+    from ndclf.config import ConfigError
+    from ndclf.potentials import KINDS
+
+    needs = {}
+    for kind in KINDS.values():
+        for job in kind.grids(cfg):
+            needs.setdefault(job.stem, job)
+    reach = [j for j in needs.values() if j.solver == "reach"]
+    targets = {}
+    if reach:
+        targets = {name: (sys_, spec, target) for name, sys_, spec, target in reach_jobs(
+            cfg, system, subsystems=any(j.subsystem is not None for j in reach),
+            full=any(j.subsystem is None for j in reach))}
+    jobs = []
+    for stem, job in needs.items():
+        if callable(job.solver):
+            jobs.append((stem, partial(job.solver, cfg, system)))
+        elif job.solver == "clvf" and job.subsystem is not None:
+            spec = next(s for s in cfg.subsystems if s.name == job.subsystem)
+            sub = system.subsystem(spec.name)
+            jobs.append((stem, partial(solve_one, sub, grid_for(sub, spec), cfg.solver_for(spec),
+                                       check_tol=check_tol)))
+        elif job.solver == "clvf":
+            if len(cfg.full_grid.shape) != system.state_dim:
+                raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
+                                  f"{len(cfg.full_grid.shape)}")
+            jobs.append((stem, partial(solve_one, system, grid_for(system, cfg.full_grid),
+                                       cfg.solver_for(cfg.full_grid), check_tol=check_tol)))
+        elif job.solver == "reach":
+            sys_, spec, target = targets[stem]
+            grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
+            jobs.append((stem, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
+                                       horizon=cfg.reach.horizon,
+                                       stay_in_box=cfg.reach.stay_in_box)))
+        else:
+            raise ValueError(f"grid {stem!r}: unknown solver {job.solver!r} (allowed: 'clvf', "
+                             f"'reach' or a callable)")
+    return jobs
+
+
 def format_table(rows: list[dict]) -> str:
     """The report rows as a fixed-width text table."""
     head = (f"{'grid':<16} {'shape':<18} {'conv':<5} {'residual':>9} {'iters':>7} {'CLF ok':>7} "
@@ -263,24 +308,7 @@ def main(args) -> int:
 
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)
-    jobs = []  # (file stem, solve: path -> report row)
-    for spec in cfg.subsystems:
-        sub = system.subsystem(spec.name)
-        jobs.append((spec.name, partial(solve_one, sub, grid_for(sub, spec), cfg.solver_for(spec),
-                                        check_tol=args.check_tol)))
-    if cfg.full_grid is not None:
-        if len(cfg.full_grid.shape) != system.state_dim:
-            raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
-                              f"{len(cfg.full_grid.shape)}")
-        jobs.append(("full", partial(solve_one, system, grid_for(system, cfg.full_grid),
-                                     cfg.solver_for(cfg.full_grid), check_tol=args.check_tol)))
-    if cfg.reach.any:
-        for name, sys_, spec, target in reach_jobs(cfg, system, subsystems=cfg.reach.subsystems,
-                                                   full=cfg.reach.full):
-            grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
-            jobs.append((name, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
-                                       horizon=cfg.reach.horizon,
-                                       stay_in_box=cfg.reach.stay_in_box)))
+    jobs = kind_jobs(cfg, system, check_tol=args.check_tol)
     if getattr(args, "reach_only", False):
         if not cfg.reach.any:
             raise ConfigError("--reach-only: the config's `reach:` section asks for no reach grid "

@@ -13,7 +13,7 @@ _EXPORTS = {
     "DCLFShaping": "shaping", "DCLFShapingWrapper": "shaping", "shaping_term": "shaping",
     "SACAgent": "sac", "PPOAgent": "ppo", "evaluate": "evaluation",
     "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
-    "train": "train", "TrainResult": "train", "ShapingSourceError": "train",
+    "train": "train", "TrainResult": "train", "ShapingSourceError": "potentials",
     "make_env": "envs", "SystemEnv": "envs",
     "make_shaped_env": "gym_shaping", "make_state_env": "gym_shaping",
     "ObservationState": "gym_shaping",

@@ -5,10 +5,11 @@ definition are the ones it ran with. :func:`run_fingerprint` records them:
 
 * ``W``: the SHA-256 of every file W comes from (``rl.shaping`` and, with a guide,
   ``rl.explore.potential``), keyed ``checkpoint_dir/<file>`` or ``grid_dir/<file>`` (relative, so
-  a moved checkout keeps its fingerprints): ``dclf.json`` and the subsystem networks for
+  a moved checkout keeps its fingerprints): the files the kind's registry entry names
+  (:attr:`ndclf.potentials.PotentialKind.files`: ``dclf.json`` and the subsystem networks for
   ``dclf``; ``check.json`` too for ``dclf_certified``; ``dclf.json`` and the subsystem grids
-  ``<name>.pt`` (``dclf_grid``) or ``reach_<name>.pt`` (``reach``); ``full.pt`` (``clvf``);
-  ``reach_full.pt`` (``reach_full``). A missing file is recorded as ``"missing"``. A grid
+  ``<name>.pt`` for ``dclf_grid``; ``reach_<name>.pt`` for ``reach``; ``full.pt`` for ``clvf``;
+  ``reach_full.pt`` for ``reach_full``). A missing file is recorded as ``"missing"``. A grid
   file (``grid_dir/…``, written by :meth:`~ndclf.grid_solver.value_grid.ValueGrid.save`) is
   hashed by what it holds, not by its bytes (:func:`grid_content_sha256`): its values and its
   metadata without the solve's timings, so solving the same grid again (a fresh clone runs
@@ -36,11 +37,6 @@ from typing import Optional
 
 #: the value recorded for a file W should come from that is not on disk
 MISSING = "missing"
-#: kinds of W read through ``<checkpoint_dir>/dclf.json``, and the prefix of the per-subsystem
-#: file each needs besides it (None: the fitted networks named in dclf.json)
-_DCLF_KINDS = {"dclf": None, "dclf_certified": None, "dclf_grid": "", "reach": "reach_"}
-#: kinds of W read from one grid file in ``grid_dir``
-_GRID_KINDS = {"clvf": "full.pt", "reach_full": "reach_full.pt"}
 
 
 def file_sha256(path: Path) -> str:
@@ -93,30 +89,10 @@ def _w_hash(key: str, path: Path) -> str:
 
 
 def w_files(cfg, kind: str) -> dict[str, Path]:
-    """``{key: path}`` of the files W of ``kind`` is read from (module docstring)."""
-    ck, gd = Path(cfg.checkpoint_path), Path(cfg.grid_dir)
-    out: dict[str, Path] = {}
-    if kind in _GRID_KINDS:
-        out[f"grid_dir/{_GRID_KINDS[kind]}"] = gd / _GRID_KINDS[kind]
-    elif kind in _DCLF_KINDS:
-        meta_path = ck / "dclf.json"
-        out["checkpoint_dir/dclf.json"] = meta_path
-        try:
-            subs = json.loads(meta_path.read_text()).get("subsystems") or []
-        except (OSError, ValueError, AttributeError):
-            subs = []
-        prefix = _DCLF_KINDS[kind]
-        for e in subs if isinstance(subs, list) else []:
-            if not isinstance(e, dict) or "name" not in e:
-                continue
-            if prefix is None:
-                name = str(e.get("file") or f"{e['name']}.pt")
-                out[f"checkpoint_dir/{name}"] = ck / name
-            else:
-                out[f"grid_dir/{prefix}{e['name']}.pt"] = gd / f"{prefix}{e['name']}.pt"
-        if kind == "dclf_certified":
-            out["checkpoint_dir/check.json"] = ck / "check.json"
-    return out
+    """``{key: path}`` of the files W of ``kind`` is read from: what its registry entry says
+    (:attr:`ndclf.potentials.PotentialKind.files`)."""
+    from ndclf.potentials import w_files as kind_files
+    return kind_files(cfg, kind)
 
 
 def _w_paths(cfg) -> dict[str, Path]:

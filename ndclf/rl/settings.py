@@ -15,45 +15,35 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Optional, Union, get_args
 
+from ndclf.potentials import DEFAULT_COMBINE, kind_names
+from ndclf.potentials import default_combine  # noqa: F401  (the old import path)
 from ndclf.validation import (check_choice, check_device, check_flag, check_integer, check_number,
                               check_widths)
 
 # The choices of each field, spelled once: the field is annotated with the Literal (the config
 # parser checks it) and the tuple is its arguments (for validate() and messages).
 Algo = Literal["sac", "ppo"]
-Shaping = Literal["none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full"]
+#: ``rl.shaping``: a kind of W of the registry :mod:`ndclf.potentials` (a plain string checked
+#: against it, so that a registered kind needs no edit here)
+Shaping = str
 Combine = Literal["sum", "max", "smoothmax"]
 ShapingMode = Literal["difference", "potential"]
 TerminalSuccess = Literal["zero", "value"]
 Schedule = Literal["constant", "linear", "exponential"]
 Guide = Literal["none", "greedy", "qp"]
 ALGOS: tuple[str, ...] = get_args(Algo)
-SHAPINGS: tuple[str, ...] = get_args(Shaping)
+#: the kinds registered when this module was imported (``ndclf.potentials.kind_names()``: now)
+SHAPINGS: tuple[str, ...] = kind_names()
 COMBINES: tuple[str, ...] = get_args(Combine)
 SHAPING_MODES: tuple[str, ...] = get_args(ShapingMode)
 SCHEDULES: tuple[str, ...] = get_args(Schedule)
 GUIDES: tuple[str, ...] = get_args(Guide)
 
 
-#: How each ``rl.shaping`` kind combines its subsystem values when ``rl.combine`` is None: the
-#: one statement of it (read by the run-folder names, the reach potential's loader and the
-#: study's summary rows). "max" for ``reach`` (maxᵢTᵢ, the lower bound of the full time); "sum"
-#: for the DCLF kinds (the paper's W = ΣVᵢ; a network refitted with another combination stores
-#: it in its metadata, which the loader then takes); None where there is nothing to combine
-#: (no shaping, or one full-state grid).
-KIND_COMBINE: dict[str, Optional[str]] = {
-    "none": None, "dclf": "sum", "dclf_grid": "sum", "dclf_certified": "sum", "clvf": None,
-    "reach": "max", "reach_full": None}
-
-
-def default_combine(shaping: str) -> Optional[str]:
-    """``KIND_COMBINE[shaping]``: the combination a shaping kind uses when ``rl.combine`` is None
-    (None: nothing is combined). ValueError naming the kinds for an unknown one."""
-    try:
-        return KIND_COMBINE[shaping]
-    except KeyError:
-        raise ValueError(f"rl.shaping must be one of {', '.join(map(repr, KIND_COMBINE))}; "
-                         f"got {shaping!r}") from None
+#: How each ``rl.shaping`` kind combines its subsystem values when ``rl.combine`` is None: a
+#: read-only view of the registry's entries (:attr:`ndclf.potentials.PotentialKind.combine`),
+#: read by the run-folder names, the reach potential's loader and the study's summary rows.
+KIND_COMBINE = DEFAULT_COMBINE
 
 
 @dataclass
@@ -272,7 +262,7 @@ class ExploreSettings:
         """Check every field; raise ValueError naming the field and the allowed values."""
         check_choice(self, "guide", GUIDES)
         if self.potential is not None:
-            check_choice(self, "potential", tuple(s for s in SHAPINGS if s != "none"))
+            check_choice(self, "potential", tuple(s for s in kind_names() if s != "none"))
         check_number(self, "noise", 0.0, finite=True)
         check_integer(self, "handover_steps", 0)
         check_integer(self, "handover_until", 0)
@@ -371,7 +361,9 @@ class RLSettings:
     def validate(self) -> "RLSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
         check_choice(self, "algo", ALGOS)
-        check_choice(self, "shaping", SHAPINGS)
+        if self.shaping not in kind_names():  # the message the Literal it replaces gave
+            raise ValueError(f"shaping: got {self.shaping!r}; allowed values: "
+                             + ", ".join(map(repr, kind_names())))
         if self.combine is not None:
             check_choice(self, "combine", COMBINES)
         check_number(self, "combine_temperature", 0.0, lo_open=True, finite=True)

@@ -74,14 +74,15 @@ def collect_steps(cfg, episodes: int = 20, seed: int = 0, *,
         ShapingSourceError: the files W is read from are missing.
         ShapingError: (a ValueError) W is not finite on a visited state.
     """
-    from ndclf.rl.potentials import load_potential
+    from ndclf.potentials import kind_names, load_potential
     from ndclf.rl.run import default_env_factory
 
     rl = cfg.rl
     if rl.shaping == "none":
-        raise ValueError("rl.shaping is 'none': the env reward is not shaped, so there is no "
-                         "shaping term to measure; name a W with --set rl.shaping=dclf (or "
-                         "dclf_grid, clvf, dclf_certified, reach, reach_full)")
+        others = ", ".join(k for k in kind_names() if k not in ("none", "dclf"))
+        raise ValueError(f"rl.shaping is 'none': the env reward is not shaped, so there is no "
+                         f"shaping term to measure; name a W with --set rl.shaping=dclf (or "
+                         f"{others})")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if potential is None:
@@ -146,7 +147,7 @@ def shaping_scale(cfg, episodes: int = 20, seed: int = 0, *,
           runs add weighs against the env reward (1 at β = β* without a clip).
     """
     if potential is None and cfg.rl.shaping != "none":
-        from ndclf.rl.potentials import load_potential
+        from ndclf.potentials import load_potential
         potential = load_potential(cfg)
     steps = collect_steps(cfg, episodes, seed, env_factory=env_factory, potential=potential)
     r, term = steps["env_reward"].abs(), steps["term"]

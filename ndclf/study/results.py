@@ -31,9 +31,10 @@ import math
 from pathlib import Path
 from typing import Optional
 
+from ndclf import potentials
 from ndclf.files import atomic_write_text
+from ndclf.potentials import default_combine
 from ndclf.rl.records import evals_to_csv
-from ndclf.rl.settings import default_combine
 from ndclf.study import stats
 
 ROW_KEYS = ("system", "algo", "shaping", "combine", "gamma", "beta", "seeds", "budget_steps",
@@ -200,11 +201,10 @@ def record_problem(rec, variant: str, seed: int, csv_text: Optional[str]) -> Opt
     return None
 
 
-#: the config sections that define W, per ``rl.shaping`` (the networks of ``dclf`` are files in
-#: the checkpoint folder, already fitted: no section of the config changes them)
-W_SECTIONS = {"none": (), "dclf": (), "dclf_certified": (), "dclf_grid": ("solver", "subsystems"),
-              "clvf": ("solver", "full_grid"), "reach": ("reach", "subsystems"),
-              "reach_full": ("reach", "full_grid")}
+#: the config sections that define W, per ``rl.shaping``: each kind's registry entry
+#: (:attr:`ndclf.potentials.PotentialKind.sections`; the networks of ``dclf`` are files in the
+#: checkpoint folder, already fitted: no section of the config changes them)
+W_SECTIONS = potentials.W_SECTIONS
 #: sections that only the grid solve and the fit read
 SOLVE_SECTIONS = ("solver", "subsystems", "full_grid", "reach", "fit")
 
@@ -259,7 +259,7 @@ def budget_raised(recorded: dict, current: dict) -> bool:
 
 def _combine(rl: dict) -> Optional[str]:
     """The combination a row's W uses: ``rl.combine``, else the kind's default
-    (:data:`ndclf.rl.settings.KIND_COMBINE`); None without shaping or for a single full-state
+    (:attr:`ndclf.potentials.PotentialKind.combine`); None without shaping or for a single full-state
     grid (whatever ``rl.combine`` says, nothing is combined)."""
     if default_combine(rl["shaping"]) is None:
         return None

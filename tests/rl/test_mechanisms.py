@@ -201,13 +201,15 @@ def test_handover_is_off_by_default_and_infinite_in_the_warm_up():
 
 # ---------------------------------------------------------------------------- the potentials table
 def test_the_potentials_table_names_exactly_the_settings_kinds():
-    import typing
-
+    from ndclf.potentials import kind_names
     from ndclf.rl.potentials import KINDS
     from ndclf.rl.settings import KIND_COMBINE, SHAPINGS
 
-    literal = typing.get_args(typing.get_type_hints(RLSettings)["shaping"])
-    assert set(literal) == set(SHAPINGS) == {"none", *KINDS} == set(KIND_COMBINE)
+    assert set(SHAPINGS) == set(KINDS) == set(KIND_COMBINE) == set(kind_names())
+    assert {"none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full"} \
+        <= set(SHAPINGS)
+    with pytest.raises(ValueError, match=r"^shaping: got 'nope'; allowed values: 'none', 'dclf'"):
+        RLSettings(shaping="nope").validate()
 
 
 def test_the_transform_and_the_gym_wrapper_follow_a_schedule():

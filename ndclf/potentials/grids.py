@@ -1,0 +1,116 @@
+"""The kinds of W read from one full-state grid in ``<grid_dir>``: ``clvf`` (the full-dimensional
+CLVF ``full.pt``) and ``reach_full`` (the full system's minimum time to reach, ``reach_full.pt``),
+and ``reach`` (the combination, by default maxᵢ, of the subsystems' minimum times to reach
+``reach_<name>.pt``: a lower bound of the full time, i.e. the potential −T).
+
+These read only their grids: the subsystems and their states come from the config's
+``subsystems:`` list and the system's decomposition, not from the fitted networks.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ndclf.potentials.registry import GridJob, PotentialKind, ShapingSourceError, register
+
+
+def _grid_file(stem: str):
+    def files(cfg) -> dict[str, Path]:
+        return {f"grid_dir/{stem}.pt": Path(cfg.grid_dir) / f"{stem}.pt"}
+    return files
+
+
+def _grid_loader(stem: str):
+    def load(cfg, combine):
+        from ndclf.grid_solver.value_grid import ValueGrid
+        return ValueGrid.load(Path(cfg.grid_dir) / f"{stem}.pt")
+    return load
+
+
+def reach_fix(cfg, flag: str) -> str:
+    """How to make the reach-time grids: ``ndclf solve`` writes those the config's ``reach:``
+    section asks for (``flag``: ``"subsystems"`` or ``"full"``)."""
+    reach = getattr(cfg, "reach", None)
+    if reach is not None and getattr(reach, flag, False):
+        return "run `ndclf solve CONFIG`"
+    return (f"run `ndclf solve CONFIG` with `reach: {{{flag}: true}}` in the config (or "
+            f"`ndclf control CONFIG --solve-reach`)")
+
+
+def reach_decay_rate(cfg, W=None) -> float:
+    """The decay rate the CLF-QP asks for with a reach-time W, 1/s: the smallest γᵢ of the
+    fitted CLVFs (``dclf.json``) where they are fitted, else of the config's solver settings
+    of the subsystem grids (the γ they would be solved and fitted with)."""
+    meta = Path(cfg.checkpoint_path) / "dclf.json"
+    if meta.is_file():
+        return min(float(e["gamma"]) for e in json.loads(meta.read_text())["subsystems"])
+    gammas = [float(cfg.solver_for(s).gamma) for s in cfg.subsystems] or [cfg.solver.gamma]
+    return min(gammas)
+
+
+# ---------------------------------------------------------------------------- clvf
+def _full_jobs(cfg) -> list[GridJob]:
+    return [GridJob("full", "clvf", None)] if cfg.full_grid is not None else []
+
+
+CLVF = register(PotentialKind(
+    "clvf", combine=None, files=_grid_file("full"), sections=("solver", "full_grid"),
+    grids=_full_jobs, load=_grid_loader("full"),
+    fix=lambda c: "add a `full_grid:` section and run `ndclf solve CONFIG`",
+    controls=("clvf",), decay_rate=lambda cfg, W: float(W.gamma)))
+
+
+# ---------------------------------------------------------------------------- reach
+def _reach_files(cfg) -> dict[str, Path]:
+    gd = Path(cfg.grid_dir)
+    return {f"grid_dir/reach_{s.name}.pt": gd / f"reach_{s.name}.pt" for s in cfg.subsystems}
+
+
+def _reach_jobs(cfg) -> list[GridJob]:
+    if not cfg.reach.subsystems:
+        return []
+    return [GridJob(f"reach_{s.name}", "reach", s.name) for s in cfg.subsystems]
+
+
+def _check_reach(cfg) -> None:
+    if not cfg.subsystems:
+        raise ShapingSourceError("rl.shaping='reach' needs a `subsystems:` list (one reach grid "
+                                 "per subsystem), or set rl.shaping=none")
+    missing = [str(p) for p in _reach_files(cfg).values() if not p.is_file()]
+    if missing:
+        raise ShapingSourceError(f"rl.shaping='reach' needs the solved subsystem grids; "
+                                 f"missing: {', '.join(missing)} ({reach_fix(cfg, 'subsystems')})")
+
+
+def _load_reach(cfg, combine):
+    from ndclf.grid_solver.value_grid import ValueGrid
+    from ndclf.neural.dclf import GridDCLF
+    from ndclf.systems import get_system
+
+    system = get_system(cfg.system)
+    grids = [ValueGrid.load(p) for p in _reach_files(cfg).values()]
+    return GridDCLF(grids, [list(system.subsystem_spec(s.name).states) for s in cfg.subsystems],
+                    system.state_dim, combine=combine or REACH.combine,
+                    names=[s.name for s in cfg.subsystems])
+
+
+REACH = register(PotentialKind(
+    "reach", combine="max", files=_reach_files, sections=("reach", "subsystems"),
+    grids=_reach_jobs, load=_load_reach, fix=lambda c: reach_fix(c, "subsystems"),
+    check=_check_reach, controls=("reach",), decay_rate=reach_decay_rate))
+
+
+# ---------------------------------------------------------------------------- reach_full
+def _reach_full_jobs(cfg) -> list[GridJob]:
+    if not cfg.reach.full or cfg.full_grid is None:
+        return []
+    return [GridJob("reach_full", "reach", None)]
+
+
+REACH_FULL = register(PotentialKind(
+    "reach_full", combine=None, files=_grid_file("reach_full"), sections=("reach", "full_grid"),
+    grids=_reach_full_jobs, load=_grid_loader("reach_full"),
+    fix=lambda c: ("" if getattr(c, "full_grid", None) is not None else
+                   "add a `full_grid:` section and ") + reach_fix(c, "full"),
+    controls=("reach_full",), decay_rate=reach_decay_rate))
