@@ -70,7 +70,7 @@ def main(args) -> int:
     from ndclf.control import certified_level
     from ndclf.neural.decrease_check import check_dclf, sample_full_states
     from ndclf.files import atomic_write_text
-    from ndclf.neural.checkpoint import json_safe
+    from ndclf.files import json_safe
     from ndclf.neural.dclf import load_dclf, load_grid_dclf, read_metadata
     from ndclf.systems import get_system
 

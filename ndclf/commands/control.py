@@ -290,7 +290,7 @@ def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> Non
         ValueError: an existing file is not a list of rows (checked before anything is written).
     """
     from ndclf.files import atomic_write_text
-    from ndclf.neural.checkpoint import json_safe
+    from ndclf.files import json_safe
 
     targets = [folder / "control.json"] + ([Path(extra_json)] if extra_json else [])
     merged = {p: merge_rows(_read_rows(p), rows) for p in targets}  # all read before any write

@@ -56,7 +56,7 @@ def main(args) -> int:
     from ndclf.config import load_config
     from ndclf.files import atomic_write_text
     from ndclf.rl.run import load_checked_potential
-    from ndclf.neural.checkpoint import json_safe
+    from ndclf.files import json_safe
     from ndclf.rl.shaping_scale import shaping_scale
 
     if args.episodes < 1:

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from pathlib import Path
 
 import torch
 
 from ndclf.files import atomic_write, atomic_write_text
+from ndclf.files import json_safe  # defined in ndclf.files; this old import path still works
 from ndclf.grid_solver.value_grid import ValueGrid
 from ndclf.neural.dclf import METADATA_FILE
 from ndclf.neural.fit import sample_box
@@ -83,13 +83,3 @@ def save_checkpoint(directory: str | Path, meta: dict, networks: dict[str, Subsy
     meta = dict(meta, format_version=FORMAT_VERSION)
     atomic_write_text(directory / METADATA_FILE, json.dumps(json_safe(meta), indent=1))
 
-
-def json_safe(obj):
-    """NaN/inf -> None so the JSON stays standard."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    return obj

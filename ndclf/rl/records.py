@@ -102,7 +102,7 @@ def write_run_record(run_dir: str | os.PathLike, evals: list[dict], meta: dict) 
     """Write ``evals.csv`` and ``result.json`` (``meta`` + ``evals``) atomically."""
     run_dir = Path(run_dir)
     atomic_write_text(run_dir / EVALS_FILE, evals_to_csv(evals))
-    from ndclf.neural.checkpoint import json_safe  # lazily: keeps this module light to import
+    from ndclf.files import json_safe
 
     payload = {**meta, "evals": evals}
     atomic_write_text(run_dir / RESULT_FILE, json.dumps(json_safe(payload), indent=1))

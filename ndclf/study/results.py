@@ -51,7 +51,7 @@ def system_label(cfg) -> str:
 
 def dump_json(obj) -> str:
     """Standard JSON (NaN/inf as null), indented."""
-    from ndclf.neural.checkpoint import json_safe
+    from ndclf.files import json_safe
 
     return json.dumps(json_safe(obj), indent=1)
 
