@@ -36,29 +36,20 @@ import torch
 def rollout(env, act, seed: int, max_steps: int = 100_000):
     """States ``(T+1, N, n)``, actions ``(T, N, m)``, env rewards ``(T, N)``, alive ``(T, N)`` and
     success ``(N,)`` of one deterministic episode per env copy."""
-    from torchrl.envs.utils import step_mdp
+    from ndclf.rl.evaluation import run_episodes
 
-    env.set_seed(seed)
-    td = env.reset()
-    n = td.batch_size.numel()
-    running = torch.ones(n, dtype=torch.bool)
-    success = torch.zeros(n, dtype=torch.bool)
-    states, actions, rewards, alive = [td.get("state").reshape(n, -1).clone()], [], [], []
-    for _ in range(max_steps):
-        a = act(td)
-        td.set("action", a)
-        td = env.step(td)
-        nxt = td.get("next")
+    states, actions, rewards, alive = [], [], [], []
+
+    def record(td, nxt, running):
+        n = running.shape[0]
+        if not states:
+            states.append(td.get("state").reshape(n, -1).clone())
         states.append(nxt.get("state").reshape(n, -1).clone())
-        actions.append(a.reshape(n, -1).clone())
+        actions.append(td.get("action").reshape(n, -1).clone())
         rewards.append(nxt.get("reward").reshape(n).clone())
         alive.append(running.clone())
-        ends = running & nxt.get("done").reshape(-1)
-        success |= ends & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
-        running &= ~ends
-        if not running.any():
-            break
-        td = step_mdp(td)
+
+    success, _ = run_episodes(env, lambda td, running: act(td), seed, max_steps, on_step=record)
     return (torch.stack(states), torch.stack(actions), torch.stack(rewards), torch.stack(alive),
             success)
 

@@ -211,6 +211,7 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
     import jax.numpy as jnp
     import numpy as np
 
+    from ndclf.grid_solver import SolverSettings
     from ndclf.grid_solver.clvf import make_step
     from ndclf.grid_solver.hamiltonian import grid_dynamics
     from ndclf.grid_solver.pinning import pin_mask
@@ -253,7 +254,8 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
     hj_time = time.perf_counter() - start
 
     # ndclf
-    step = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk)
+    step_settings = SolverSettings(scheme=scheme, rk_order=rk, boundary="linear")
+    step = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, step_settings)
     V_eager, eager_time = _time_ndclf(step, g, steps)
     row_mode, fast_time, V = "eager", eager_time, V_eager
     held = [g, pinned] + dynamics_tensors(dyn)
@@ -261,7 +263,7 @@ def run_case(name: str, scheme_key: str, quick: bool, steps: int | None, dtype_n
     compile_time = None
     if compile_:
         t0 = time.perf_counter()
-        fused = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, scheme, rk,
+        fused = make_step(dyn, grid, g, pinned, GAMMA, dt, threshold, step_settings,
                           compile="step" if scheme == "first" else "axis")  # as the march does
         cstep = lambda W: fused(W, True)  # noqa: E731 - the march's compiled step, rate included
         try:
@@ -367,8 +369,8 @@ def _final_step_memory(system, grid, vg) -> dict:
     out = {}
     for mode in ("eager", "compiled") if vg.extras.get("compiled") else ("eager",):
         compiled = "step" if s.scheme == "first" else "axis"
-        step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s.scheme,
-                         s.rk_order, fallback, s.boundary, compile=mode == "compiled" and compiled)
+        step = make_step(dyn, grid, g, pinned, GAMMA, dt, vg.divergence_threshold, s, fallback,
+                         compile=mode == "compiled" and compiled)
         step(V.clone(), True)  # compiles
         out[mode] = step_memory(lambda W: step(W, True), V, held)
     return out

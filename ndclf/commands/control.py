@@ -153,32 +153,22 @@ def extra_metrics(env, smap, controller, W, gamma: float, dt: float, seed: int,
     """Time to goal (successful episodes, s) and the decrease fraction, from one rollout that
     ends each episode as :func:`ndclf.rl.evaluation.evaluate` does."""
     import torch
-    from torchrl.envs.utils import step_mdp
 
-    env.set_seed(seed)
-    td = env.reset()
-    n = td.batch_size.numel()
-    running = torch.ones(n, dtype=torch.bool)
-    length = torch.zeros(n)
-    success = torch.zeros(n, dtype=torch.bool)
-    dec, steps = 0, 0
-    for _ in range(max_steps):
+    from ndclf.rl.evaluation import run_episodes
+
+    counts = {"decreasing": 0, "steps": 0}
+
+    def act(td, running):
         x = smap.state(td).to(torch.float64)
         u = controller(x)
         w, g = W.value_and_grad(x)
         rate = (g.to(x) * smap.system.dynamics(x, u)).sum(-1) + gamma * w.to(x)
-        dec += int((running & (rate <= decrease_tol)).sum())
-        steps += int(running.sum())
-        td.set("action", smap.action(u.float()).clamp(-1, 1))
-        td = env.step(td)
-        nxt = td.get("next")
-        length += running.float()
-        ends = running & nxt.get("done").reshape(-1)
-        success |= ends & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
-        running &= ~ends
-        if not running.any():
-            break
-        td = step_mdp(td)
+        counts["decreasing"] += int((running & (rate <= decrease_tol)).sum())
+        counts["steps"] += int(running.sum())
+        return smap.action(u.float()).clamp(-1, 1)
+
+    success, length = run_episodes(env, act, seed, max_steps)
+    dec, steps = counts["decreasing"], counts["steps"]
     t = float(length[success].mean()) * dt if success.any() else math.nan
     return {"mean_time_to_goal": t, "decrease_fraction": dec / max(steps, 1),
             "extra_success_rate": float(success.float().mean())}

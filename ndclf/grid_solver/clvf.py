@@ -38,6 +38,7 @@ from ndclf.grid_solver.settings import SolverSettings
 from ndclf.grid_solver.targets import (default_weights, target_on_grid, weighted_norm,
                                        weighted_norm_on_grid)
 from ndclf.grid_solver.value_grid import ValueGrid
+from ndclf.grid_solver.time_stepping import tvd_rk_increment
 from ndclf.grid_solver.warm import coarse_grids, prolong
 
 Tensor = torch.Tensor
@@ -114,22 +115,23 @@ def time_steps(dyn: GridDynamics, grid: Grid, gamma: float, cfl: float, mode: st
 
 
 def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: float,
-              dt: float | Tensor, threshold: float, scheme: str, rk_order: int,
-              fallback: Optional[list[tuple[Tensor, str]]] = None,
-              boundary: str = "linear", compile: bool | str = False,
+              dt: float | Tensor, threshold: float, settings: SolverSettings,
+              fallback: Optional[list[tuple[Tensor, str]]] = None, compile: bool | str = False,
               cache: Optional[dict] = None, slabs: int | str = "auto") -> Callable:
     """One full march step ``step(V, with_rate=False) -> (V_new, rate)``.
 
     Args:
         dyn, grid: the dynamics on the grid and the grid.
         g: the target on the grid; pinned: boolean mask of the pinned nodes (V = g).
-        gamma: decay rate γ (1/s); dt: the time step in s, a float or a tensor broadcastable to
+        gamma: decay rate γ (1/s) of this march (a warm-start stage may march another γ than
+            ``settings.gamma``); dt: the time step in s, a float or a tensor broadcastable to
             the grid (local time steps); threshold: divergence threshold (nodes at or above it
             are frozen).
-        scheme, rk_order: derivative scheme and TVD-RK order.
+        settings: the solver settings; the step reads their ``scheme`` (derivatives),
+            ``rk_order`` (TVD-RK order) and ``boundary`` (the ghost-cell rule of non-periodic
+            axes, ``derivatives.BOUNDARIES``; ``"auto"`` is resolved for this grid).
         fallback: ``[(mask, lower_scheme), ...]``: nodes of ``mask`` use ``lower_scheme``'s
             derivatives instead (later entries win where masks overlap).
-        boundary: the ghost-cell rule of non-periodic axes (``derivatives.BOUNDARIES``).
         compile: ``False``, ``"step"`` or ``"axis"`` (``True`` = ``"axis"``), with
             ``torch.compile`` (on the first call). ``"step"`` fuses the whole step into one graph
             (the rate always computed): fastest for first order, whose step is a few passes over
@@ -152,10 +154,16 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         below ulp(V)/dt; without it, None.
 
     The active nodes (neither pinned nor frozen) are ``~pinned & (V < threshold)``: a frozen node
-    holds V = threshold exactly. The Runge-Kutta stages are those of
-    :func:`~ndclf.grid_solver.time_stepping.tvd_rk_step`, written in increment form
-    (V_new = V + dt·R): one stage value and the increment R are held, never every stage.
+    holds V = threshold exactly. The Runge-Kutta stages are
+    :func:`~ndclf.grid_solver.time_stepping.tvd_rk_increment` (V_new = V + dt·R): one stage
+    value and the increment R are held, never every stage.
     """
+    if not isinstance(settings, SolverSettings):
+        raise TypeError(f"make_step takes the solver settings (a SolverSettings with the scheme, "
+                        f"rk_order and boundary), got {type(settings).__name__} {settings!r}")
+    if settings.boundary == "auto":
+        settings = settings.resolved(grid.ndim)
+    scheme, rk_order, boundary = settings.scheme, settings.rk_order, settings.boundary
     spacing, periodic = grid.spacing, grid.periodic
     free = ~pinned
     fallback = list(fallback or [])
@@ -236,15 +244,7 @@ def make_step(dyn: GridDynamics, grid: Grid, g: Tensor, pinned: Tensor, gamma: f
         # in-place where it saves a grid-sized array (V + dt·R is computed as dt·R + V: the same
         # rounding); one stage value and the increment R are held, never every stage
         active = free & (V < threshold)
-        R = rhs(V, active)
-        if rk_order >= 2:
-            k2 = rhs(torch.mul(R, dt).add_(V), active)
-            R = R.add_(k2).mul_(0.5 if rk_order == 2 else 0.25)
-            del k2
-            if rk_order == 3:
-                k3 = rhs(torch.mul(R, dt).add_(V), active)
-                R = R.add_(k3).mul_(2.0 / 3.0)
-                del k3
+        R = tvd_rk_increment(lambda W: rhs(W, active), V, dt, rk_order)
         Vn = torch.mul(R, dt).add_(V)
         Vn = torch.maximum(Vn, g, out=Vn)
         Vn = torch.where(pinned, g, Vn, out=Vn).clamp_(max=threshold)
@@ -465,9 +465,8 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
         masks = [] if level is None else [(level == k, chain[k]) for k in range(1, len(chain))
                                           if bool((level == k).any())]
         mode = False if not compiled else ("step" if settings.scheme == "first" else "axis")
-        return make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings.scheme,
-                         settings.rk_order, masks, settings.boundary, compile=mode,
-                         cache=graphs)
+        return make_step(dyn, grid, g, pinned, gamma, dt, threshold, settings, masks,
+                         compile=mode, cache=graphs)
 
     step = build()
     track = settings.stall_fallback and len(chain) > 1 and not stop_on_stall

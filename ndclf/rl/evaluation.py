@@ -146,3 +146,42 @@ def evaluate(env: EnvBase, act: Union[Callable[[Tensor], Tensor], TensorDictModu
             "failure_rate": int(failure.sum()) / n,
             "timeout_rate": int(timeout.sum()) / n,
             "final_distance": float(final.mean()), "episode_length": float(length.float().mean())}
+
+
+def run_episodes(env: EnvBase, act: Callable, seed: int, max_steps: int = 100_000,
+                 on_step: Optional[Callable] = None) -> tuple[Tensor, Tensor]:
+    """One episode per env copy from the env's reset at ``seed``, ended as :func:`evaluate` ends
+    them (a copy's first ``done``), for callers that look at every step (``ndclf control``'s
+    second rollout, the diagnosis examples).
+
+    Args:
+        act: ``act(td, running) -> action`` ``(N, m)`` in [-1, 1]: ``td`` the step's input
+            tensordict (its ``"state"``, ``"observation"``), ``running`` ``(N,)`` bool, the
+            copies still in their episode.
+        on_step: ``on_step(td, next, running)`` after each step, ``next`` the step's ``"next"``
+            tensordict, ``running`` as it was before the step.
+        max_steps: cap on the steps (episodes still running are cut there).
+    Returns:
+        ``(success, length)``: ``(N,)`` bool, episodes that ended in a success termination, and
+        ``(N,)`` float, the steps of each episode.
+    """
+    env.set_seed(seed)
+    td = env.reset()
+    n = td.batch_size.numel()
+    running = torch.ones(n, dtype=torch.bool)
+    length = torch.zeros(n)
+    success = torch.zeros(n, dtype=torch.bool)
+    for _ in range(max_steps):
+        td.set("action", act(td, running))
+        td = env.step(td)
+        nxt = td.get("next")
+        if on_step is not None:
+            on_step(td, nxt, running)
+        length += running.float()
+        ends = running & nxt.get("done").reshape(-1)
+        success |= ends & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
+        running &= ~ends
+        if not running.any():
+            break
+        td = step_mdp(td)
+    return success, length

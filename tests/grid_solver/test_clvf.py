@@ -147,7 +147,8 @@ def test_residual_is_the_one_step_change(fast):
     g = grid.axis(0).abs()
     pinned = g <= 1.5 * grid.spacing[0]
     dt = c.extras["dt"]
-    step = make_step(dyn, grid, g, pinned, 1.0, dt, c.divergence_threshold, "first", 1)
+    step = make_step(dyn, grid, g, pinned, 1.0, dt, c.divergence_threshold,
+                     SolverSettings(scheme="first", rk_order=1, boundary="linear"))
     V1, rate = step(c.values, with_rate=True)
     assert float((V1 - c.values).abs().max()) / dt < 2 * c.settings["tol"]
     # the rate the step reports is that change per second, and its maximum is the residual

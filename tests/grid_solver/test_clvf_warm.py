@@ -99,7 +99,8 @@ def test_the_rate_is_resolved_below_float32_rounding_of_v():
         dyn = grid_dynamics(integrator(), grid, dtype=dtype)
         g = x.abs().to(dtype)
         V = (1000.0 + 0.3 * torch.sin(x)).to(dtype)
-        step = make_step(dyn, grid, g, torch.zeros(61, dtype=torch.bool), 0.0, 1e-3, 1e6, "first", 3)
+        step = make_step(dyn, grid, g, torch.zeros(61, dtype=torch.bool), 0.0, 1e-3, 1e6,
+                         SolverSettings(scheme="first", rk_order=3, boundary="linear"))
         out[dtype] = (V, *step(V, with_rate=True))
     V32, V1_32, rate32 = out[torch.float32]
     _, _, rate64 = out[torch.float64]
@@ -203,12 +204,14 @@ def test_compiled_steps_match_the_eager_step():
     low[8:13, 6:11] = True
     cache: dict = {}
     for mask in (low, ~low):  # the second mask reuses the first one's graphs
-        args = (dyn, grid, g, pinned, 0.2, dt, 100.0, "weno5", 3, [(mask, "weno3")], "nondecreasing")
+        args = (dyn, grid, g, pinned, 0.2, dt, 100.0,
+                SolverSettings(scheme="weno5", rk_order=3, boundary="nondecreasing"), [(mask, "weno3")])
         eager, fused = make_step(*args), make_step(*args, compile="axis", cache=cache)
         (a, ra), (b, rb) = eager(V, True), fused(V, True)
         assert torch.equal(a, b) and torch.equal(ra, rb)
     assert list(cache) == [("weno3",)]
-    args = (dyn, grid, g, pinned, 0.2, dt, 100.0, "first", 1)
+    args = (dyn, grid, g, pinned, 0.2, dt, 100.0,
+            SolverSettings(scheme="first", rk_order=1, boundary="linear"))
     (a, ra), (b, rb) = make_step(*args)(V, True), make_step(*args, compile="step")(V)
     assert torch.allclose(a, b, atol=1e-6) and torch.allclose(ra, rb, atol=1e-4)
 
@@ -244,7 +247,8 @@ def test_slabbed_hamiltonian_steps_are_bit_identical_to_whole_grid_steps(dtype):
         dyn = grid_dynamics(system, grid, dtype=dtype)
         dt, _ = time_steps(dyn, grid, 0.2, 0.75, "local", 100.0)
         for scheme, rk, fallback in [("first", 2, None), ("weno5", 3, [(band, "weno3"), (g > 2, "first")])]:
-            args = (dyn, grid, g, pinned, 0.2, dt, 50.0, scheme, rk, fallback, "nondecreasing")
+            args = (dyn, grid, g, pinned, 0.2, dt, 50.0,
+                    SolverSettings(scheme=scheme, rk_order=rk, boundary="nondecreasing"), fallback)
             a, ra = make_step(*args, slabs=1)(V, True)
             for slabs in (2, 3, 11):
                 b, rb = make_step(*args, slabs=slabs)(V, True)
@@ -264,7 +268,8 @@ def test_compiled_slabbed_shares_match_the_eager_whole_grid_step():
     g = grid.states(torch.float32).norm(dim=-1)
     dt, _ = time_steps(dyn, grid, 0.2, 0.75, "local", 100.0)
     V = 1.1 * g + 0.05
-    args = (dyn, grid, g, g <= 0.5, 0.2, dt, 100.0, "weno5", 3, [(edge_band(grid, 3), "first")],
-            "nondecreasing")
+    args = (dyn, grid, g, g <= 0.5, 0.2, dt, 100.0,
+            SolverSettings(scheme="weno5", rk_order=3, boundary="nondecreasing"),
+            [(edge_band(grid, 3), "first")])
     (a, ra), (b, rb) = make_step(*args, slabs=1)(V, True), make_step(*args, compile="axis", slabs=3)(V, True)
     assert torch.equal(a, b) and torch.equal(ra, rb)
