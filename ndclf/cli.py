@@ -39,19 +39,22 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command (each module adds its own arguments)."""
     parser = argparse.ArgumentParser(prog="ndclf", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, help_text in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        module = importlib.import_module(f"ndclf.commands.{name}")
-        module.add_arguments(p)
-        p.set_defaults(_module=module)
+    # the module names stay literal (the layer test reads them)
+    _add_modules(sub, COMMANDS, lambda name: importlib.import_module(f"ndclf.commands.{name}"))
     bench = sub.add_parser("bench", help="Benchmarks against the named anchors.")
-    bsub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    for name, help_text in BENCHES.items():
-        p = bsub.add_parser(name, help=help_text, description=help_text)
-        module = importlib.import_module(f"ndclf.bench.{name}")
+    _add_modules(bench.add_subparsers(dest="bench", required=True, metavar="WHAT"), BENCHES,
+                 lambda name: importlib.import_module(f"ndclf.bench.{name}"))
+    return parser
+
+
+def _add_modules(subparsers, table: dict, load) -> None:
+    """One sub-command per ``{name: help}`` of ``table``, with the arguments and entry point of
+    the module ``load(name)``."""
+    for name, help_text in table.items():
+        p = subparsers.add_parser(name, help=help_text, description=help_text)
+        module = load(name)
         module.add_arguments(p)
         p.set_defaults(_module=module)
-    return parser
 
 
 def main(argv=None) -> int:

@@ -38,6 +38,13 @@ def _as_float_list(name: str, values, length: int) -> list[float]:
     return out
 
 
+def _check_dims(state_dim, control_dim) -> None:
+    """ValueError unless both dimensions are positive integers (n states, m controls)."""
+    for name, value in (("state_dim", state_dim), ("control_dim", control_dim)):
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
 @dataclass(frozen=True)
 class SubsystemSpec:
     """One group of a decomposition: which full-state indices and which controls it uses.
@@ -92,10 +99,7 @@ class ControlAffineSystem:
         decomposition: Optional[Sequence[SubsystemSpec]] = None,
         constant_control_matrix: bool = False,
     ):
-        if not isinstance(state_dim, int) or state_dim < 1:
-            raise ValueError(f"state_dim must be a positive integer, got {state_dim!r}")
-        if not isinstance(control_dim, int) or control_dim < 1:
-            raise ValueError(f"control_dim must be a positive integer, got {control_dim!r}")
+        _check_dims(state_dim, control_dim)
         if not callable(drift):
             raise TypeError("drift must be a callable (..., n) -> (..., n)")
         if not callable(control_matrix):
@@ -352,10 +356,7 @@ class FiniteControlSystem:
                  dynamics: Callable[[Tensor, Tensor], Tensor],
                  controls, *, name: str = "system", state_names=None, state_lo=None, state_hi=None,
                  periodic=None, goal=None):
-        if not isinstance(state_dim, int) or state_dim < 1:
-            raise ValueError(f"state_dim must be a positive integer, got {state_dim!r}")
-        if not isinstance(control_dim, int) or control_dim < 1:
-            raise ValueError(f"control_dim must be a positive integer, got {control_dim!r}")
+        _check_dims(state_dim, control_dim)
         if not callable(dynamics):
             raise TypeError("dynamics must be a callable (x (..., n), u (..., m)) -> (..., n)")
         U = torch.as_tensor(controls, dtype=torch.float64)
