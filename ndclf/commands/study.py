@@ -3,7 +3,7 @@ statistics, table and plots.
 
     ndclf study configs/dubins.yaml [--set rl.frames=30000] [--variants A B] [--seeds K]
         [--workers N] [--backend local|ray] [--address ADDR] [--results DIR] [--no-progress]
-        [--report-only] [--readme README.md] [--rebuild] [--select]
+        [--report-only] [--readme README.md] [--docs DIR] [--rebuild] [--select]
 
 Every run goes through ``ndclf.rl.train.train`` as ``ndclf train`` does (run folders below
 ``<rl.log_dir>/study/<variant>/``, TensorBoard, checkpoints, ``config.yaml``). Finished runs
@@ -13,7 +13,11 @@ again (``--report-only`` runs nothing and rewrites the statistics of what is rec
 Writes ``results/<system>/`` (per-run CSV + JSON, ``summary.json``, ``table.md``, PNG
 plots, ``study.json``) and ``results/summary.json`` (all systems); with ``--readme FILE``, also
 pastes the table into FILE between the lines ``<!-- study-table: <system> -->`` and
-``<!-- /study-table: <system> -->``. Exit code 1 if a run failed.
+``<!-- /study-table: <system> -->``; with ``--docs DIR``, writes the system's page of a
+documentation site, ``DIR/<system>/study.md`` (the table and every plot, each with its command;
+the PNGs copied beside it: :mod:`ndclf.study.docs_page`); this project's site is written by
+``ndclf study configs/<system>.yaml --report-only --docs docs/results``. Exit code 1 if a run
+failed.
 ``--seeds K`` sets ``study.seeds``: the number of seeds of every variant that does not name
 its own ``seeds`` (a variant with ``first_seed: 100, seeds: 10`` runs, and reports, seeds
 100 … 109 whatever ``--seeds`` says; one with only ``first_seed`` runs K seeds from there).
@@ -69,6 +73,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--readme", metavar="FILE",
                         help="also paste the table into this Markdown file, between the lines "
                              "'<!-- study-table: SYSTEM -->' and '<!-- /study-table: SYSTEM -->'")
+    parser.add_argument("--docs", metavar="DIR",
+                        help="also write the system's documentation page DIR/<system>/study.md "
+                             "(table, comparisons and plots, each with its command; the PNGs "
+                             "copied beside it), e.g. --docs docs/results")
     parser.add_argument("--rebuild", action="store_true",
                         help="re-run exactly the runs whose records are bad (unreadable, "
                              "invalid) or stale (other settings, or a fingerprint of W, the "
@@ -96,9 +104,10 @@ def main(args) -> int:
         raise ConfigError("--rebuild re-runs bad and stale records; --report-only runs nothing: "
                           "give one of them")
     if args.select:
-        if args.rebuild or args.report_only or args.readme or args.variants:
+        if args.rebuild or args.report_only or args.readme or args.variants or getattr(
+                args, "docs", None):
             raise ConfigError("--select runs and writes nothing: give it without --rebuild, "
-                              "--report-only, --readme and --variants")
+                              "--report-only, --readme, --docs and --variants")
         return _select(args.config, overrides, args.results)
     plan = plan_study(args.config, overrides, args.variants, preflight_runs=not args.report_only,
                       rebuild=args.rebuild, results_dir=args.results)
@@ -106,6 +115,9 @@ def main(args) -> int:
         raise ConfigError(_no_records(plan))  # nothing to report: no table is replaced
     if args.readme:
         _readme(args.readme, plan)  # checked now, so that a bad file fails before any run
+    docs = getattr(args, "docs", None)
+    if docs:
+        _docs_dir(docs)  # checked now too
     if args.address and plan.study.backend != "ray":
         raise ConfigError("--address is for --backend ray only")
     print(f"study {plan.cfg.experiment}: {plan.total} runs, {len(plan.finished)} already "
@@ -149,7 +161,47 @@ def main(args) -> int:
         path, text = _readme(args.readme, plan)  # read again: it may have changed meanwhile
         atomic_write_text(path, paste_table(text, system_label(plan.cfg), table))
         print(f"table pasted into {path}")
+    if docs:
+        from ndclf.study.docs_page import write_docs_page
+        from ndclf.study.results import system_label
+        crit = plan.study.criterion
+        page = write_docs_page(docs, system_label(plan.cfg), markdown_table(rows),
+                               plan.results_dir, _docs_command(args),
+                               f"{crit.metric} ≥ {crit.threshold:g}")
+        print(f"docs page: {page}")
     return 1 if failures else 0
+
+
+def _docs_command(args) -> str:
+    """The command that rewrites a ``--docs`` page without training: this one's config,
+    ``--set``, ``--seeds``, ``--variants`` and ``--results``, with ``--report-only --docs``."""
+    import shlex
+
+    argv = [args.config, *[a for o in args.overrides for a in ("--set", o)]]
+    if args.seeds is not None:
+        argv += ["--seeds", str(args.seeds)]
+    if args.variants:
+        argv += ["--variants", *args.variants]
+    if args.results:
+        argv += ["--results", args.results]
+    argv += ["--report-only", "--docs", args.docs]
+    return "ndclf study " + " ".join(shlex.quote(str(a)) for a in argv)
+
+
+def _docs_dir(path: str) -> None:
+    """Refuse a ``--docs`` folder that is a file or cannot be created (ConfigError), before any
+    run starts."""
+    from pathlib import Path
+
+    from ndclf.config import ConfigError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"--docs {path}: not a folder")
+    if not p.exists():
+        parent = next((q for q in p.absolute().parents if q.exists()), None)
+        if parent is None or not parent.is_dir():
+            raise ConfigError(f"--docs {path}: cannot be created (no folder above it)")
 
 
 def _no_records(plan) -> str:
