@@ -9,6 +9,7 @@ site_dir: site
 use_directory_urls: false
 strict: true
 exclude_docs: |
+  /screenshots/
   *.py
   /results/*.json
   /results/drone_ppo_reach_screen/

@@ -14,9 +14,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def mkdocs_build(config: Path, site_dir: Path) -> subprocess.CompletedProcess:
-    """``mkdocs build --strict`` of ``config`` into ``site_dir`` (returns the finished process)."""
+    """``mkdocs build --strict`` of ``config`` into ``site_dir`` (returns the finished process).
+    Not with ``-q``: it drops the warnings that ``--strict`` counts, and the build passes."""
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1", PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q",
+    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict",
                            "-f", str(config), "-d", str(site_dir)],
                           cwd=config.parent, capture_output=True, text=True, env=env, timeout=300)
 
