@@ -494,12 +494,25 @@ def _resolve_env_settings(cfg: ExperimentConfig, definition, where: str) -> None
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
     """Read, override and validate an experiment YAML file.
 
+    ``path`` may be a built-in name (``dubins``, ``dubins.yaml``, ``configs/dubins.yaml``) from
+    any folder: the current folder's ``configs/<name>.yaml`` or ``<name>.yaml`` when it exists,
+    else the config shipped inside the package (:func:`ndclf.shipped.resolve_config`); a shipped
+    config's fitted networks and grids are then copied into the current folder's
+    ``checkpoint_dir`` and ``grid_dir`` where missing (:func:`ndclf.shipped.seed_artifacts`), so
+    that every write goes to the current folder.
+
     Raises:
         ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
     """
-    path = Path(path)
+    from ndclf import shipped
+
+    given = Path(path)
+    path = shipped.resolve_config(given)
+    from_package = path != given and shipped.is_shipped(path)
     if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+        names = ", ".join(shipped.builtin_names())
+        raise ConfigError(f"config file {str(path)!r} does not exist"
+                          + (f" (built-in names: {names})" if names else ""))
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -507,7 +520,11 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping")
     apply_overrides(data, overrides)
-    return _build_experiment(data, path.stem, base_dir=path.resolve().parent)
+    cfg = _build_experiment(data, path.stem, base_dir=path.resolve().parent)
+    if from_package:
+        shipped.seed_artifacts(cfg.experiment, cfg.system_name, cfg.checkpoint_path,
+                               cfg.grid_dir)
+    return cfg
 
 
 def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config",

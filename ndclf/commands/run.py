@@ -55,7 +55,8 @@ def add_arguments(parser) -> None:
     """Arguments of ``ndclf run``."""
     parser.add_argument("name", choices=sorted(JOBS), help="which main job to run")
     parser.add_argument("--config", default=None,
-                        help="experiment YAML (default configs/<name>.yaml)")
+                        help="experiment YAML (default configs/<name>.yaml, else the "
+                             "package's own config of that name)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config value (repeatable; both runs)")
     parser.add_argument("--resume", action="store_true", help="resume the training runs")
@@ -133,7 +134,8 @@ def steps_to_criterion(evals_csv: Path, metric: str, threshold: float):
 
 
 def comparison_png(curves: dict, metric: str, threshold: float, path: Path, title: str) -> None:
-    """Both runs' evaluation ``metric`` against frames, the criterion as a dashed line."""
+    """Both runs' evaluation ``metric`` against frames, the criterion as a dashed line; the
+    title is wrapped to fit the figure's width (never cut at its edges)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -145,7 +147,8 @@ def comparison_png(curves: dict, metric: str, threshold: float, path: Path, titl
     ax.axhline(threshold, color="gray", ls="--", lw=1, label=f"criterion {metric} ≥ {threshold}")
     ax.set_xlabel("env steps")
     ax.set_ylabel(metric)
-    ax.set_title(title, fontsize=9)
+    import textwrap
+    ax.set_title(textwrap.fill(title, 78), fontsize=8)  # wrapped: whole inside the figure
     ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -172,6 +175,8 @@ def main(args) -> int:
     from ndclf.rl.run import run_dir_for
 
     job = JOBS[args.name]
+    # configs/<name>.yaml here, else the package's own: load_config resolves the name (and copies
+    # the shipped networks and grids here where missing, ndclf.shipped), so the job runs anywhere
     config_path = Path(args.config or Path("configs") / f"{args.name}.yaml")
     user = list(args.overrides) + (["rl.progress=false"] if args.no_progress else [])
     base = load_config(config_path, user)
@@ -220,7 +225,7 @@ def main(args) -> int:
     if len(labels) == 2 and None not in steps.values():
         print(f"  ratio recipe / baseline: {steps['recipe'] / steps['baseline']:.2f}")
     png = Path(base.rl.log_dir) / "main_job" / f"{base.experiment}_comparison.png"
-    comparison_png(curves, metric, threshold, png, f"{args.name}: {job.note}"[:110])
+    comparison_png(curves, metric, threshold, png, f"{args.name}: {job.note}")
     print(f"comparison plot: {png}")
     last = curves[labels[0]][-1] if curves[labels[0]] else {}
     print(f"final eval: success_rate={last.get('success_rate', float('nan')):.4f} "
