@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -42,8 +43,15 @@ def _tree_digest(folder: Path) -> str:
 def wheel(tmp_path_factory) -> Path:
     pytest.importorskip("setuptools", reason="building the wheel needs setuptools")
     out = tmp_path_factory.mktemp("wheel")
+    # built from a copy of the sources (the package with its data links followed, the project
+    # files): a build/ folder left in the clone by an earlier build cannot leak into this wheel
+    src = out / "src"
+    shutil.copytree(ROOT / "ndclf", src / "ndclf",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-          "-w", str(out), str(ROOT)], cwd=out)
+          "-w", str(out), str(src)], cwd=out)
     (whl,) = out.glob("ndclf-*.whl")
     return whl
 
