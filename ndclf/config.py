@@ -25,6 +25,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
+import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +34,7 @@ from typing import Any, Optional, Sequence
 
 import yaml
 
-from ndclf.files import atomic_write_text
+from ndclf.files import atomic_write, atomic_write_text
 # the one settings parser, its error and to_dict (ndclf.validation), as the config loader's names
 from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # noqa: F401
                               check_number, field_message, from_dict, to_dict, yaml11_number)
@@ -491,26 +493,118 @@ def _resolve_env_settings(cfg: ExperimentConfig, definition, where: str) -> None
     cfg.__dict__["_env_settings"] = resolved
 
 
+# ------------------------------------------------------------------- built-in names, shipped files
+# What ships inside the package, so that a built-in name works from any folder. The wheel holds
+# the repository's configs/*.yaml, checkpoints/<system>/ (the fitted networks, KB each) and the
+# small solved grids a built-in job reads (grids/<experiment>/: the Dubins car's full minimum
+# time to reach, 1.4 MB) under ndclf/data/; in a clone, ndclf/data/configs and
+# ndclf/data/checkpoints are links to the repository's own folders (one copy of each file).
+# resolve_config turns a built-in name into a config path (an edited local copy wins);
+# seed_artifacts copies a shipped config's networks and grids into the current folder where they
+# are missing, so every write goes to the current folder and none into the installed package.
+SHIPPED_DATA = Path(__file__).resolve().parent / "data"
+SHIPPED_CONFIGS = SHIPPED_DATA / "configs"
+SHIPPED_CHECKPOINTS = SHIPPED_DATA / "checkpoints"
+SHIPPED_GRIDS = SHIPPED_DATA / "grids"
+
+
+def builtin_names() -> tuple[str, ...]:
+    """The names of the shipped configs (``dubins``, ``drone``, ``lunar_lander``), sorted."""
+    return tuple(sorted(p.stem for p in SHIPPED_CONFIGS.glob("*.yaml")))
+
+
+def shipped_config(name: str) -> Optional[Path]:
+    """The package's config of built-in ``name`` (None if there is none)."""
+    path = SHIPPED_CONFIGS / f"{name}.yaml"
+    return path if path.is_file() else None
+
+
+def _bare_name(text: str) -> Optional[str]:
+    """``name`` for ``name``, ``name.yaml`` and ``configs/name.yaml``; None for anything else."""
+    p = Path(text)
+    parts = p.parts
+    if len(parts) == 2 and parts[0] == "configs" and p.suffix == ".yaml":
+        return p.stem
+    if len(parts) == 1 and p.suffix in ("", ".yaml"):
+        return p.stem
+    return None
+
+
+def resolve_config(path) -> Path:
+    """The config file ``path`` names: itself when it exists; for a built-in name (``dubins``,
+    ``dubins.yaml`` or ``configs/dubins.yaml``) that is not a file here, ``./configs/<name>.yaml``
+    or ``./<name>.yaml`` when one exists, else the package's shipped config. Otherwise ``path``
+    unchanged (the loader then says it does not exist)."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    name = _bare_name(str(path))
+    if name is None:
+        return p
+    for local in (Path("configs") / f"{name}.yaml", Path(f"{name}.yaml")):
+        if local.is_file():
+            return local
+    return shipped_config(name) or p
+
+
+def is_shipped(path) -> bool:
+    """Whether ``path`` is one of the package's own configs."""
+    try:
+        return Path(path).resolve().parent == SHIPPED_CONFIGS.resolve()
+    except OSError:
+        return False
+
+
+def _copy_missing(src: Path, dst: Path) -> list[str]:
+    """Copy every file of folder ``src`` that ``dst`` lacks (atomically, each); returns their
+    names. Nothing when ``src`` is missing or is ``dst`` itself."""
+    if not src.is_dir() or (dst.exists() and dst.resolve() == src.resolve()):
+        return []
+    copied = []
+    for f in sorted(src.iterdir()):
+        target = dst / f.name
+        if f.is_file() and not target.exists():
+            dst.mkdir(parents=True, exist_ok=True)
+            atomic_write(target, lambda tmp, f=f: shutil.copyfile(f, tmp))
+            copied.append(f.name)
+    return copied
+
+
+def seed_artifacts(experiment: str, system: str, checkpoint_dir, grid_dir) -> None:
+    """Copy the shipped fitted networks of ``system`` into ``checkpoint_dir`` when that folder
+    has no ``dclf.json``, and the shipped grids of ``experiment`` into ``grid_dir`` (each file
+    that is missing there); says on stderr what it copied. Relative folders are the current
+    folder's."""
+    ckpt = Path(checkpoint_dir)
+    if not (ckpt / "dclf.json").is_file():
+        copied = _copy_missing(SHIPPED_CHECKPOINTS / system, ckpt)
+        if copied:
+            print(f"ndclf: copied the shipped fitted networks of {system} to {ckpt}{os.sep}",
+                  file=sys.stderr)
+    copied = _copy_missing(SHIPPED_GRIDS / experiment, Path(grid_dir))
+    if copied:
+        print(f"ndclf: copied the shipped grid(s) {', '.join(copied)} of {experiment} to "
+              f"{grid_dir}{os.sep}", file=sys.stderr)
+
+
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
     """Read, override and validate an experiment YAML file.
 
     ``path`` may be a built-in name (``dubins``, ``dubins.yaml``, ``configs/dubins.yaml``) from
     any folder: the current folder's ``configs/<name>.yaml`` or ``<name>.yaml`` when it exists,
-    else the config shipped inside the package (:func:`ndclf.shipped.resolve_config`); a shipped
+    else the config shipped inside the package (:func:`resolve_config`); a shipped
     config's fitted networks and grids are then copied into the current folder's
-    ``checkpoint_dir`` and ``grid_dir`` where missing (:func:`ndclf.shipped.seed_artifacts`), so
+    ``checkpoint_dir`` and ``grid_dir`` where missing (:func:`seed_artifacts`), so
     that every write goes to the current folder.
 
     Raises:
         ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
     """
-    from ndclf import shipped
-
     given = Path(path)
-    path = shipped.resolve_config(given)
-    from_package = path != given and shipped.is_shipped(path)
+    path = resolve_config(given)
+    from_package = path != given and is_shipped(path)
     if not path.is_file():
-        names = ", ".join(shipped.builtin_names())
+        names = ", ".join(builtin_names())
         raise ConfigError(f"config file {str(path)!r} does not exist"
                           + (f" (built-in names: {names})" if names else ""))
     try:
@@ -522,7 +616,7 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     apply_overrides(data, overrides)
     cfg = _build_experiment(data, path.stem, base_dir=path.resolve().parent)
     if from_package:
-        shipped.seed_artifacts(cfg.experiment, cfg.system_name, cfg.checkpoint_path,
+        seed_artifacts(cfg.experiment, cfg.system_name, cfg.checkpoint_path,
                                cfg.grid_dir)
     return cfg
 

@@ -176,7 +176,7 @@ def main(args) -> int:
 
     job = JOBS[args.name]
     # configs/<name>.yaml here, else the package's own: load_config resolves the name (and copies
-    # the shipped networks and grids here where missing, ndclf.shipped), so the job runs anywhere
+    # the shipped networks and grids here where missing, ndclf.config), so the job runs anywhere
     config_path = Path(args.config or Path("configs") / f"{args.name}.yaml")
     user = list(args.overrides) + (["rl.progress=false"] if args.no_progress else [])
     base = load_config(config_path, user)

@@ -368,6 +368,34 @@ def test_readme_gets_the_table_between_its_markers(local_study, tmp_path, capsys
     assert readme.read_text() == "no markers\n" and not list((root / "runs").rglob("*seed2*"))
 
 
+def test_docs_page_holds_the_table_and_the_plots(local_study, tmp_path, capsys):
+    from ndclf.cli import main
+    root, cfg, _ = local_study
+    results = root / "res" / "dubins"
+    (results / "curves_frames.png").write_bytes(b"\x89PNG fake")
+    (results / "extra.png").write_bytes(b"\x89PNG other")
+    docs = tmp_path / "site"
+    assert main(["study", str(cfg), "--report-only", "--no-plots", "--no-progress",
+                 "--docs", str(docs)]) == 0
+    page = (docs / "dubins" / "study.md").read_text()
+    table = (results / "table.md").read_text()
+    assert table.rstrip() in page
+    assert f"ndclf study {cfg} --report-only --docs {docs}" in page  # the command, as run
+    assert "![dubins: evaluation curves" in page and "(curves_frames.png)" in page
+    assert "(extra.png)" in page  # other figures too, under their own heading
+    assert (docs / "dubins" / "curves_frames.png").read_bytes() == b"\x89PNG fake"
+    from ndclf.study.docs_page import docs_page
+    crit = load_config(str(cfg)).study.criterion
+    assert page == docs_page("dubins", table, results, f"ndclf study {cfg} --report-only --docs "
+                             f"{docs}", f"{crit.metric} ≥ {crit.threshold:g}")  # one function writes it
+    # a file where the folder should be: refused before any run, nothing written
+    bad = tmp_path / "file"
+    bad.write_text("x")
+    capsys.readouterr()
+    assert main(["study", str(cfg), "--report-only", "--no-plots", "--docs", str(bad)]) == 2
+    assert "--docs" in capsys.readouterr().err and bad.read_text() == "x"
+
+
 def test_paste_table_replaces_only_the_marked_block():
     from ndclf.study.table import paste_table
     doc = "a\n<!-- study-table: x -->\nold\n<!-- /study-table: x -->\nb\n<!-- study-table: y -->\n" \
