@@ -41,7 +41,7 @@ import sys
 import time
 from pathlib import Path
 
-from ndclf.potentials import CONTROLLERS, control_variants
+from ndclf.potentials import CONTROL_ALIASES, CONTROLLERS, control_variants
 
 #: the variants run by default (the registry's, at import; :func:`control_variants`: now)
 VARIANTS = control_variants()
@@ -62,7 +62,8 @@ def add_arguments(parser) -> None:
                         help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
                         help=f"W variant: a kind of W, or <kind>-<combine> (repeatable; "
-                             f"default all available: {', '.join(VARIANTS)})")
+                             f"default all available: {', '.join(VARIANTS)}; the old names "
+                             f"{', '.join(CONTROL_ALIASES)} are accepted)")
     parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
     parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
     parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")

@@ -60,7 +60,7 @@ TorchRL ``Transform`` and Gymnasium wrapper of the ``rl:`` section's mechanism (
 from __future__ import annotations
 
 from ndclf.potentials.registry import (CONTROL_ALIASES, CONTROLLERS, DEFAULT_COMBINE, KINDS,
-                                       W_SECTIONS, GridJob, KindTable, PotentialKind,
+                                       NAMES, W_SECTIONS, KindNames, GridJob, KindTable, PotentialKind,
                                        ShapingSourceError, canonical_variant, certified_level,
                                        check_kind_sources, check_shaping_source, control_names,
                                        control_variant, control_variants, default_combine,
@@ -74,8 +74,8 @@ from ndclf.potentials import dclf as _dclf  # noqa: E402,F401  dclf, dclf_grid, 
 from ndclf.potentials import grids as _grids  # noqa: E402,F401  clvf, reach, reach_full
 
 __all__ = [
-    "CONTROL_ALIASES", "CONTROLLERS", "DEFAULT_COMBINE", "KINDS", "W_SECTIONS", "GridJob",
-    "KindTable", "PotentialKind", "ShapingSourceError", "canonical_variant", "certified_level",
+    "CONTROL_ALIASES", "CONTROLLERS", "DEFAULT_COMBINE", "KINDS", "NAMES", "W_SECTIONS",
+    "GridJob", "KindNames", "KindTable", "PotentialKind", "ShapingSourceError", "canonical_variant", "certified_level",
     "check_kind_sources", "check_shaping_source", "control_names", "control_variant",
     "control_variants", "default_combine", "kind_names", "kind_of", "load_kind",
     "load_potential", "potential_mismatch", "register", "shaping_source", "unregister",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Optional, Union
@@ -169,6 +169,30 @@ class KindTable(Mapping):
         return f"KindTable({self._attr!r}, {dict(self)!r})"
 
 
+class KindNames(Sequence):
+    """The registered kinds' names, ``"none"`` first, always current (``rl.settings.SHAPINGS``):
+    a sequence that compares equal to the tuple of the same names."""
+
+    def __getitem__(self, i):
+        return tuple(KINDS)[i]
+
+    def __len__(self) -> int:
+        return len(KINDS)
+
+    def __contains__(self, name) -> bool:
+        return name in KINDS
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, (tuple, list, Sequence)) and tuple(self) == tuple(other)
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return repr(tuple(KINDS))
+
+
+#: every kind's name, ``"none"`` first (live)
+NAMES = KindNames()
 #: ``{kind: default combination}``
 DEFAULT_COMBINE = KindTable("combine")
 #: ``{kind: the config sections W depends on}``

@@ -15,7 +15,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Optional, Union, get_args
 
-from ndclf.potentials import DEFAULT_COMBINE, kind_names
+from ndclf.potentials import DEFAULT_COMBINE, NAMES, kind_names
 from ndclf.potentials import default_combine  # noqa: F401  (the old import path)
 from ndclf.validation import (check_choice, check_device, check_flag, check_integer, check_number,
                               check_widths)
@@ -32,8 +32,9 @@ TerminalSuccess = Literal["zero", "value"]
 Schedule = Literal["constant", "linear", "exponential"]
 Guide = Literal["none", "greedy", "qp"]
 ALGOS: tuple[str, ...] = get_args(Algo)
-#: the kinds registered when this module was imported (``ndclf.potentials.kind_names()``: now)
-SHAPINGS: tuple[str, ...] = kind_names()
+#: the registered kinds of W (``ndclf.potentials``), always current: a kind registered later is
+#: a choice too
+SHAPINGS = NAMES
 COMBINES: tuple[str, ...] = get_args(Combine)
 SHAPING_MODES: tuple[str, ...] = get_args(ShapingMode)
 SCHEDULES: tuple[str, ...] = get_args(Schedule)
@@ -361,9 +362,7 @@ class RLSettings:
     def validate(self) -> "RLSettings":
         """Check every field; raise ValueError naming the field and the allowed values."""
         check_choice(self, "algo", ALGOS)
-        if self.shaping not in kind_names():  # the message the Literal it replaces gave
-            raise ValueError(f"shaping: got {self.shaping!r}; allowed values: "
-                             + ", ".join(map(repr, kind_names())))
+        check_choice(self, "shaping", SHAPINGS)
         if self.combine is not None:
             check_choice(self, "combine", COMBINES)
         check_number(self, "combine_temperature", 0.0, lo_open=True, finite=True)

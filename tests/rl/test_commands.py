@@ -36,7 +36,7 @@ def _args(path, *overrides, resume=False):
     (["rl.sac.batchsize=3"], r"rl.sac: unknown key\(s\) 'batchsize'"),
     (["rl.frames=lots"], r"rl.frames: expected an integer"),
     (["rl.algo=dqn"], r"rl.algo: got 'dqn'; allowed values: 'sac', 'ppo'"),
-    (["rl.shaping=dlcf"], r"rl.shaping: got 'dlcf'"),
+    (["rl.shaping=dlcf"], r"rl.shaping: shaping must be one of 'none', 'dclf'.*; got 'dlcf'"),
     (["rl.gamma=1.5"], r"gamma must be in \[0.0, 1.0\]"),
     (["rl.sac.frames_per_batch=21"], r"rl.sac.frames_per_batch \(21\) must be a multiple of "
                                      r"rl.num_envs \(2\)"),

@@ -208,7 +208,7 @@ def test_the_potentials_table_names_exactly_the_settings_kinds():
     assert set(SHAPINGS) == set(KINDS) == set(KIND_COMBINE) == set(kind_names())
     assert {"none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full"} \
         <= set(SHAPINGS)
-    with pytest.raises(ValueError, match=r"^shaping: got 'nope'; allowed values: 'none', 'dclf'"):
+    with pytest.raises(ValueError, match=r"^shaping must be one of 'none', 'dclf'.*; got 'nope'"):
         RLSettings(shaping="nope").validate()
 
 
