@@ -92,7 +92,8 @@ def test_control_names_are_the_kinds_with_the_old_names_as_aliases(name, rl_comb
 
 def test_control_defaults_and_refusals():
     assert potentials.control_variants() == ("dclf-sum", "dclf-max", "dclf_grid-sum",
-                                             "dclf_grid-max", "clvf", "reach", "reach_full")
+                                             "dclf_grid-max", "clvf", "reach", "reach_full",
+                                             "reach_sampled", "reach_sampled_full")
     for bad in ("nope", "clvf-max", "dclf_certified", "none", "dclf-mean"):
         with pytest.raises(ValueError, match="unknown variant"):
             potentials.control_variant(bad)
