@@ -30,7 +30,8 @@ BENCHES = {
     "grid": "Grid solver against hj_reachability: point-updates/s, ratio, max difference.",
     "env": "Batched environment throughput against a Gymnasium env stepped in Python.",
     "dclf": "W and grad W evaluation time: neural DCLF against grid interpolation.",
-    "rl": "SAC update throughput against Stable-Baselines3; shaping overhead.",
+    "rl": ("SAC update throughput against Stable-Baselines3; shaping overhead; PPO env steps/s "
+           "on Lunar Lander against a pinned commit."),
     "control": "Closed-loop CLF-QP/greedy controller throughput against the env step alone.",
 }
 

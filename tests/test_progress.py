@@ -68,6 +68,7 @@ def test_progress_bar_picks_tqdm_on_a_terminal_only():
 def test_a_training_run_off_a_terminal_prints_plain_lines(tmp_path, capsys):
     from ndclf.rl.settings import RLSettings, SACSettings
     from ndclf.rl.envs import make_env_settings
+    from ndclf.rl.run import prepare
     from ndclf.rl.train import train
 
     rl = RLSettings(algo="sac", shaping="none", frames=240, num_envs=4, eval_every=0,
@@ -79,7 +80,7 @@ def test_a_training_run_off_a_terminal_prints_plain_lines(tmp_path, capsys):
     cfg = SimpleNamespace(experiment="test", system="dubins", checkpoint_path=tmp_path / "ck",
                           grid_dir=tmp_path / "grids", rl=rl,
                           env_settings=make_env_settings("dubins", rl.env))
-    train(cfg)
+    train(prepare(cfg, check_folder=False))
     err = capsys.readouterr().err
     assert "\r" not in err
     lines = [line for line in err.splitlines() if line.startswith("sac-none-seed0: ")]

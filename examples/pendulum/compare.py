@@ -30,7 +30,7 @@ from pendulum import observation_to_state  # noqa: E402
 from ndclf.config import load_config, save_resolved  # noqa: E402
 from ndclf.neural import load_dclf  # noqa: E402
 from ndclf.rl import make_state_env  # noqa: E402
-from ndclf.rl.run import run_dir_for  # noqa: E402
+from ndclf.rl.run import prepare, run_dir_for  # noqa: E402
 from ndclf.rl.train import train  # noqa: E402
 
 ENV_ID = "Pendulum-v1"
@@ -48,7 +48,7 @@ def run(shaping: str, seed: int, frames: int, extra: list[str]) -> dict:
 
     save_resolved(cfg, run_dir_for(cfg) / "config.yaml")
     start = time.perf_counter()
-    result = train(cfg, env_factory=factory, potential=W)
+    result = train(prepare(cfg, env_factory=factory, potential=W, check_folder=False))
     return {"shaping": shaping, "seed": seed, "frames": result.frames,
             "wall_s": time.perf_counter() - start, "evals": result.evals}
 

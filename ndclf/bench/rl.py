@@ -1,4 +1,5 @@
-"""``ndclf bench rl``: SAC update throughput against Stable-Baselines3, and the shaping overhead.
+"""``ndclf bench rl``: SAC update throughput against Stable-Baselines3, the shaping overhead, and
+PPO's training throughput on Lunar Lander against a pinned commit of this repository.
 
 Measured in one process, one thread, at the Dubins SAC config (obs 4, action 1, 2×256 MLPs,
 batch 256, replay 1e4, uniform sampling):
@@ -14,6 +15,17 @@ per frame), what a step of the shaped training env costs over a step of the unsh
 as ``build_train_env`` makes them, stepped like the collector does), against the whole training
 step (shaped env step + update). W is the fitted DCLF of ``--checkpoint`` when present, else a
 stand-in of the same shape (two 2→64→64→1 networks).
+
+PPO on Lunar Lander (:func:`bench_ppo`): env steps per second of a short training run of
+``configs/lunar_lander.yaml`` at ``rl.algo=ppo`` (shaped by its fitted DCLF, the study's PPO
+settings: 2048 frames per batch, 10 epochs of minibatches of 128), collection and updates
+together, read from the run's own ``perf/fps`` (frames over the wall time between TensorBoard
+flushes, one per batch; the evaluation after the loop is not counted). The anchor is the same run
+in a tree of ``--ppo-anchor`` (default ``e59c414``, the code before the lean rollout of issue
+41; ``git archive`` into a temporary folder), each run in its own process, anchor and this tree in
+turn ``--ppo-rounds`` times; the ratio is the median of each round's ratio. Both runs have the
+same seed, so their evaluations (``evals.csv`` without ``wall_time``) are also compared: with the
+rollout unchanged in distribution and order they must be equal bit for bit.
 """
 
 from __future__ import annotations
@@ -36,6 +48,17 @@ def add_arguments(parser) -> None:
     parser.add_argument("--checkpoint", default="checkpoints/dubins",
                         help="DCLF checkpoint folder for the shaping overhead")
     parser.add_argument("--repeats", type=int, default=5, help="best of this many timings")
+    parser.add_argument("--only", choices=["all", "sac", "ppo"], default="all",
+                        help="sac: the SAC update and shaping figures; ppo: the Lunar Lander PPO "
+                             "throughput against --ppo-anchor")
+    parser.add_argument("--ppo-anchor", default="e59c414",
+                        help="commit (or an existing folder holding an ndclf tree) that anchors "
+                             "the PPO figure; 'none' skips it")
+    parser.add_argument("--ppo-frames", type=int, default=6144,
+                        help="frames per PPO run (a multiple of 2048 is whole batches)")
+    parser.add_argument("--ppo-rounds", type=int, default=2,
+                        help="anchor and this tree in turn, this many times")
+    parser.add_argument("--ppo-config", default="configs/lunar_lander.yaml")
 
 
 def _best(fn, n: int, repeats: int) -> float:
@@ -268,12 +291,106 @@ def bench_shaping(args, update) -> dict:
             "best_overhead_fraction": max(best["shaped"] - best["unshaped"], 0.0) / step_total}
 
 
+#: run in a fresh process with PYTHONPATH = the tree measured; argv: config, frames, log dir
+_PPO_RUN = r"""
+import json, sys
+import torch
+from ndclf.config import load_config
+from ndclf.rl.run import prepare
+from ndclf.rl.train import train
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+torch.set_num_threads(1)
+config, frames, log_dir = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+cfg = load_config(config, ["rl.algo=ppo", "rl.seed=0", f"rl.frames={frames}", "rl.eval_every=0",
+                           "rl.eval_episodes=1", "rl.checkpoint_every=0", "rl.progress=false",
+                           "rl.tb_images=false", f"rl.log_dir={log_dir}"])
+result = train(prepare(cfg, check_folder=False))
+acc = EventAccumulator(str(result.run_dir), size_guidance={"scalars": 0})
+acc.Reload()
+events = acc.Scalars("perf/fps")
+steps = [e.step for e in events]
+seconds = sum((b - a) / e.value for a, b, e in zip([0] + steps[:-1], steps, events))
+rows = [{k: v for k, v in r.items() if k != "wall_time"} for r in result.evals]
+print("BENCH " + json.dumps({"frames": steps[-1], "seconds": seconds, "evals": rows}))
+"""
+
+
+def _anchor_tree(anchor: str, root: Path, tmp: Path) -> Path:
+    """A folder holding the anchor's ``ndclf`` package: ``anchor`` itself when it is a folder,
+    else ``git archive <anchor>`` of the repository at ``root`` unpacked into ``tmp``."""
+    import subprocess
+    import tarfile
+    if Path(anchor).is_dir():
+        return Path(anchor)
+    archive = tmp / "anchor.tar"
+    subprocess.run(["git", "-C", str(root), "archive", "-o", str(archive), anchor, "ndclf"],
+                   check=True, capture_output=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(tmp / "anchor", filter="data")
+    return tmp / "anchor"
+
+
+def _ppo_run(tree: Path, config: str, frames: int, log_dir: Path) -> dict:
+    """One PPO training run of the code in ``tree`` in its own process: ``{"frames",
+    "seconds", "evals"}``."""
+    import json
+    import subprocess
+    import sys
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
+    done = subprocess.run([sys.executable, "-c", _PPO_RUN, config, str(frames), str(log_dir)],
+                          capture_output=True, text=True, env=env)
+    if done.returncode:
+        raise RuntimeError(f"PPO run of {tree} failed:\n{done.stderr[-2000:]}")
+    line = [x for x in done.stdout.splitlines() if x.startswith("BENCH ")][-1]
+    return json.loads(line[len("BENCH "):])
+
+
+def bench_ppo(args) -> dict:
+    """Lunar Lander PPO env steps/s of this tree and of ``args.ppo_anchor``, in turn (module
+    docstring): ``{"anchor_steps_per_s": [...], "steps_per_s": [...], "ratio" (median of the
+    rounds' ratios), "identical" (evaluations equal in every round)}``."""
+    import tempfile
+    root = Path(__file__).resolve().parents[2]
+    config = str(Path(args.ppo_config).resolve())
+    with tempfile.TemporaryDirectory(prefix="ndclf-bench-ppo-") as tmp:
+        tmp = Path(tmp)
+        trees = {"anchor": _anchor_tree(args.ppo_anchor, root, tmp), "new": root}
+        out = {"anchor": [], "new": []}
+        identical = True
+        for r in range(args.ppo_rounds):
+            runs = {name: _ppo_run(tree, config, args.ppo_frames, tmp / f"{name}{r}")
+                    for name, tree in trees.items()}
+            for name, run in runs.items():
+                out[name].append(run["frames"] / run["seconds"])
+            identical &= runs["anchor"]["evals"] == runs["new"]["evals"]
+    ratios = [n / a for n, a in zip(out["new"], out["anchor"])]
+    return {"anchor_steps_per_s": out["anchor"], "steps_per_s": out["new"],
+            "ratio": statistics.median(ratios), "identical": identical,
+            "frames": args.ppo_frames}
+
+
+def _print_ppo(args) -> None:
+    ppo = bench_ppo(args)
+    fmt = ", ".join
+    print(f"PPO on Lunar Lander ({args.ppo_config}, rl.algo=ppo, {ppo['frames']} frames per run, "
+          f"collection + updates, 1 thread, each run its own process, in turn):")
+    print(f"  anchor {args.ppo_anchor}: {fmt(f'{v:.0f}' for v in ppo['anchor_steps_per_s'])} "
+          f"env steps/s")
+    print(f"  this tree     : {fmt(f'{v:.0f}' for v in ppo['steps_per_s'])} env steps/s")
+    print(f"  this tree / anchor = {ppo['ratio']:.2f}x (median over rounds; target >= 1.5x: "
+          f"{'met' if ppo['ratio'] >= 1.5 else 'NOT met'}); evaluations bit-identical: "
+          f"{'yes' if ppo['identical'] else 'NO'}")
+
+
 def main(args) -> int:
     """Entry point of ``ndclf bench rl``: prints the figures and ratios."""
     os.environ["OMP_NUM_THREADS"] = "1"
     import torch
     torch.set_num_threads(1)
     torch.manual_seed(0)
+    if args.only == "ppo":
+        _print_ppo(args)
+        return 0
     print(f"SAC update throughput, Dubins config: obs 4, action 1, hidden {args.hidden}, "
           f"batch {args.batch_size}, 1 thread")
     fns = {"ndclf": make_ndclf(args), "torchrl": make_torchrl(args)}
@@ -306,4 +423,6 @@ def main(args) -> int:
           f"{100 * sh['best_overhead_fraction']:.2f}%; shaped - bare env "
           f"{100 * sh['over_bare_fraction']:.2f}%; transform alone "
           f"{100 * sh['transform_fraction']:.2f}%")
+    if args.only == "all" and args.ppo_anchor != "none":
+        _print_ppo(args)
     return 0

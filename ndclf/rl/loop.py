@@ -1,37 +1,40 @@
-"""The steps of one training run, each a small piece :func:`ndclf.rl.train.train` calls in order.
+"""Leaf pieces of a training run, which :func:`ndclf.rl.train.train` (the one owner of the loop)
+calls; none of them calls back into the loop.
 
 * :func:`build_train_env` / :func:`build_eval_env` — the (shaped) training env with TorchRL's
   ``RewardSum`` on the env's own reward, and the unshaped evaluation env;
-* :class:`Learner` — the agent (SAC with its replay buffer, or PPO) behind one interface:
-  the collector's policy, ``update(batch, frames)`` and the buffer's checkpoint state;
 * :class:`TrainLog` — per-step statistics and losses between TensorBoard flushes, and the flush;
 * :func:`evaluate_agent` — the deterministic evaluation episodes of an agent;
 * :func:`crossed` — whether a counter passed a multiple of a period in the last batch.
 
-Imports: settings, evaluation, checkpoint of this layer; TorchRL lazily (nothing above ``rl``).
+The agents (SAC, PPO: :mod:`ndclf.rl.agent`) collect and learn; ``Learner`` is kept as a name of
+:func:`ndclf.rl.agent.make_agent`, ``frames_per_batch`` of :func:`ndclf.rl.agent.frames_per_batch`.
+
+Imports: settings, agent, evaluation, tensorboard of this layer; TorchRL lazily (nothing above
+``rl``).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torch import nn
 
-from ndclf.rl.checkpoint import replay_buffer_state, restore_replay_buffer
+from ndclf.rl.agent import frames_per_batch, make_agent
 from ndclf.rl.evaluation import evaluate
+from ndclf.rl.sac import REPLAY_KEYS, SCHEDULE_KEYS
 from ndclf.rl.settings import RLSettings
 from ndclf.rl.tensorboard import BatchHistograms
 
 Tensor = torch.Tensor
-#: the entries of a transition the SAC replay buffer stores (TorchRL layout)
-REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
-               ("next", "terminated"))
-#: stored besides with a β schedule: the reward is rebuilt as env_reward + s(t)·shaping
-SCHEDULE_KEYS = (("next", "env_reward"), ("next", "shaping"))
+__all__ = ["build_train_env", "build_eval_env", "EpisodeStats", "TrainLog", "evaluate_agent",
+           "crossed", "Learner", "frames_per_batch", "REPLAY_KEYS", "SCHEDULE_KEYS",
+           "EVAL_SEED_OFFSET", "EPISODE_RETURN_KEY", "LOSS_TAGS"]
+#: the agent of ``rl.algo`` (the name this module gave it before :mod:`ndclf.rl.agent`)
+Learner = make_agent
 #: eval env seed = ``rl.seed + EVAL_SEED_OFFSET (+ round)``: evaluation starts differ from
 #: training's
 EVAL_SEED_OFFSET = 1_000_003
@@ -75,131 +78,6 @@ def build_eval_env(env_factory: Callable, rl: RLSettings):
         return env_factory(rl.eval_episodes, rl.seed + EVAL_SEED_OFFSET)
     except ValueError:
         return env_factory(1, rl.seed + EVAL_SEED_OFFSET)
-
-
-def frames_per_batch(rl: RLSettings) -> int:
-    """Transitions per collector batch (all envs together); ValueError naming the field when it
-    is not a multiple of ``rl.num_envs``."""
-    fpb = rl.sac.frames_per_batch if rl.algo == "sac" else rl.ppo.frames_per_batch
-    if fpb % rl.num_envs:
-        section = f"rl.{rl.algo}.frames_per_batch"
-        raise ValueError(f"{section} ({fpb}) must be a multiple of rl.num_envs ({rl.num_envs})")
-    return fpb
-
-
-# ---------------------------------------------------------------------------- the learner
-class _ExplorePolicy(nn.Module):
-    """observation → stochastic action of an agent (for the collector)."""
-
-    def __init__(self, agent):
-        super().__init__()
-        self.agent = agent
-
-    def forward(self, obs: Tensor) -> Tensor:
-        return self.agent.act(obs, deterministic=False)
-
-
-class Learner:
-    """The agent of ``rl.algo`` and the data it learns from.
-
-    SAC: every collected transition goes into a uniform replay buffer (``LazyTensorStorage`` of
-    ``rl.sac.buffer_size``, :data:`REPLAY_KEYS`); once ``rl.sac.init_random_frames`` frames are
-    in, each batch is followed by ``updates_per_batch`` gradient steps on sampled minibatches
-    (default: one per collected frame). PPO: the epochs of one update on the collected batch.
-
-    ``guide``: ``(controller, action_fn, has_step_counter)`` for ``rl.explore`` (see
-    :mod:`ndclf.rl.guide`; ``has_step_counter``: the env writes ``"episode_step"``), or None.
-    With a β schedule the buffer also keeps :data:`SCHEDULE_KEYS`.
-    """
-
-    def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int, guide=None):
-        self.rl = rl
-        self.scheduled = rl.beta_schedule.kind != "constant"
-        self.guide = guide
-        self.replay_keys = REPLAY_KEYS + (SCHEDULE_KEYS if self.scheduled else ())
-        self.guided_policy = None  # the GuidedPolicy of collector_policy(), with a guide
-        if rl.algo == "sac":
-            from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
-
-            from ndclf.rl.sac import SACAgent
-            self.agent = SACAgent(obs_dim, action_dim, rl.sac, rl.gamma)
-            self.buffer = ReplayBuffer(storage=LazyTensorStorage(rl.sac.buffer_size),
-                                       sampler=RandomSampler(), batch_size=rl.sac.batch_size)
-            fpb = frames_per_batch(rl)
-            self.updates_per_batch = (fpb if rl.sac.updates_per_batch is None
-                                      else rl.sac.updates_per_batch)
-        else:
-            from ndclf.rl.ppo import PPOAgent
-            self.agent = PPOAgent(obs_dim, action_dim, rl.ppo, rl.gamma)
-            self.buffer = None
-
-    def collector_policy(self):
-        """The exploring policy as a TensorDict module (observation → action)."""
-        if self.buffer is None:
-            return self.agent.policy
-        from tensordict.nn import TensorDictModule
-        if self.guide is not None:
-            from ndclf.rl.guide import GUIDE_IN_KEYS, GuidedPolicy
-            controller, action_fn, step_key = self.guide
-            self.guided_policy = GuidedPolicy(self.agent, controller, action_fn, self.rl.explore,
-                                              self.rl.sac.init_random_frames, self.rl.seed)
-            keys = list(GUIDE_IN_KEYS) if step_key else list(GUIDE_IN_KEYS[:2])
-            return TensorDictModule(self.guided_policy, in_keys=keys, out_keys=["action"])
-        return TensorDictModule(_ExplorePolicy(self.agent), in_keys=["observation"],
-                                out_keys=["action"])
-
-    def set_frames(self, frames: int) -> None:
-        """Tell the guided policy (if any) how many frames have been collected."""
-        if self.guided_policy is not None:
-            self.guided_policy.frames = frames
-
-    def random_frames_left(self, frames: int) -> int:
-        """Uniform random-action frames still to collect at ``frames`` (SAC warm-up; PPO 0; 0
-        with a guide, which acts during the warm-up instead)."""
-        if self.buffer is None or self.guide is not None:
-            return 0
-        return max(0, self.rl.sac.init_random_frames - frames)
-
-    def beta_factor(self, frames: int) -> float:
-        """s(t) of ``rl.beta_schedule`` at ``frames``."""
-        return self.rl.beta_schedule.factor(frames)
-
-    def _rescaled(self, batch: TensorDictBase, frames: int) -> TensorDictBase:
-        """The batch with ``("next", "reward")`` = env_reward + s(t)·shaping (a β schedule)."""
-        nxt = batch.get("next")
-        reward = nxt.get("env_reward") + nxt.get("shaping") * self.beta_factor(frames)
-        batch.set(("next", "reward"), reward)
-        return batch
-
-    def update(self, batch: TensorDictBase, frames: int) -> tuple[list, int]:
-        """Learn from one collected batch (``frames``: the count after it). Returns the losses of
-        each logged step (TensorDicts/dicts of detached scalars) and the gradient updates made."""
-        if self.buffer is None:
-            if self.scheduled:
-                batch = self._rescaled(batch, frames)
-            out = self.agent.update(batch)
-            return [out], int(out.pop("num_updates"))
-        self.buffer.extend(batch.reshape(-1).select(*self.replay_keys))
-        if frames < self.rl.sac.init_random_frames:
-            return [], 0
-        if self.scheduled:
-            outs = [self.agent.update(self._rescaled(self.buffer.sample(), frames))
-                    for _ in range(self.updates_per_batch)]
-        else:
-            outs = [self.agent.update(self.buffer.sample())  # REPLAY_KEYS, TorchRL layout
-                    for _ in range(self.updates_per_batch)]
-        return outs, self.updates_per_batch
-
-    def state(self) -> tuple[dict, Optional[dict]]:
-        """``(agent training state, replay buffer state or None)`` for a checkpoint."""
-        return (self.agent.training_state(),
-                None if self.buffer is None else replay_buffer_state(self.buffer))
-
-    def load(self, checkpoint: dict) -> None:
-        """Restore the agent (and the replay buffer) from a loaded checkpoint."""
-        self.agent.load_training_state(checkpoint["agent"])
-        if self.buffer is not None:
-            restore_replay_buffer(self.buffer, checkpoint)
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -282,11 +160,15 @@ class TrainLog:
     Args:
         writer: a ``SummaryWriter``; num_envs: envs of the training env; frames, updates: the
             counters at the start (the rates ``perf/fps``, ``perf/updates_per_s`` count from them).
+        log_every: flush every this many updates (``rl.log_every``); every_batch: flush after
+            every batch as well (the agent's ``flush_every_batch``: PPO).
     """
 
-    def __init__(self, writer, num_envs: int, frames: int, updates: int, clock=None):
+    def __init__(self, writer, num_envs: int, frames: int, updates: int, clock=None, *,
+                 log_every: int = 100, every_batch: bool = False):
         import time
         self.writer = writer
+        self.log_every, self.every_batch = int(log_every), bool(every_batch)
         self.clock = clock or time.perf_counter
         self.stats = EpisodeStats(num_envs)
         self.histograms = BatchHistograms()  # hist/* (ndclf.rl.tensorboard)
@@ -303,9 +185,11 @@ class TrainLog:
                 self.loss_sums[k] = self.loss_sums[k] + v if k in self.loss_sums else v
             self.loss_count += 1
 
-    def due(self, rl: RLSettings, frames: int, updates: int, total: int) -> bool:
-        """Flush every ``rl.log_every`` updates, after every PPO batch and at the end."""
-        return updates - self.last_updates >= rl.log_every or frames >= total or rl.algo == "ppo"
+    def due(self, frames: int, updates: int, total: int) -> bool:
+        """Flush every ``log_every`` updates, after every batch with ``every_batch``, and at the
+        end (``frames >= total``)."""
+        return (updates - self.last_updates >= self.log_every or frames >= total
+                or self.every_batch)
 
     def flush(self, frames: int, updates: int) -> dict[str, float]:
         """Write the means since the last flush at step ``frames``; returns them."""
@@ -327,12 +211,13 @@ class TrainLog:
 
 # ---------------------------------------------------------------------------- evaluation
 def evaluate_agent(agent, eval_env, rl: RLSettings) -> dict[str, float]:
-    """``rl.eval_episodes`` deterministic episodes, in as few batched rounds as the env allows
-    (round ``i`` reseeded with ``rl.seed + EVAL_SEED_OFFSET + i``); the metrics of
+    """``rl.eval_episodes`` deterministic episodes of ``agent.policy`` (an
+    :class:`~ndclf.rl.agent.Agent`), in as few batched rounds as the env allows (round ``i``
+    reseeded with ``rl.seed + EVAL_SEED_OFFSET + i``); the metrics of
     :func:`ndclf.rl.evaluation.evaluate`, averaged over the rounds."""
     per = eval_env.batch_size.numel() or 1
     rounds = math.ceil(rl.eval_episodes / per)
-    results = [evaluate(eval_env, lambda o: agent.act(o, deterministic=True),
+    results = [evaluate(eval_env, lambda o: agent.policy(o, deterministic=True),
                         seed=rl.seed + EVAL_SEED_OFFSET + i) for i in range(rounds)]
     return {k: float(np.mean([r[k] for r in results])) for k in results[0]}
 

@@ -20,6 +20,8 @@ Tensor = torch.Tensor
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 _HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 _LOG2 = math.log(2.0)
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # as torch.distributions.Normal writes it
+_TANH_LIMIT = 1.0 - torch.finfo(torch.float32).resolution  # TorchRL's safe tanh bound
 
 
 def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
@@ -54,6 +56,21 @@ class TanhGaussianActor(nn.Module):
         loc, log_std = out.chunk(2, dim=-1)
         return loc, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
 
+    def forward_plain(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """:meth:`forward` without the module calls: the same ``F.linear`` / ``F.relu`` ops on
+        the same weights (so the same numbers bit for bit), for the one-observation-per-step
+        rollout, where ``nn.Module`` dispatch costs more than the matmuls."""
+        h = obs
+        layers = self.net
+        last = len(layers) - 1
+        for i, layer in enumerate(layers):
+            if isinstance(layer, nn.Linear):
+                h = nn.functional.linear(h, layer.weight, layer.bias)
+            elif i < last:
+                h = nn.functional.relu(h)
+        loc, log_std = h.chunk(2, dim=-1)
+        return loc, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+
     @staticmethod
     def sample_from(loc: Tensor, scale: Tensor, noise: Optional[Tensor] = None
                     ) -> tuple[Tensor, Tensor]:
@@ -67,6 +84,21 @@ class TanhGaussianActor(nn.Module):
         """Reparameterized draw ``(action, log_prob)`` for observations ``(B, d)``."""
         loc, scale = self(obs)
         return self.sample_from(loc, scale)
+
+    def explore(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """A draw ``(action (*B, m), log π(action) (*B,))`` for observations ``(*B, d)``, equal
+        bit for bit to TorchRL's ``TanhNormal(loc, scale, low=-1, high=1)``
+        ``.rsample_and_log_prob()`` under the same random state (the same noise draw
+        ``empty(loc.shape).normal_()``, the same float32 operations in the same order; the
+        action clamped to ±(1 − float32 resolution) like its safe tanh), without building the
+        distribution: what PPO's rollout stores and its loss later scores."""
+        loc, scale = self.forward_plain(obs)
+        eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
+        u = loc + eps * scale
+        action = u.tanh().clamp(-_TANH_LIMIT, _TANH_LIMIT)
+        normal = -((u - loc) ** 2) / (2 * scale ** 2) - scale.log() - _LOG_SQRT_2PI
+        log_prob = normal.sum(-1) - (2.0 * (_LOG2 - u - nn.functional.softplus(-2.0 * u))).sum(-1)
+        return action, log_prob
 
     def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
         """An action ``(*B, m)``: tanh(μ) if deterministic, else a sample."""

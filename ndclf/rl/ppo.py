@@ -1,10 +1,16 @@
 """Proximal policy optimization on TorchRL: GAE advantages and the clipped surrogate loss.
 
 The policy is a :class:`~ndclf.rl.networks.TanhGaussianActor` wrapped as a TorchRL
-``ProbabilisticActor`` (``TanhNormal`` over [-1, 1]^m, log-probabilities stored at collection),
-the value network a ``ValueOperator``; ``torchrl.objectives.ClipPPOLoss`` and
-``torchrl.objectives.value.GAE`` do the maths. Policy and value have their own learning rates
-(the paper's Lunar Lander uses 2e-5 and 3e-4).
+``ProbabilisticActor`` (``TanhNormal`` over [-1, 1]^m) for the loss, the value network a
+``ValueOperator``; ``torchrl.objectives.ClipPPOLoss`` and ``torchrl.objectives.value.GAE`` do the
+maths. Policy and value have their own learning rates (the paper's Lunar Lander uses 2e-5 and
+3e-4).
+
+:class:`PPO` is the :class:`~ndclf.rl.agent.Agent` of ``rl.algo: ppo``. Its rollout
+(:meth:`PPO.collect`) steps the env itself: per step one actor call and the draw of
+:meth:`~ndclf.rl.networks.TanhGaussianActor.explore` (action and log-probability, the numbers
+TorchRL's ``Collector`` with the ``ProbabilisticActor`` stores, bit for bit, without a
+``TanhNormal`` per step), then ``env.step_and_maybe_reset``.
 """
 
 from __future__ import annotations
@@ -17,8 +23,9 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from ndclf.rl.agent import frames_per_batch, rescale_reward
 from ndclf.rl.networks import TanhGaussianActor, mlp
-from ndclf.rl.settings import PPOSettings
+from ndclf.rl.settings import PPOSettings, RLSettings
 
 Tensor = torch.Tensor
 
@@ -66,7 +73,9 @@ class PPOAgent(nn.Module):
         s = self.settings
         with torch.no_grad():
             self.advantage(batch)
-        flat = batch.reshape(-1)
+        # the minibatches hold only what the loss reads (indexing every env key cost more than
+        # the loss's own tensors); the values are the same
+        flat = batch.select(*self._loss_keys(), strict=False).reshape(-1)
         n = flat.shape[0]
         sums: dict[str, Tensor] = {}
         count = 0
@@ -92,6 +101,14 @@ class PPOAgent(nn.Module):
         stats["num_updates"] = torch.tensor(count)
         return stats
 
+    def _loss_keys(self) -> list:
+        """The batch entries :attr:`loss` reads once GAE has run: the actor's and critic's inputs,
+        the action, its stored log-probability, advantage and value target."""
+        k = self.loss.tensor_keys
+        keys = {*self.policy.in_keys, *self.value.in_keys, k.action, k.sample_log_prob,
+                k.advantage, k.value_target}
+        return [key for key in keys if key not in ("loc", "scale")]
+
     @torch.no_grad()
     def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
         """Actions ``(*B, m)`` in [-1, 1] for observations ``(*B, d)``."""
@@ -107,3 +124,70 @@ class PPOAgent(nn.Module):
         self.actor.load_state_dict(state["model"]["actor"])
         self.value.load_state_dict(state["model"]["value"])
         self.optimizer.load_state_dict(state["optimizer"])
+
+
+class PPO:
+    """The :class:`~ndclf.rl.agent.Agent` of ``rl.algo: ppo``: a :class:`PPOAgent` and its lean
+    rollout.
+
+    Args:
+        rl: validated RL settings (``rl.ppo``, ``rl.gamma``, ``rl.num_envs``,
+            ``rl.beta_schedule``).
+        obs_dim: observation size d; action_dim: m.
+
+    Each collected batch is one PPO update (``rl.ppo.epochs`` passes of minibatches); with a β
+    schedule its reward is rebuilt as env_reward + s(t)·shaping first.
+    """
+
+    algo = "ppo"
+    flush_every_batch = True
+    guided_policy = None
+
+    def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int):
+        self.rl = rl
+        self.frames_per_batch = frames_per_batch(rl)
+        self.scheduled = rl.beta_schedule.kind != "constant"
+        self.agent = PPOAgent(obs_dim, action_dim, rl.ppo, rl.gamma)
+        self.log_prob_key = self.agent.loss.tensor_keys.sample_log_prob
+
+    @torch.no_grad()
+    def collect(self, env, frames: int, total: int):
+        """Batches ``(*env.batch_size, T)`` (``T = frames_per_batch / num_envs``) of the current
+        policy's transitions, from ``frames`` up to ``total``; the env is reset first. Each step
+        stores ``"action"`` and its log-probability (the loss's ``sample_log_prob`` key) in the
+        step's TensorDict, then ``env.step_and_maybe_reset``: the data TorchRL's ``Collector``
+        gathers with the ``ProbabilisticActor`` (bit for bit; tests check it), less the
+        distribution's ``"loc"`` / ``"scale"``, which the loss recomputes."""
+        steps = self.frames_per_batch // self.rl.num_envs
+        actor = self.agent.actor
+        td = env.reset()
+        dim = len(env.batch_size)
+        while frames < total:
+            out = []
+            for _ in range(steps):
+                action, log_prob = actor.explore(td.get("observation"))
+                td.set("action", action)
+                td.set(self.log_prob_key, log_prob)
+                step, td = env.step_and_maybe_reset(td)
+                out.append(step)
+            frames += self.frames_per_batch
+            yield torch.stack(out, dim)
+
+    def update(self, batch: TensorDictBase, frames: int) -> tuple[list, int]:
+        """One PPO update on a collected batch (``frames``: the count after it)."""
+        if self.scheduled:
+            batch = rescale_reward(batch, self.rl.beta_schedule.factor(frames))
+        out = self.agent.update(batch)
+        return [out], int(out.pop("num_updates"))
+
+    def policy(self, obs: Tensor, deterministic: bool = True) -> Tensor:
+        """Actions for observations: tanh(μ) (deterministic) or a sample."""
+        return self.agent.act(obs, deterministic)
+
+    def state_dict(self) -> dict:
+        """``{"agent": PPOAgent.training_state(), "replay_buffer": None}``."""
+        return {"agent": self.agent.training_state(), "replay_buffer": None}
+
+    def load_state_dict(self, checkpoint: dict) -> None:
+        """Restore the networks and optimizer from a loaded checkpoint."""
+        self.agent.load_training_state(checkpoint["agent"])

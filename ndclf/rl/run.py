@@ -22,7 +22,7 @@ import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator, Optional
+from typing import Any, Callable, Iterator, Optional, Protocol
 
 from ndclf.rl.potentials import (ShapingSourceError, check_shaping_source, load_potential,
                                  potential_mismatch, shaping_source)
@@ -30,19 +30,51 @@ from ndclf.rl.run_folder import (RunFolderError, check_run_folder, clear_run_fol
                                  run_config, run_lock)
 from ndclf.validation import ConfigError, field_message, to_dict
 
+from ndclf.rl.settings import RLSettings
+
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
 
 __all__ = ["PreparedRun", "prepare", "check_run", "run_dir_for", "default_env_factory",
-           "check_rl_settings", "load_checked_potential", "record_config", "EnvFactory"]
+           "check_rl_settings", "load_checked_potential", "record_config", "EnvFactory",
+           "RunConfig"]
 
 
-def run_dir_for(cfg) -> Path:
+class RunConfig(Protocol):
+    """What a training run reads of an experiment config (``ndclf.config.ExperimentConfig``,
+    a floor above: this layer names the fields it uses instead of importing it).
+
+    Attributes:
+        experiment: the experiment's name (``<rl.log_dir>/<experiment>/…``).
+        system: the system spec (a built-in name, an import path or a file).
+        rl: the ``rl:`` section (:class:`~ndclf.rl.settings.RLSettings`).
+        env_settings: the system's env settings, parsed from ``rl.env`` at load.
+        checkpoint_path: folder of the fitted networks; grid_dir: folder of the solved grids
+            (where W is read from, per ``rl.shaping``).
+        solver: the ``solver:`` section (``gamma`` read by the guide's default QP rate).
+    """
+
+    experiment: str
+    system: str
+    rl: RLSettings
+    solver: Any
+
+    @property
+    def env_settings(self) -> Any: ...
+
+    @property
+    def checkpoint_path(self) -> Path: ...
+
+    @property
+    def grid_dir(self) -> Path: ...
+
+
+def run_dir_for(cfg: RunConfig) -> Path:
     """``<rl.log_dir>/<experiment>/<rl.run_name>``: ``<algo>-<shaping>-seed<k>``, with the
     combination inserted before the seed when ``rl.combine`` is not the shaping kind's default."""
     return Path(cfg.rl.log_dir) / cfg.experiment / cfg.rl.run_name
 
 
-def default_env_factory(cfg) -> EnvFactory:
+def default_env_factory(cfg: RunConfig) -> EnvFactory:
     """``(num_envs, seed) -> make_env(cfg.system, num_envs, cfg.env_settings, device, seed)``
     (the env settings the config parsed ``rl.env`` into at load)."""
     def factory(num_envs: int, seed: int):
@@ -52,13 +84,14 @@ def default_env_factory(cfg) -> EnvFactory:
     return factory
 
 
-def check_rl_settings(cfg) -> None:
-    """``rl`` itself: every field's check, and the collector batch a multiple of ``num_envs``.
+def check_rl_settings(cfg: RunConfig) -> None:
+    """``rl`` itself: every field's check, and the collector batch a multiple of ``num_envs``
+    (:func:`ndclf.rl.agent.frames_per_batch`).
 
     Raises:
         ConfigError: ``rl.<field>: …``.
     """
-    from ndclf.rl.loop import frames_per_batch
+    from ndclf.rl.agent import frames_per_batch
     try:
         cfg.rl.validate()
         frames_per_batch(cfg.rl)
@@ -84,7 +117,7 @@ def _short(exc: Exception) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def load_checked_potential(cfg):
+def load_checked_potential(cfg: RunConfig):
     """W for ``rl.shaping`` (None for ``none``), loaded once and matched against the config's
     system.
 
@@ -114,7 +147,7 @@ def load_checked_potential(cfg):
     return W
 
 
-def _check_potential_matches(cfg, W) -> None:
+def _check_potential_matches(cfg: RunConfig, W) -> None:
     """W's system name (where it records one) and state dimension against ``cfg.system``."""
     from ndclf.systems import get_system
 
@@ -123,7 +156,7 @@ def _check_potential_matches(cfg, W) -> None:
         raise ConfigError(f"rl.shaping={cfg.rl.shaping!r} ({shaping_source(cfg)}): {problem}")
 
 
-def _build_env(cfg, factory: EnvFactory):
+def _build_env(cfg: RunConfig, factory: EnvFactory):
     """``factory(rl.num_envs, rl.seed)``: builds the training env, which checks the env settings.
 
     Raises:
@@ -137,7 +170,7 @@ def _build_env(cfg, factory: EnvFactory):
         raise _rl_error(exc) from exc
 
 
-def check_run(cfg, env_factory: Optional[EnvFactory] = None) -> None:
+def check_run(cfg: RunConfig, env_factory: Optional[EnvFactory] = None) -> None:
     """The checks of :func:`prepare` that need no W loaded and no run folder: RL settings, env
     settings (the env is built and dropped) and the presence of the files W is read from (what
     a study's plan checks once per variant, before any run starts).
@@ -168,7 +201,7 @@ class PreparedRun:
         resume: continue from ``<run_dir>/checkpoint.pt``; overwrite: replace a finished run.
     """
 
-    cfg: object
+    cfg: RunConfig
     run_dir: Path
     potential: object
     env_factory: EnvFactory
@@ -232,7 +265,7 @@ class PreparedRun:
         record_config(self.cfg, self.run_dir, self.overwrite)
 
 
-def record_config(cfg, run_dir: Path, overwrite: bool = False) -> None:
+def record_config(cfg: RunConfig, run_dir: Path, overwrite: bool = False) -> None:
     """:meth:`PreparedRun.record` for a config and folder (``config.yaml`` only)."""
     import yaml
 
@@ -247,7 +280,7 @@ def record_config(cfg, run_dir: Path, overwrite: bool = False) -> None:
         raise ConfigError(str(exc)) from exc
 
 
-def prepare(cfg, *, resume: bool = False, overwrite: bool = False, view=None,
+def prepare(cfg: RunConfig, *, resume: bool = False, overwrite: bool = False, view=None,
             env_factory: Optional[EnvFactory] = None, potential=None,
             check_folder: bool = True) -> PreparedRun:
     """Check everything that can fail before work starts (module docstring); write nothing.

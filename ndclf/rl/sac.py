@@ -12,6 +12,10 @@ Why fused: the K critics run as one batched matmul per layer, the next-state act
 without autograd, the three losses share one backward and one fused Adam step, and the target update
 is one ``_foreach_lerp_``. The random draws are taken in the order TorchRL's SACLoss takes them
 (next state first), so with the same seed both give the same numbers (tests check this).
+
+:class:`SAC` is the :class:`~ndclf.rl.agent.Agent` of ``rl.algo: sac``: a :class:`SACAgent`, its
+uniform replay buffer and TorchRL's ``Collector`` (uniform random actions, or the guide of
+``rl.explore``, during the warm-up).
 """
 
 from __future__ import annotations
@@ -23,8 +27,9 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
+from ndclf.rl.agent import frames_per_batch, rescale_reward
 from ndclf.rl.networks import CriticEnsemble, TanhGaussianActor
-from ndclf.rl.settings import SACSettings
+from ndclf.rl.settings import RLSettings, SACSettings
 
 Tensor = torch.Tensor
 
@@ -145,3 +150,130 @@ class SACAgent(nn.Module):
         """Inverse of :meth:`training_state`."""
         self.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
+
+
+#: the entries of a transition the SAC replay buffer stores (TorchRL layout)
+REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
+               ("next", "terminated"))
+#: stored besides with a β schedule: the reward is rebuilt as env_reward + s(t)·shaping
+SCHEDULE_KEYS = (("next", "env_reward"), ("next", "shaping"))
+
+
+class _ExplorePolicy(nn.Module):
+    """observation → stochastic action of an agent (for the collector)."""
+
+    def __init__(self, agent):
+        super().__init__()
+        self.agent = agent
+
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.agent.act(obs, deterministic=False)
+
+
+class SAC:
+    """The :class:`~ndclf.rl.agent.Agent` of ``rl.algo: sac``.
+
+    Every collected transition goes into a uniform replay buffer (``LazyTensorStorage`` of
+    ``rl.sac.buffer_size``, :data:`REPLAY_KEYS`; with a β schedule also :data:`SCHEDULE_KEYS`);
+    once ``rl.sac.init_random_frames`` frames are in, each batch is followed by
+    ``updates_per_batch`` gradient steps on sampled minibatches (default: one per collected
+    frame).
+
+    Args:
+        rl: validated RL settings; obs_dim: observation size d; action_dim: m.
+        guide: ``(controller, action_fn, has_step_counter)`` for ``rl.explore`` (see
+            :mod:`ndclf.rl.guide`; ``has_step_counter``: the env writes ``"episode_step"``), or
+            None.
+    """
+
+    algo = "sac"
+    flush_every_batch = False
+
+    def __init__(self, rl: RLSettings, obs_dim: int, action_dim: int, guide=None):
+        from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
+
+        self.rl = rl
+        self.frames_per_batch = frames_per_batch(rl)
+        self.scheduled = rl.beta_schedule.kind != "constant"
+        self.guide = guide
+        self.replay_keys = REPLAY_KEYS + (SCHEDULE_KEYS if self.scheduled else ())
+        self.guided_policy = None  # the GuidedPolicy of collector_policy(), with a guide
+        self.agent = SACAgent(obs_dim, action_dim, rl.sac, rl.gamma)
+        self.buffer = ReplayBuffer(storage=LazyTensorStorage(rl.sac.buffer_size),
+                                   sampler=RandomSampler(), batch_size=rl.sac.batch_size)
+        self.updates_per_batch = (self.frames_per_batch if rl.sac.updates_per_batch is None
+                                  else rl.sac.updates_per_batch)
+
+    def collector_policy(self):
+        """The exploring policy as a TensorDict module (observation → action; with a guide, the
+        :class:`~ndclf.rl.guide.GuidedPolicy`, kept as :attr:`guided_policy`)."""
+        from tensordict.nn import TensorDictModule
+        if self.guide is not None:
+            from ndclf.rl.guide import GUIDE_IN_KEYS, GuidedPolicy
+            controller, action_fn, step_key = self.guide
+            self.guided_policy = GuidedPolicy(self.agent, controller, action_fn, self.rl.explore,
+                                              self.rl.sac.init_random_frames, self.rl.seed)
+            keys = list(GUIDE_IN_KEYS) if step_key else list(GUIDE_IN_KEYS[:2])
+            return TensorDictModule(self.guided_policy, in_keys=keys, out_keys=["action"])
+        return TensorDictModule(_ExplorePolicy(self.agent), in_keys=["observation"],
+                                out_keys=["action"])
+
+    def set_frames(self, frames: int) -> None:
+        """Tell the guided policy (if any) how many frames have been collected."""
+        if self.guided_policy is not None:
+            self.guided_policy.frames = frames
+
+    def random_frames_left(self, frames: int) -> int:
+        """Uniform random-action frames still to collect at ``frames`` (0 with a guide, which
+        acts during the warm-up instead)."""
+        if self.guide is not None:
+            return 0
+        return max(0, self.rl.sac.init_random_frames - frames)
+
+    def collect(self, env, frames: int, total: int):
+        """TorchRL's ``Collector`` batches from ``frames`` up to ``total`` (uniform random
+        actions until ``rl.sac.init_random_frames`` frames are in, unless a guide acts)."""
+        from torchrl.collectors import Collector
+        init_random = self.random_frames_left(frames)
+        collector = Collector(env, self.collector_policy(), frames_per_batch=self.frames_per_batch,
+                              total_frames=total - frames, init_random_frames=init_random or None,
+                              device=self.rl.device, trust_policy=True,
+                              auto_register_policy_transforms=False)
+        self.set_frames(frames)
+        try:
+            yield from collector
+        finally:
+            collector.shutdown()
+
+    def update(self, batch: TensorDictBase, frames: int) -> tuple[list, int]:
+        """Store the batch; after the warm-up, ``updates_per_batch`` gradient steps on
+        minibatches sampled from the buffer (their reward rebuilt with s(t) under a β
+        schedule). ``frames``: the count after the batch."""
+        self.set_frames(frames)
+        self.buffer.extend(batch.reshape(-1).select(*self.replay_keys))
+        if frames < self.rl.sac.init_random_frames:
+            return [], 0
+        if self.scheduled:
+            factor = self.rl.beta_schedule.factor(frames)
+            outs = [self.agent.update(rescale_reward(self.buffer.sample(), factor))
+                    for _ in range(self.updates_per_batch)]
+        else:
+            outs = [self.agent.update(self.buffer.sample())  # REPLAY_KEYS, TorchRL layout
+                    for _ in range(self.updates_per_batch)]
+        return outs, self.updates_per_batch
+
+    def policy(self, obs: Tensor, deterministic: bool = True) -> Tensor:
+        """Actions for observations: tanh(μ) (deterministic) or a sample."""
+        return self.agent.act(obs, deterministic)
+
+    def state_dict(self) -> dict:
+        """``{"agent": SACAgent.training_state(), "replay_buffer": TorchRL state or None}``."""
+        from ndclf.rl.checkpoint import replay_buffer_state
+        return {"agent": self.agent.training_state(),
+                "replay_buffer": replay_buffer_state(self.buffer)}
+
+    def load_state_dict(self, checkpoint: dict) -> None:
+        """Restore the networks, optimizer and replay buffer from a loaded checkpoint."""
+        from ndclf.rl.checkpoint import restore_replay_buffer
+        self.agent.load_training_state(checkpoint["agent"])
+        restore_replay_buffer(self.buffer, checkpoint)

@@ -1,21 +1,23 @@
 """One RL run: build the (shaped) env and the agent from a config, train, evaluate, log, checkpoint.
 
-``train(prepared)`` takes a prepared run (:func:`ndclf.rl.run.prepare`: the experiment config
-checked once, W for ``rl.shaping`` loaded once — neural DCLF from ``<checkpoint_path>``, grid
-DCLF from the subsystem grids, a reach-time grid or the full-dimensional CLVF, per the table
-:mod:`ndclf.rl.potentials` — and the training env built once; a config is prepared first) and:
+``train(prepared)`` takes a prepared run only (:func:`ndclf.rl.run.prepare`: the experiment
+config checked once, W for ``rl.shaping`` loaded once — neural DCLF from ``<checkpoint_path>``,
+grid DCLF from the subsystem grids, a reach-time grid or the full-dimensional CLVF, per the table
+:mod:`ndclf.rl.potentials` — and the training env built once) and:
 
 1. takes the run folder's lock, seeds torch, numpy and Python;
 2. wraps the prepared env (``make_env(system, num_envs, cfg.env_settings, seed=rl.seed)``) with
    TorchRL's ``RewardSum`` (episode returns of the env's reward) and
    :class:`~ndclf.rl.shaping.DCLFShaping`, builds a separate unshaped eval env with
-   ``eval_episodes`` copies reseeded identically at every evaluation, and the agent
-   (:class:`~ndclf.rl.loop.Learner`);
-3. loops like a CleanRL script: collect a batch with TorchRL's ``Collector`` → update (SAC from a
-   uniform replay ``LazyTensorStorage``, or PPO epochs) → log (TensorBoard scalars to
-   ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) → evaluate every ``eval_every`` frames
-   → checkpoint every ``checkpoint_every`` frames; then a last evaluation, checkpoint and the
-   run's records (:mod:`ndclf.rl.records`). The steps are in :mod:`ndclf.rl.loop`.
+   ``eval_episodes`` copies reseeded identically at every evaluation, and the agent of
+   ``rl.algo`` (:func:`ndclf.rl.agent.make_agent`);
+3. loops like a CleanRL script: the agent collects a batch (SAC: TorchRL's ``Collector``; PPO:
+   its own lean rollout) → updates (SAC from a uniform replay ``LazyTensorStorage``, or PPO
+   epochs) → log (TensorBoard scalars to ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) →
+   evaluate every ``eval_every`` frames → checkpoint every ``checkpoint_every`` frames; then a
+   last evaluation, checkpoint and the run's records (:mod:`ndclf.rl.records`). This file owns
+   the loop; the agents (:mod:`ndclf.rl.agent`) and the leaf pieces of :mod:`ndclf.rl.loop`
+   (env building, statistics, evaluation) do not call back into it.
 
 The frame budget is rounded up to a whole number of collector batches, so a resumed run stops at
 the same frame count as an uninterrupted one.
@@ -37,19 +39,20 @@ import random
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 import torch
 
+from ndclf.rl.agent import Agent, make_agent
 from ndclf.rl.checkpoint import load_checkpoint, save_checkpoint, set_rng_state
 from ndclf.rl.evaluation import record_episodes
 from ndclf.rl.fingerprint import run_fingerprint
-from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, Learner, TrainLog, build_eval_env,
-                           build_train_env, crossed, evaluate_agent, frames_per_batch)
+from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, TrainLog, build_eval_env,
+                           build_train_env, crossed, evaluate_agent)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
 from ndclf.rl.potentials import load_potential
-from ndclf.rl.run import EnvFactory, PreparedRun, prepare, run_dir_for
+from ndclf.rl.run import PreparedRun, RunConfig, run_dir_for
 from ndclf.rl.run_folder import run_lock
 from ndclf.rl.settings import RLSettings
 from ndclf.rl.tensorboard import attach as attach_board, log_evaluation
@@ -91,7 +94,7 @@ class TrainResult:
 
 
 # ---------------------------------------------------------------------------- setup helpers
-def build_guide(cfg, potential=None):
+def build_guide(cfg: RunConfig, potential=None):
     """``(controller, action_fn)`` of ``rl.explore`` (None when the guide is
     off): the greedy/QP controller of the W named by ``rl.explore.potential`` (default: the
     shaping W, ``potential`` when already loaded) on ``cfg.system``'s model."""
@@ -145,11 +148,11 @@ class _Counters:
         return self.wall_before + time.perf_counter() - self.t_start
 
 
-def _resume(run_dir: Path, learner: Learner, env, rl: RLSettings) -> _Counters:
+def _resume(run_dir: Path, agent: Agent, env, rl: RLSettings) -> _Counters:
     """Restore agent, replay buffer, RNG and counters from ``<run_dir>/checkpoint.pt`` (and the
     records beside it); the env starts fresh episodes, reseeded from the run seed and frames."""
     state = load_checkpoint(run_dir)
-    learner.load(state)
+    agent.load_state_dict(state)
     set_rng_state(state["rng"])
     frames = int(state["frames"])
     evals, episodes, wall_before = resume_state(run_dir, frames)
@@ -158,7 +161,7 @@ def _resume(run_dir: Path, learner: Learner, env, rl: RLSettings) -> _Counters:
                      wall_before=wall_before, evals=evals)
 
 
-def _record_meta(cfg, run: _Counters, total: int, dt_env: Optional[float]) -> dict:
+def _record_meta(cfg: RunConfig, run: _Counters, total: int, dt_env: Optional[float]) -> dict:
     """The ``result.json`` fields (see :mod:`ndclf.rl.records`) of the run so far, with the
     run's fingerprint (:func:`ndclf.rl.fingerprint.run_fingerprint`, computed once per run)."""
     return {"run": cfg.rl.run_name, "experiment": cfg.experiment, "system": cfg.system,
@@ -168,12 +171,12 @@ def _record_meta(cfg, run: _Counters, total: int, dt_env: Optional[float]) -> di
             "final_eval": run.final_eval, "fingerprint": run_fingerprint(cfg)}
 
 
-def _evaluate(cfg, run: _Counters, learner: Learner, eval_env, writer, total: int,
+def _evaluate(cfg: RunConfig, run: _Counters, agent: Agent, eval_env, writer, total: int,
               dt_env: Optional[float]) -> dict:
     """Evaluate the agent at ``run.frames``: TensorBoard ``eval/*``, a row of ``evals.csv`` and
     ``result.json`` rewritten; sets and returns ``run.final_eval``."""
     with record_episodes(cfg.rl.tb_images) as episodes:  # the visited states, for the picture
-        metrics = evaluate_agent(learner.agent, eval_env, cfg.rl)
+        metrics = evaluate_agent(agent, eval_env, cfg.rl)
     for k, v in metrics.items():
         writer.add_scalar(f"eval/{k}", v, run.frames)
     run.evals.append({"frames": run.frames, "sim_seconds": sim_seconds(run.frames, dt_env),
@@ -184,66 +187,48 @@ def _evaluate(cfg, run: _Counters, learner: Learner, eval_env, writer, total: in
     return metrics
 
 
-def _checkpoint(cfg, run: _Counters, learner: Learner, total: int) -> None:
+def _checkpoint(cfg: RunConfig, run: _Counters, agent: Agent, total: int) -> None:
     """Write ``checkpoint.pt`` (agent, replay buffer, RNG, counters) atomically."""
-    agent_state, replay_buffer = learner.state()
-    save_checkpoint(run_dir_for(cfg), agent_state=agent_state, frames=run.frames,
-                    updates=run.updates, replay_buffer=replay_buffer,
+    state = agent.state_dict()
+    save_checkpoint(run_dir_for(cfg), agent_state=state["agent"], frames=run.frames,
+                    updates=run.updates, replay_buffer=state["replay_buffer"],
                     extra={"run": cfg.rl.run_name, "experiment": cfg.experiment,
                            "total_frames": total, "episodes": run.episodes,
                            "wall_time": run.wall_time()})
 
 
-def _log_mechanisms(writer, learner: Learner, rl: RLSettings, frames: int) -> None:
+def _log_mechanisms(writer, agent: Agent, rl: RLSettings, frames: int) -> None:
     """``shaping/beta`` (β·s(t), with a β schedule) and ``explore/guided_fraction`` (share of
     the steps since the last flush chosen by the guide)."""
-    if learner.scheduled:
-        writer.add_scalar("shaping/beta", rl.beta * learner.beta_factor(frames), frames)
-    if learner.guided_policy is not None:
-        writer.add_scalar("explore/guided_fraction", learner.guided_policy.guided_fraction(),
+    if agent.scheduled:
+        writer.add_scalar("shaping/beta", rl.beta * rl.beta_schedule.factor(frames), frames)
+    if agent.guided_policy is not None:
+        writer.add_scalar("explore/guided_fraction", agent.guided_policy.guided_fraction(),
                           frames)
 
 
-def _collector(env, learner: Learner, rl: RLSettings, frames: int, remaining: int):
-    """TorchRL's ``Collector`` for the ``remaining`` frames (SAC: random actions until
-    ``rl.sac.init_random_frames`` frames are in)."""
-    from torchrl.collectors import Collector
-    init_random = learner.random_frames_left(frames)
-    return Collector(env, learner.collector_policy(), frames_per_batch=frames_per_batch(rl),
-                     total_frames=remaining, init_random_frames=init_random or None,
-                     device=rl.device, trust_policy=True, auto_register_policy_transforms=False)
-
-
 # ---------------------------------------------------------------------------- the run
-def train(run, *, resume: bool = False, env_factory: Optional[EnvFactory] = None,
-          potential: Optional[Callable[[Tensor], Tensor]] = None) -> TrainResult:
-    """Train one run (see module docstring), holding the run folder's lock
+def train(prepared: PreparedRun) -> TrainResult:
+    """Train one prepared run (see module docstring), holding the run folder's lock
     (:func:`ndclf.rl.run_folder.run_lock`; re-entrant, so ``ndclf train`` and the study's
     workers, which take it first to record the config, keep it).
 
     Args:
-        run: a :class:`~ndclf.rl.run.PreparedRun` (:func:`ndclf.rl.run.prepare`: checked, W
-            loaded, training env built), or an ``ExperimentConfig``, which is prepared here
-            (without the run-folder check, which ``ndclf train`` makes) with the arguments below.
-        resume: continue from ``<run_dir>/checkpoint.pt`` (FileNotFoundError if missing).
-        env_factory: ``(num_envs, seed) -> EnvBase`` (default: ``ndclf.rl.envs.make_env`` of
-            ``cfg.system``); tests use small envs.
-        potential: W to shape with (default: loaded for ``cfg.rl.shaping``).
-        (The last three only with a config: a prepared run holds them.)
+        prepared: a :class:`~ndclf.rl.run.PreparedRun` (:func:`ndclf.rl.run.prepare`: checked,
+            W loaded, training env built; its ``resume`` continues from
+            ``<run_dir>/checkpoint.pt``).
     Returns:
         a :class:`TrainResult`.
     Raises:
-        ConfigError: a check of :func:`~ndclf.rl.run.prepare` failed (config given).
+        TypeError: ``prepared`` is not a PreparedRun (a config: ``train(prepare(cfg))``).
         RunFolderError: another process trains in the run folder.
     """
-    if not isinstance(run, PreparedRun):
-        run = prepare(run, resume=resume, env_factory=env_factory, potential=potential,
-                      check_folder=False)
-    elif resume or env_factory is not None or potential is not None:
-        raise TypeError("train(prepared_run): resume, env_factory and potential are the "
-                        "prepared run's own (ndclf.rl.run.prepare)")
-    with run_lock(run.run_dir):
-        return _train_locked(run)
+    if not isinstance(prepared, PreparedRun):
+        raise TypeError(f"train() takes a PreparedRun, got {type(prepared).__name__}: prepare "
+                        f"the config first, train(ndclf.rl.run.prepare(cfg, resume=..., "
+                        f"env_factory=..., potential=...))")
+    with run_lock(prepared.run_dir):
+        return _train_locked(prepared)
 
 
 def _train_locked(prepared: PreparedRun) -> TrainResult:
@@ -265,54 +250,53 @@ def _train_locked(prepared: PreparedRun) -> TrainResult:
     guide = build_guide(cfg, potential)
     if guide is not None:  # the hand-over reads the env's step counter when it writes one
         guide = (*guide, "episode_step" in env.observation_spec.keys())
-    learner = Learner(rl, env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1],
-                      guide=guide)
-    run = _resume(run_dir, learner, env, rl) if resume else _Counters()
+    agent = make_agent(rl, env.observation_spec["observation"].shape[-1],
+                       env.action_spec.shape[-1], guide=guide)
+    run = _resume(run_dir, agent, env, rl) if resume else _Counters()
     dt_env = step_seconds(cfg.system, env)
-    fpb = frames_per_batch(rl)
+    fpb = agent.frames_per_batch
     total = math.ceil(rl.frames / fpb) * fpb
     writer = SummaryWriter(str(run_dir), purge_step=run.frames if resume else None)
     attach_board(writer, cfg, potential, step=run.frames)  # config text; pictures at evaluations
 
     if run.frames < total:
-        collector = _collector(env, learner, rl, run.frames, total - run.frames)
-        learner.set_frames(run.frames)
-        log = TrainLog(writer, rl.num_envs, run.frames, run.updates)
+        batches = agent.collect(env, run.frames, total)
+        log = TrainLog(writer, rl.num_envs, run.frames, run.updates, log_every=rl.log_every,
+                       every_batch=agent.flush_every_batch)
         bar = progress_bar(total=total, initial=run.frames, disable=not rl.progress,
                            unit="frame", desc=rl.run_name, dynamic_ncols=True)
         try:
-            for batch in collector:                                    # collect
+            for batch in batches:                                      # collect
                 before = run.frames
                 run.frames += batch.numel()
                 run.episodes += int(batch.get(("next", "done")).sum())
-                losses, n_updates = learner.update(batch, run.frames)  # update
+                losses, n_updates = agent.update(batch, run.frames)    # update
                 run.updates += n_updates
                 log.add(batch, losses)
                 bar.update(batch.numel())
-                learner.set_frames(run.frames)
-                if log.due(rl, run.frames, run.updates, total):        # log
+                if log.due(run.frames, run.updates, total):            # log
                     scalars = log.flush(run.frames, run.updates)
-                    _log_mechanisms(writer, learner, rl, run.frames)
+                    _log_mechanisms(writer, agent, rl, run.frames)
                     if "train/episode_return" in scalars:
                         bar.set_postfix(ret=f"{scalars['train/episode_return']:.2f}")
                 if crossed(before, run.frames, rl.eval_every):         # evaluate
-                    metrics = _evaluate(cfg, run, learner, eval_env, writer, total, dt_env)
+                    metrics = _evaluate(cfg, run, agent, eval_env, writer, total, dt_env)
                     bar.set_postfix(success=f"{metrics['success_rate']:.2f}")
                 if crossed(before, run.frames, rl.checkpoint_every):   # checkpoint
-                    _checkpoint(cfg, run, learner, total)
+                    _checkpoint(cfg, run, agent, total)
                 if run.frames >= total:
                     break
         finally:
             bar.close()
-            collector.shutdown()
+            batches.close()
 
     # the end: a last evaluation (unless one was made at this frame count), checkpoint, records
     if not run.evals or run.evals[-1]["frames"] != run.frames:
-        _evaluate(cfg, run, learner, eval_env, writer, total, dt_env)
+        _evaluate(cfg, run, agent, eval_env, writer, total, dt_env)
     elif run.final_eval is None:  # resumed after the last evaluation: its record holds the metrics
         run.final_eval = {k: run.evals[-1][k] for k in run.evals[-1]
                           if k not in ("frames", "sim_seconds", "episodes", "wall_time")}
-    _checkpoint(cfg, run, learner, total)
+    _checkpoint(cfg, run, agent, total)
     meta = _record_meta(cfg, run, total, dt_env)
     write_run_record(run_dir, run.evals, meta)
     writer.flush()

@@ -30,7 +30,14 @@ import torch
 
 from ndclf.rl.evaluation import evaluate
 from ndclf.rl.settings import PPOSettings, RLSettings, SACSettings
-from ndclf.rl.train import train
+from ndclf.rl.run import prepare
+from ndclf.rl.train import train as _train
+
+
+def train(cfg, **kw):
+    """A run of a config: prepared (without the run-folder check), then trained."""
+    return _train(prepare(cfg, check_folder=False, **kw))
+
 from toy_env import GoalEnv, ScriptedEnv
 
 LEARNED = 0.9

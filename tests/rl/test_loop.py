@@ -20,7 +20,14 @@ from ndclf.rl.records import sim_seconds, step_seconds
 from ndclf.rl.run_folder import RunFolderError, lock_path, run_lock
 from ndclf.rl.settings import RLSettings, SACSettings
 from ndclf.rl.run import run_dir_for
-from ndclf.rl.train import train
+from ndclf.rl.run import prepare
+from ndclf.rl.train import train as _train
+
+
+def train(cfg, **kw):
+    """A run of a config: prepared (without the run-folder check), then trained."""
+    return _train(prepare(cfg, check_folder=False, **kw))
+
 from toy_env import ToyEnv
 
 
@@ -112,12 +119,11 @@ def test_a_restored_learner_continues_exactly_as_the_original_with_a_wrapped_buf
     original = _sac_learner(capacity=25)
     for i in range(4):  # 40 transitions into 25 slots: the buffer has wrapped
         original.update(_fake_batch(g), frames=10 * (i + 1))
-    agent_state, replay = original.state()
     blob = io.BytesIO()
-    torch.save({"agent": agent_state, "replay_buffer": replay}, blob)
+    torch.save(original.state_dict(), blob)
     blob.seek(0)
     restored = _sac_learner(capacity=25)
-    restored.load(torch.load(blob, weights_only=True))
+    restored.load_state_dict(torch.load(blob, weights_only=True))
     later = [_fake_batch(g) for _ in range(2)]
     rng = torch.get_rng_state()
     for i, b in enumerate(later):

@@ -75,9 +75,9 @@ def test_prepare_writes_nothing_and_names_the_field(tmp_path, counted):
         run_module.prepare(_cfg(tmp_path, "rl.num_envs=3"))
     prepared = run_module.prepare(_cfg(tmp_path))
     assert not prepared.run_dir.exists()  # checks only; record() writes config.yaml
-    with pytest.raises(TypeError, match="prepared run's own"):
-        from ndclf.rl.train import train
-        train(prepared, resume=True)
+    from ndclf.rl.train import train
+    with pytest.raises(TypeError, match="takes a PreparedRun"):
+        train(prepared.cfg)  # a config is prepared first: train(prepare(cfg))
 
 
 def test_a_study_run_goes_through_the_same_path(tmp_path, counted):

@@ -18,7 +18,14 @@ from ndclf.rl.evaluation import evaluate, record_episodes
 from ndclf.rl.settings import RLSettings, SACSettings
 from ndclf.rl.tensorboard import (CONFIG_TAG, HISTOGRAM_TAGS, TRAJECTORY_TAG, slice_values,
                                   slice_view)
-from ndclf.rl.train import train
+from ndclf.rl.run import prepare
+from ndclf.rl.train import train as _train
+
+
+def train(cfg, **kw):
+    """A run of a config: prepared (without the run-folder check), then trained."""
+    return _train(prepare(cfg, check_folder=False, **kw))
+
 from ndclf.systems import StateSlice, get_definition
 
 

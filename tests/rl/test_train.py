@@ -10,7 +10,14 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from ndclf.rl.checkpoint import load_checkpoint
 from ndclf.rl.envs import make_env_settings
 from ndclf.rl.settings import PPOSettings, RLSettings, SACSettings
-from ndclf.rl.train import train
+from ndclf.rl.run import prepare
+from ndclf.rl.train import train as _train
+
+
+def train(cfg, **kw):
+    """A run of a config: prepared (without the run-folder check), then trained."""
+    return _train(prepare(cfg, check_folder=False, **kw))
+
 
 COMMON_TAGS = {"train/env_reward", "train/episode_return", "shaping/term", "shaping/W",
                "shaping/delta_W", "shaping/delta_W_std", "shaping/frac_delta_W_negative",
