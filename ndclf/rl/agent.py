@@ -1,5 +1,5 @@
-"""What the training loop asks of an algorithm: the :class:`Agent` interface, and the one place
-that picks SAC or PPO (:func:`make_agent`).
+"""What the training loop asks of an algorithm: the :class:`Agent` interface (SAC and PPO
+implement it; :func:`ndclf.rl.loop.make_agent` is the one place that picks one by ``rl.algo``).
 
 An agent owns its networks, its optimizer and the data it learns from (SAC: the replay buffer),
 and answers four questions of :func:`ndclf.rl.train.train`:
@@ -26,7 +26,7 @@ from ndclf.rl.settings import RLSettings
 
 Tensor = torch.Tensor
 
-__all__ = ["Agent", "make_agent", "frames_per_batch", "rescale_reward"]
+__all__ = ["Agent", "frames_per_batch", "rescale_reward"]
 
 
 def frames_per_batch(rl: RLSettings) -> int:
@@ -94,19 +94,3 @@ class Agent(Protocol):
 
     def load_state_dict(self, checkpoint: dict) -> None:
         """Restore from a loaded checkpoint (:func:`ndclf.rl.checkpoint.load_checkpoint`)."""
-
-
-def make_agent(rl: RLSettings, obs_dim: int, action_dim: int, guide=None) -> Agent:
-    """The agent of ``rl.algo``: :class:`~ndclf.rl.sac.SAC` or :class:`~ndclf.rl.ppo.PPO`.
-
-    Args:
-        rl: validated RL settings.
-        obs_dim: observation size d; action_dim: m (actions in [−1, 1]^m).
-        guide: ``(controller, action_fn, has_step_counter)`` of ``rl.explore`` (SAC only; see
-            :mod:`ndclf.rl.guide`), or None.
-    """
-    if rl.algo == "sac":
-        from ndclf.rl.sac import SAC
-        return SAC(rl, obs_dim, action_dim, guide=guide)
-    from ndclf.rl.ppo import PPO  # a guide acts for SAC only (RLSettings.validate says so)
-    return PPO(rl, obs_dim, action_dim)

@@ -7,8 +7,9 @@ calls; none of them calls back into the loop.
 * :func:`evaluate_agent` — the deterministic evaluation episodes of an agent;
 * :func:`crossed` — whether a counter passed a multiple of a period in the last batch.
 
-The agents (SAC, PPO: :mod:`ndclf.rl.agent`) collect and learn; ``Learner`` is kept as a name of
-:func:`ndclf.rl.agent.make_agent`, ``frames_per_batch`` of :func:`ndclf.rl.agent.frames_per_batch`.
+* :func:`make_agent` — the agent of ``rl.algo`` (SAC or PPO, :mod:`ndclf.rl.agent`), which
+  collects and learns; ``Learner`` is its older name. ``frames_per_batch`` is
+  :func:`ndclf.rl.agent.frames_per_batch`.
 
 Imports: settings, agent, evaluation, tensorboard of this layer; TorchRL lazily (nothing above
 ``rl``).
@@ -23,7 +24,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from ndclf.rl.agent import frames_per_batch, make_agent
+from ndclf.rl.agent import Agent, frames_per_batch
 from ndclf.rl.evaluation import evaluate
 from ndclf.rl.sac import REPLAY_KEYS, SCHEDULE_KEYS
 from ndclf.rl.settings import RLSettings
@@ -31,9 +32,29 @@ from ndclf.rl.tensorboard import BatchHistograms
 
 Tensor = torch.Tensor
 __all__ = ["build_train_env", "build_eval_env", "EpisodeStats", "TrainLog", "evaluate_agent",
-           "crossed", "Learner", "frames_per_batch", "REPLAY_KEYS", "SCHEDULE_KEYS",
+           "crossed", "make_agent", "Learner", "frames_per_batch", "REPLAY_KEYS", "SCHEDULE_KEYS",
            "EVAL_SEED_OFFSET", "EPISODE_RETURN_KEY", "LOSS_TAGS"]
-#: the agent of ``rl.algo`` (the name this module gave it before :mod:`ndclf.rl.agent`)
+
+
+# ---------------------------------------------------------------------------- the agent
+def make_agent(rl: RLSettings, obs_dim: int, action_dim: int, guide=None) -> Agent:
+    """The agent of ``rl.algo`` (:class:`~ndclf.rl.agent.Agent`): :class:`~ndclf.rl.sac.SAC` or
+    :class:`~ndclf.rl.ppo.PPO`; the one place that picks between them.
+
+    Args:
+        rl: validated RL settings.
+        obs_dim: observation size d; action_dim: m (actions in [−1, 1]^m).
+        guide: ``(controller, action_fn, has_step_counter)`` of ``rl.explore`` (SAC only, as
+            ``RLSettings.validate`` requires; see :mod:`ndclf.rl.guide`), or None.
+    """
+    if rl.algo == "sac":
+        from ndclf.rl.sac import SAC
+        return SAC(rl, obs_dim, action_dim, guide=guide)
+    from ndclf.rl.ppo import PPO
+    return PPO(rl, obs_dim, action_dim)
+
+
+#: the agent of ``rl.algo``: the name :func:`make_agent` had before :mod:`ndclf.rl.agent`
 Learner = make_agent
 #: eval env seed = ``rl.seed + EVAL_SEED_OFFSET (+ round)``: evaluation starts differ from
 #: training's

@@ -10,7 +10,7 @@ grid DCLF from the subsystem grids, a reach-time grid or the full-dimensional CL
    TorchRL's ``RewardSum`` (episode returns of the env's reward) and
    :class:`~ndclf.rl.shaping.DCLFShaping`, builds a separate unshaped eval env with
    ``eval_episodes`` copies reseeded identically at every evaluation, and the agent of
-   ``rl.algo`` (:func:`ndclf.rl.agent.make_agent`);
+   ``rl.algo`` (:func:`ndclf.rl.loop.make_agent`);
 3. loops like a CleanRL script: the agent collects a batch (SAC: TorchRL's ``Collector``; PPO:
    its own lean rollout) → updates (SAC from a uniform replay ``LazyTensorStorage``, or PPO
    epochs) → log (TensorBoard scalars to ``<log_dir>/<experiment>/<algo>-<shaping>-seed<k>/``) →
@@ -44,12 +44,12 @@ from typing import Optional
 import numpy as np
 import torch
 
-from ndclf.rl.agent import Agent, make_agent
+from ndclf.rl.agent import Agent
 from ndclf.rl.checkpoint import load_checkpoint, save_checkpoint, set_rng_state
 from ndclf.rl.evaluation import record_episodes
 from ndclf.rl.fingerprint import run_fingerprint
 from ndclf.rl.loop import (EVAL_SEED_OFFSET, REPLAY_KEYS, TrainLog, build_eval_env,
-                           build_train_env, crossed, evaluate_agent)
+                           build_train_env, crossed, evaluate_agent, make_agent)
 from ndclf.rl.records import resume_state, sim_seconds, step_seconds, write_run_record
 from ndclf.rl.potentials import load_potential
 from ndclf.rl.run import PreparedRun, RunConfig, run_dir_for

@@ -1,10 +1,10 @@
 """Mechanisms that use W beside the shaped reward: the β schedule and controller-guided
 exploration (ndclf.rl.settings.BetaScheduleSettings / ExploreSettings, ndclf.rl.guide,
-ndclf.rl.loop.Learner).
+ndclf.rl.loop.make_agent, the SAC agent).
 
 Mutations tried (each makes a test here fail): a schedule that never decays (``factor`` returning
 1.0); the exponential schedule without its cut at ``until``; the SAC minibatch's reward taken as
-stored (``_rescaled`` skipped); the guide replaced by the learner during the warm-up (mask all
+stored (``rescale_reward`` skipped); the guide replaced by the learner during the warm-up (mask all
 False); the hand-over mask ``<=`` instead of ``<``; the noise drawn from the global generator.
 """
 
