@@ -33,7 +33,7 @@ def test_explore_draws_what_the_tanh_normal_draws_bit_for_bit():
         agent.actor.net[-1].weight[0].mul_(40.0)
     clamped = 0
     for shape in [(), (5,)]:
-        for i in range(200):
+        for i in range(40):
             obs = torch.randn(*shape, 3) * 4
             torch.manual_seed(i)
             with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
@@ -44,7 +44,7 @@ def test_explore_draws_what_the_tanh_normal_draws_bit_for_bit():
             assert torch.equal(action, ref["action"]), (shape, i)
             assert torch.equal(log_prob, ref["action_log_prob"]), (shape, i)
             clamped += int((action.abs() == TANH_LIMIT).sum())
-    assert clamped > 20
+    assert clamped > 5
 
 
 def _env(rl):

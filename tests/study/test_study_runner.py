@@ -143,7 +143,7 @@ def test_killed_study_resumes_and_ends_with_the_same_rows(local_study, tmp_path)
         return W(x)
 
     with pytest.raises(KeyboardInterrupt):
-        train(run_cfg, potential=killed)
+        train(prepare(run_cfg, potential=killed, check_folder=False))
     rerun = plan_study(str(cfg_path))
     assert len(rerun.finished) == 1 and len(rerun.pending) == 3
     assert execute(rerun, workers=2, progress=False) == []
