@@ -119,6 +119,24 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     - {name: sac-reach-g0.97-guide, overrides: {rl.algo: sac, rl.shaping: reach, rl.gamma: 0.97,
        rl.beta: 5.0, rl.explore.guide: greedy, rl.explore.handover_steps: 25,
        rl.explore.handover_until: 50000}, baseline: sac-none-g0.97}
+    # Issue 37: the sampled-data minimum time T_Δ at the env's 10 Hz (rl.shaping: reach_sampled,
+    # maxᵢ T_Δ,ᵢ; `ndclf solve configs/drone.yaml` writes its grids). Past the controller gate:
+    # its one-step lookahead lands 200/200 evaluation starts at 10 Hz (results/drone/control.json),
+    # where the continuous maxᵢTᵢ's greedy lands 1/200. β = 5 as for `reach` (ΔT_Δ = −0.1 s per
+    # step along an optimal path, so β·ΔT = −0.5 weighs like the cost). Screened on seeds 0-2.
+    - {name: ppo-reach_sampled-g0.95, overrides: {rl.algo: ppo, rl.shaping: reach_sampled,
+       rl.gamma: 0.95, rl.beta: 5.0}, baseline: ppo-none-g0.95}
+    - {name: sac-reach_sampled-g0.97, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
+       rl.gamma: 0.97, rl.beta: 5.0}, baseline: sac-none-g0.97}
+    # the lookahead guide rolls in for the first 25 steps of each episode until 5e4 frames, with
+    # and without the shaping, so that the two effects separate
+    - {name: sac-reach_sampled-g0.97-guide, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
+       rl.gamma: 0.97, rl.beta: 5.0, rl.explore.guide: lookahead, rl.explore.handover_steps: 25,
+       rl.explore.handover_until: 50000}, baseline: sac-none-g0.97}
+    - {name: sac-none-g0.97-guide, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97,
+       rl.explore.guide: lookahead, rl.explore.potential: reach_sampled,
+       rl.explore.handover_steps: 25, rl.explore.handover_until: 50000},
+       baseline: sac-none-g0.97}
     # Issue 22 headline rows on fresh seeds 100-109, never used for tuning. PPO: the tuned
     # baseline (no shaping at 0.95, the best PPO baseline of seeds 0-4) and the shaped PPO variant
     # with the lowest IQM steps to success 0.9 on seeds 0-2: the exact reach potential maxᵢTᵢ at

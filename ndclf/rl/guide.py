@@ -30,9 +30,11 @@ Tensor = torch.Tensor
 GUIDE_IN_KEYS = ("observation", "state", "episode_step")
 
 
-def make_guide(W, system, kind: str, gamma: float) -> Callable[[Tensor], Tensor]:
-    """States ``(B, n)`` → controls ``(B, m)`` of the ``"greedy"`` or ``"qp"`` controller of W
-    (the QP asks for Ẇ ≤ −γW, reference control the system's equilibrium control)."""
+def make_guide(W, system, kind: str, gamma: float, task=None,
+               samples=None) -> Callable[[Tensor], Tensor]:
+    """States ``(B, n)`` → controls ``(B, m)`` of the ``"greedy"``, ``"qp"`` or ``"lookahead"``
+    controller of W (the QP asks for Ẇ ≤ −γW, reference control the system's equilibrium
+    control; the lookahead steps the ``task``'s own map over the control ``samples``)."""
     from ndclf.control import clf_qp_control, equilibrium_control, greedy_control
 
     if kind == "greedy":
@@ -40,7 +42,13 @@ def make_guide(W, system, kind: str, gamma: float) -> Callable[[Tensor], Tensor]
     if kind == "qp":
         u_ref = equilibrium_control(system)
         return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref)
-    raise ValueError(f"explore.guide must be one of 'greedy', 'qp'; got {kind!r}")
+    if kind == "lookahead":
+        from ndclf.control.lookahead import task_lookahead
+        if task is None or samples is None:
+            raise ValueError(f"explore.guide='lookahead' needs the system's own task (step map) "
+                             f"and control samples; {system.name!r} has none")
+        return task_lookahead(W, task, samples)
+    raise ValueError(f"explore.guide must be one of 'greedy', 'qp', 'lookahead'; got {kind!r}")
 
 
 class GuidedPolicy(nn.Module):

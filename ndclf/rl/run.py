@@ -51,12 +51,14 @@ class RunConfig(Protocol):
         checkpoint_path: folder of the fitted networks; grid_dir: folder of the solved grids
             (where W is read from, per ``rl.shaping``).
         solver: the ``solver:`` section (``gamma`` read by the guide's default QP rate).
+        reach: the ``reach:`` section (``control_samples`` read by the lookahead guide).
     """
 
     experiment: str
     system: str
     rl: RLSettings
     solver: Any
+    reach: Any
 
     @property
     def env_settings(self) -> Any: ...

@@ -30,7 +30,7 @@ Combine = Literal["sum", "max", "smoothmax"]
 ShapingMode = Literal["difference", "potential"]
 TerminalSuccess = Literal["zero", "value"]
 Schedule = Literal["constant", "linear", "exponential"]
-Guide = Literal["none", "greedy", "qp"]
+Guide = Literal["none", "greedy", "qp", "lookahead"]
 ALGOS: tuple[str, ...] = get_args(Algo)
 #: the registered kinds of W (``ndclf.potentials``), always current: a kind registered later is
 #: a choice too
@@ -243,7 +243,10 @@ class ExploreSettings:
     chooses the actions that fill the buffer.
 
     Attributes:
-        guide: ``"none"`` (uniform random warm-up, the default), ``"greedy"`` or ``"qp"``.
+        guide: ``"none"`` (uniform random warm-up, the default), ``"greedy"``, ``"qp"`` or
+            ``"lookahead"`` (the one-step lookahead argmin_u W(F_Δ(x, u)) over the control
+            samples of ``reach.control_samples`` per axis and the equilibrium control, at the
+            env's own period: :mod:`ndclf.control.lookahead`; systems with their own task).
         potential: the W the guide descends, a shaping kind (``"dclf"``, ``"reach"``,
             ``"reach_full"``, …; None: ``rl.shaping``'s W, which must then not be ``"none"``).
         noise: std of the Gaussian noise added to the guide's action, in action units (>= 0).
