@@ -273,7 +273,7 @@ def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: f
 
     controls = sampled_controls(system, target, per_axis)
     vg = solve_sampled_time(step, grid, target=target, dt=dt * hold_steps, controls=controls,
-                            horizon=horizon, in_box=in_box, tol=tol, name=path.stem,
+                            horizon=horizon, in_box=in_box, tol=tol, name=system.name,
                             progress=True)
     vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis})
     vg.save(path)

@@ -41,7 +41,7 @@ solver:
   divergence_factor: 50.0
   pin_radius: 1.5
   dissipation: local
-  dtype: float64
+  dtype: auto
   device: cpu
   compile: true
   compile_min_points: 200000
@@ -50,6 +50,13 @@ solver:
   target_offset: 0.0
   scis: false
   check_interval: 10
+  warm_start: auto
+  warm_levels: 1
+  time_step: auto
+  stall_fallback: true
+  stall_window: 150
+  boundary: auto
+  edge_order: auto
 fit:
   hidden:
   - 64
@@ -83,12 +90,23 @@ rl:
   algo: sac
   shaping: dclf
   combine: null
+  combine_temperature: 0.1
   beta: 8.0
   shaping_mode: difference
   clip: null
   terminal_W:
     success: zero
     failure: value
+  beta_schedule:
+    kind: constant
+    until: 0
+  explore:
+    guide: none
+    potential: null
+    noise: 0.3
+    handover_steps: 0
+    handover_until: 0
+    qp_gamma: null
   gamma: 0.85
   seed: 0
   frames: 200000
@@ -100,6 +118,7 @@ rl:
   log_dir: runs
   device: cpu
   progress: true
+  tb_images: true
   env:
     dt: 0.1
     max_steps: 50
@@ -160,6 +179,8 @@ study:
       rl.gamma: 0.97
     baseline: null
     claim: 3.6e3 s of data
+    seeds: null
+    first_seed: null
   - name: sac-none-g0.85
     overrides:
       rl.algo: sac
@@ -167,6 +188,8 @@ study:
       rl.gamma: 0.85
     baseline: null
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.85
     overrides:
       rl.algo: sac
@@ -174,6 +197,8 @@ study:
       rl.gamma: 0.85
     baseline: sac-none-g0.85
     claim: 1.5e3 s of data
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.97
     overrides:
       rl.algo: sac
@@ -181,6 +206,8 @@ study:
       rl.gamma: 0.97
     baseline: sac-none-g0.97
     claim: null
+    seeds: null
+    first_seed: null
   - name: ppo-none-g0.95
     overrides:
       rl.algo: ppo
@@ -188,6 +215,8 @@ study:
       rl.gamma: 0.95
     baseline: null
     claim: 4.2e3 s of data
+    seeds: null
+    first_seed: null
   - name: ppo-none-g0.85
     overrides:
       rl.algo: ppo
@@ -195,6 +224,8 @@ study:
       rl.gamma: 0.85
     baseline: null
     claim: null
+    seeds: null
+    first_seed: null
   - name: ppo-dclf-g0.85
     overrides:
       rl.algo: ppo
@@ -202,6 +233,8 @@ study:
       rl.gamma: 0.85
     baseline: ppo-none-g0.85
     claim: 1.5e3 s of data
+    seeds: null
+    first_seed: null
   - name: ppo-dclf-g0.95
     overrides:
       rl.algo: ppo
@@ -209,6 +242,106 @@ study:
       rl.gamma: 0.95
     baseline: ppo-none-g0.95
     claim: null
+    seeds: null
+    first_seed: null
+  - name: ppo-reach-g0.95
+    overrides:
+      rl.algo: ppo
+      rl.shaping: reach
+      rl.gamma: 0.95
+      rl.beta: 5.0
+    baseline: ppo-none-g0.95
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.97
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.97
+      rl.beta: 5.0
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.97-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.97
+      rl.beta: 5.0
+      rl.explore.guide: greedy
+      rl.explore.handover_steps: 25
+      rl.explore.handover_until: 50000
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: ppo-reach_sampled-g0.95
+    overrides:
+      rl.algo: ppo
+      rl.shaping: reach_sampled
+      rl.gamma: 0.95
+      rl.beta: 5.0
+    baseline: ppo-none-g0.95
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach_sampled-g0.97
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_sampled
+      rl.gamma: 0.97
+      rl.beta: 5.0
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach_sampled-g0.97-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_sampled
+      rl.gamma: 0.97
+      rl.beta: 5.0
+      rl.explore.guide: lookahead
+      rl.explore.handover_steps: 25
+      rl.explore.handover_until: 50000
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-none-g0.97-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: none
+      rl.gamma: 0.97
+      rl.explore.guide: lookahead
+      rl.explore.potential: reach_sampled
+      rl.explore.handover_steps: 25
+      rl.explore.handover_until: 50000
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: ppo-none-g0.95-fresh
+    overrides:
+      rl.algo: ppo
+      rl.shaping: none
+      rl.gamma: 0.95
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  - name: ppo-reach-g0.95-fresh
+    overrides:
+      rl.algo: ppo
+      rl.shaping: reach
+      rl.gamma: 0.95
+      rl.beta: 5.0
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
   seeds: 3
   first_seed: 0
   criterion:
@@ -221,7 +354,7 @@ study:
   - rl.eval_every=5000
   results_dir: null
   log_dir: null
-  workers: 1
+  workers: 2
   backend: local
   cpus_per_run: 1.0
   bootstrap_reps: 2000
@@ -232,7 +365,90 @@ study:
   - variant: ppo-dclf-g0.85
     against: ppo-none-g0.95
     label: paper pair
+  - variant: ppo-reach-g0.95-fresh
+    against: ppo-none-g0.95-fresh
+    label: headline, fresh seeds 100-109
+  selection: null
 reach:
-  subsystems: false
+  subsystems: true
   full: false
-  horizon: 30.0
+  horizon: 6.0
+  stay_in_box: true
+  grids:
+  - name: x_vx_thx_wx
+    shape:
+    - 31
+    - 31
+    - 21
+    - 21
+    lo: null
+    hi: null
+    solver:
+      scheme: eno2
+      rk_order: 2
+      dtype: float32
+  - name: y_vy_thy_wy
+    shape:
+    - 31
+    - 31
+    - 21
+    - 21
+    lo: null
+    hi: null
+    solver:
+      scheme: eno2
+      rk_order: 2
+      dtype: float32
+  - name: z_vz
+    shape:
+    - 105
+    - 111
+    lo:
+    - -1.1
+    - -3.3
+    hi:
+    - 4.1
+    - 3.3
+    solver:
+      scheme: weno5
+      rk_order: 3
+  targets: []
+  sampled: true
+  control_samples: 7
+  hold_steps: 1
+  sampled_grids:
+  - name: x_vx_thx_wx
+    shape:
+    - 49
+    - 33
+    - 21
+    - 21
+    lo:
+    - -1.2
+    - -1.6
+    - -0.35
+    - -2.8
+    hi:
+    - 1.2
+    - 1.6
+    - 0.35
+    - 2.8
+    solver: null
+  - name: y_vy_thy_wy
+    shape:
+    - 49
+    - 33
+    - 21
+    - 21
+    lo:
+    - -1.2
+    - -1.6
+    - -0.35
+    - -2.8
+    hi:
+    - 1.2
+    - 1.6
+    - 0.35
+    - 2.8
+    solver: null
+  sampled_tol: 0.0001
