@@ -218,6 +218,11 @@ def test_solve_writes_the_sampled_time_grids_with_the_envs_step(tmp_path):
     assert (2.1 - r) - 1e-6 <= T <= dt * math.ceil((2.1 - r) / dt) + dt
     full = ValueGrid.load(grids / "reach_sampled_full.pt")
     assert full.extras["kind"] == "sampled_time" and full.grid.shape == (13, 13, 12)
+    # it names its system (ndclf control and rl.shaping refuse a W made for another system)
+    from ndclf.potentials import potential_mismatch
+    from ndclf.systems import get_system
+    assert full.system_name == "dubins"
+    assert potential_mismatch(full, get_system("dubins")) is None
     # a sampled-data value is never below the continuous-time one (a held control is one of
     # the continuous controls): against the closed form of the distance at unit speed
     x = full.grid.states().reshape(-1, 3)
