@@ -150,9 +150,30 @@ def _field_sections(cls) -> tuple[list[str], dict[str, str]]:
     return lines[:intro_end], out
 
 
+def _comment_docs(cls) -> dict[str, str]:
+    """``{field: text}`` from ``#:`` comment lines right above a field in ``cls``'s source."""
+    try:
+        lines = inspect.getsource(cls).splitlines()
+    except (OSError, TypeError):
+        return {}
+    out: dict[str, str] = {}
+    pending: list[str] = []
+    for line in lines:
+        text = line.strip()
+        if text.startswith("#:"):
+            pending.append(text[2:].strip())
+            continue
+        m = re.match(r"^([A-Za-z_]\w*)\s*:", text)
+        if m and pending:
+            out[m.group(1)] = " ".join(pending)
+        pending = []
+    return out
+
+
 def _attribute_docs(cls) -> dict[str, str]:
-    """``{field: text}`` from the field lists of ``cls``'s docstring (:func:`_field_sections`)."""
-    return _field_sections(cls)[1]
+    """``{field: text}`` from the field lists of ``cls``'s docstring (:func:`_field_sections`),
+    else from the field's ``#:`` comment (:func:`_comment_docs`)."""
+    return {**_comment_docs(cls), **_field_sections(cls)[1]}
 
 
 def _class_text(cls) -> str:
