@@ -286,6 +286,8 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
                           f"{type(exc).__name__}: {exc}") from exc
     system = definition.system
     cfg.__dict__["_system_name"] = system.name
+    if base_dir is not None:  # the config's folder: an own system's helper modules may be there
+        cfg.__dict__["_base_dir"] = str(Path(base_dir))
     from ndclf.systems import SYSTEM_NAMES
     if cfg.system not in SYSTEM_NAMES:  # a user's own model: checked once, here, for every command
         check_own_system(system, f"{where}.system ({cfg.system})")

@@ -78,5 +78,7 @@ def main(args) -> int:
         ratio = f" ({f['ratio_to_env_step']:.3f} x env step)" if "ratio_to_env_step" in f else ""
         print(f"  {name:<20} {f['best']:.3e} / {f['median']:.3e}{ratio}")
     if args.json:
-        Path(args.json).write_text(json.dumps(figures, indent=1))
+        from ndclf.files import atomic_write_text
+        from ndclf.provenance import provenance
+        atomic_write_text(args.json, json.dumps({**figures, "provenance": provenance()}, indent=1))
     return 0

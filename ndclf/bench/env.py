@@ -190,7 +190,8 @@ def main(args) -> int:
     print(f"context: Gymnasium Pendulum-v1 (numpy) single env {pendulum:.3e} steps/s")
     if args.json:
         path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results, indent=2))
+        from ndclf.files import atomic_write_text
+        from ndclf.provenance import provenance
+        atomic_write_text(path, json.dumps({**results, "provenance": provenance()}, indent=2))
         print(f"wrote {path}")
     return 0

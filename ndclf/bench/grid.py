@@ -44,7 +44,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -590,9 +589,8 @@ def main(args) -> int:
             rows.append(row)
     if args.json:
         path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(rows, fh, indent=2)
-        os.replace(tmp, path)
+        from ndclf.files import atomic_write_text
+        from ndclf.provenance import provenance
+        prov = provenance()  # a list of rows: each row carries it
+        atomic_write_text(path, json.dumps([{**r, "provenance": prov} for r in rows], indent=2))
     return 0

@@ -302,6 +302,8 @@ def _csv_text(rows: list[dict]) -> str:
 def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> None:
     """Merge ``rows`` into ``folder/control.json`` and ``control.csv`` (and into ``extra_json``
     when given) by :func:`merge_rows`, each written atomically; rows not recomputed are kept.
+    Each row of ``rows`` gets this process's ``provenance`` (:func:`ndclf.provenance.provenance`:
+    code commit, library versions, CPU, threads) in the JSON.
 
     Raises:
         ValueError: an existing file is not a list of rows (checked before anything is written).
@@ -309,6 +311,9 @@ def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> Non
     from ndclf.files import atomic_write_text
     from ndclf.neural.checkpoint import json_safe
 
+    from ndclf.provenance import provenance
+    prov = provenance()  # the rows computed now (rows merged from the file keep their own)
+    rows = [{**r, "provenance": prov} for r in rows]
     targets = [folder / "control.json"] + ([Path(extra_json)] if extra_json else [])
     merged = {p: merge_rows(_read_rows(p), rows) for p in targets}  # all read before any write
     folder.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,11 @@ end, so a finished run can be known, and its curve read, without TensorBoard or 
   ``final_distance``, ``episode_length``), on the env's own reward.
 
 ``result.json``: ``{"run", "experiment", "system", "frames", "total_frames", "finished",
-"updates", "episodes", "wall_time", "sim_seconds", "dt", "final_eval", "evals"}``.
+"updates", "episodes", "wall_time", "sim_seconds", "dt", "final_eval", "fingerprint", "provenance",
+"evals"}`` and, for a run resumed on other code or another machine, ``"provenance_before"``: the
+provenance (:func:`ndclf.provenance.provenance`: code commit, dirty flag and diff hash, library
+versions, CPU model, threads, torch determinism flags) of each earlier part of the run, oldest
+first.
 """
 
 from __future__ import annotations
@@ -104,8 +108,26 @@ def write_run_record(run_dir: str | os.PathLike, evals: list[dict], meta: dict) 
     atomic_write_text(run_dir / EVALS_FILE, evals_to_csv(evals))
     from ndclf.neural.checkpoint import json_safe  # lazily: keeps this module light to import
 
-    payload = {**meta, "evals": evals}
+    payload = {**meta, **provenance_fields(run_dir), "evals": evals}
     atomic_write_text(run_dir / RESULT_FILE, json.dumps(json_safe(payload), indent=1))
+
+
+def provenance_fields(run_dir: str | os.PathLike) -> dict:
+    """``{"provenance": <this process's>}`` for a run's ``result.json``, with
+    ``"provenance_before"``: the earlier parts' provenances (oldest first) where the
+    ``result.json`` already in ``run_dir`` (a resumed run's) was written by other code, another
+    machine or other threads. A fresh run folder has no earlier part."""
+    from ndclf.provenance import provenance
+
+    now = provenance()
+    old = read_result(run_dir) or {}
+    before = [p for p in (old.get("provenance_before") or []) if isinstance(p, dict)]
+    last = old.get("provenance")
+    if isinstance(last, dict) and last != now:
+        before.append(last)
+    elif old.get("evals") and "provenance" not in old:  # resumed from a part written before
+        before.append({"code": None, "recorded": False})  # records held provenance
+    return {"provenance": now, **({"provenance_before": before} if before else {})}
 
 
 def read_result(run_dir: str | os.PathLike) -> Optional[dict]:

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Optional
 
 from ndclf.files import atomic_write_text
+from ndclf.provenance import UNRECORDED, commits_of
 from ndclf.rl.records import evals_to_csv
 from ndclf.rl.settings import default_combine
 from ndclf.study import stats
@@ -145,8 +146,9 @@ def record_problem(rec, variant: str, seed: int, csv_text: Optional[str]) -> Opt
             return f"config.rl.{key} must be a finite number, got {rl.get(key)!r}"
     if "seed" in rl and rl["seed"] != seed:
         return f"config.rl.seed is {rl['seed']!r}, but the file is seed{seed}.json"
-    if rec.get("fingerprint") is not None and not isinstance(rec["fingerprint"], dict):
-        return f"fingerprint must be a mapping, got {type(rec['fingerprint']).__name__}"
+    for key in ("fingerprint", "provenance"):
+        if rec.get(key) is not None and not isinstance(rec[key], dict):
+            return f"{key} must be a mapping, got {type(rec[key]).__name__}"
     r = rec["result"]
     if not isinstance(r, dict):
         return "result is not a mapping"
@@ -284,7 +286,8 @@ def mechanism_keys(rl: dict) -> dict:
     return out
 
 
-def variant_row(system: str, variant, records: list[dict], criterion, *, reps: int = 2000,
+def variant_row(system: str, variant, records: list[dict], criterion, *,
+                reps: int = stats.DEFAULT_REPS,
                 config_path: str = "CONFIG") -> dict:
     """The summary row of one variant from its finished run records (see the module docstring).
 
@@ -327,56 +330,60 @@ def variant_row(system: str, variant, records: list[dict], criterion, *, reps: i
         "command": f"ndclf study {config_path} --variants {variant.name}",
     }
     row.update(mechanism_keys(rl))
+    row["commits"] = [commits_of(r) for r in records]
     st = {}
-    p, lo, hi = stats.iqm_interval(stats.censored(steps, budget), reps)
-    st["steps_to_criterion_iqm"] = {"point": p, "ci": [lo, hi], "censored_at_budget":
-                                    row["never_met"] > 0}
+    e = stats.iqm_estimate(stats.censored(steps, budget), reps)
+    st["steps_to_criterion_iqm"] = {**e, "censored_at_budget": row["never_met"] > 0}
     if row["budget_sim_seconds"] is not None:
-        p, lo, hi = stats.iqm_interval(stats.censored(secs, row["budget_sim_seconds"]), reps)
-        st["sim_seconds_to_criterion_iqm"] = {"point": p, "ci": [lo, hi]}
+        st["sim_seconds_to_criterion_iqm"] = stats.iqm_estimate(
+            stats.censored(secs, row["budget_sim_seconds"]), reps)
     last_eps = [c[-1]["episodes"] for c in curves]
-    p, lo, hi = stats.iqm_interval([e if e is not None else n for e, n in zip(eps, last_eps)],
-                                   reps)
-    st["episodes_to_criterion_iqm"] = {"point": p, "ci": [lo, hi],
-                                       "censored_at": "episodes at the end of the run"}
-    p, lo, hi = stats.iqm_interval(row["final_metric"], reps)
-    st["final_metric_iqm"] = {"point": p, "ci": [lo, hi]}
+    e = stats.iqm_estimate([e if e is not None else n for e, n in zip(eps, last_eps)], reps)
+    st["episodes_to_criterion_iqm"] = {**e, "censored_at": "episodes at the end of the run"}
+    st["final_metric_iqm"] = stats.iqm_estimate(row["final_metric"], reps)
     for k in ("final_success_rate", "final_return"):
-        p, lo, hi = stats.iqm_interval(row[k], reps)
-        st[f"{k}_iqm"] = {"point": p, "ci": [lo, hi]}
+        st[f"{k}_iqm"] = stats.iqm_estimate(row[k], reps)
     row["stats"] = st
     return row
 
 
-def compare(r: dict, b: dict, reps: int = 2000) -> dict:
+def compare(r: dict, b: dict, reps: int = stats.DEFAULT_REPS,
+            equivalences: Optional[list] = None) -> dict:
     """Row ``r`` against row ``b``: the probability of improvement (95% interval) of the final
     criterion metric (higher wins) and of steps-to-criterion censored at each row's budget
     (lower wins), and the ratio of their steps-to-criterion IQMs with its 95% interval (below 1:
     ``r`` met the criterion sooner; ``censored`` when either side has seeds that never met it,
-    so the ratio leans towards 1)."""
+    so the ratio leans towards 1), each interval with the Monte Carlo error of its ends
+    (``mc_error``), and the code commits of both sides (:func:`commit_check`)."""
     sr = stats.censored(r["steps_to_criterion"], r["budget_steps"])
     sb = stats.censored(b["steps_to_criterion"], b["budget_steps"])
-    p_final = stats.probability_of_improvement(r["final_metric"], b["final_metric"], reps)
-    p_steps = stats.probability_of_improvement(sr, sb, reps, higher_is_better=False)
-    ratio = stats.iqm_ratio_interval(sr, sb, reps)
-    return {
+    p_final = stats.improvement_estimate(r["final_metric"], b["final_metric"], reps)
+    p_steps = stats.improvement_estimate(sr, sb, reps, higher_is_better=False)
+    ratio = stats.ratio_estimate(sr, sb, reps)
+    out = {
         "variant": r["variant"], "against": b["variant"],
-        "prob_improvement_final_metric": {"point": p_final[0], "ci": list(p_final[1:])},
-        "prob_fewer_steps_to_criterion": {"point": p_steps[0], "ci": list(p_steps[1:])},
-        "steps_ratio_iqm": ratio[0],
-        "steps_ratio_iqm_ci": list(ratio[1:]),
+        "prob_improvement_final_metric": p_final,
+        "prob_fewer_steps_to_criterion": p_steps,
+        "steps_ratio_iqm": None if ratio is None else ratio["point"],
+        "steps_ratio_iqm_ci": [None, None] if ratio is None else ratio["ci"],
+        "steps_ratio_iqm_mc_error": [None, None] if ratio is None else ratio["mc_error"],
         "censored": bool(r["never_met"] or b["never_met"]),
     }
+    out.update(commit_check(r, b, equivalences or []))
+    return out
 
 
-def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
+def add_comparisons(rows: list[dict], reps: int = stats.DEFAULT_REPS, pairs=(),
+                    equivalences: Optional[list] = None) -> list[dict]:
     """Compare rows (:func:`compare`), in place, and return every comparison made.
 
     Each row with its ``baseline`` row present gets ``row["stats"]["vs_baseline"]`` (with a
     ``baseline`` key naming it); each pair of ``pairs`` (:class:`~ndclf.study.settings.
     ComparisonSettings`) with both rows present is compared too. Every comparison of a row, with
     its ``label`` (``"same discount"`` for the baseline's), is listed in
-    ``row["stats"]["comparisons"]``."""
+    ``row["stats"]["comparisons"]``. ``equivalences``: the equivalence records
+    (:func:`load_equivalences`) that may vouch for a pair whose sides ran on different commits
+    (:func:`commit_check`)."""
     by_name = {r["variant"]: r for r in rows}
     todo = [(r["variant"], r.get("baseline"), "same discount", True) for r in rows]
     todo += [(p.variant, p.against, p.label, False) for p in pairs]
@@ -385,7 +392,7 @@ def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
         r, b = by_name.get(name), by_name.get(against)
         if r is None or b is None:
             continue
-        c = compare(r, b, reps)
+        c = compare(r, b, reps, equivalences)
         if is_baseline:
             r["stats"]["vs_baseline"] = {"baseline": against,
                                          **{k: v for k, v in c.items()
@@ -393,6 +400,85 @@ def add_comparisons(rows: list[dict], reps: int = 2000, pairs=()) -> list[dict]:
         c["label"] = label
         r["stats"].setdefault("comparisons", []).append(c)
         out.append(c)
+    return out
+
+
+#: the folder of a system's results holding its equivalence records
+EQUIVALENCE_DIR = "equivalence"
+
+
+def load_equivalences(results_dir: Path) -> list[dict]:
+    """The equivalence records of ``<results_dir>/equivalence/*.json`` (written by
+    ``examples/diagnosis/rerun_row.py --at A --at B --json``), each with its ``path`` (relative
+    to ``results_dir``); unreadable ones are skipped. A record: ``{"kind": "equivalence",
+    "commits": [full shas], "identical": bool, "covers": [{"variant", "against",
+    "variant_commits", "against_commits", …}], …}``."""
+    out = []
+    for path in sorted((Path(results_dir) / EQUIVALENCE_DIR).glob("*.json")):
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(rec, dict) and rec.get("kind") == "equivalence":
+            out.append({**rec, "path": f"{EQUIVALENCE_DIR}/{path.name}"})
+    return out
+
+
+def _distinct(per_seed: list) -> list[str]:
+    out: list[str] = []
+    for labels in per_seed or []:
+        for c in labels or [UNRECORDED]:
+            if c not in out:
+                out.append(c)
+    return out or [UNRECORDED]
+
+
+def _same_code(a: str, b: str) -> bool:
+    """Two commit labels (short or full shas, ``+dirty:…`` marks) name the same code."""
+    if UNRECORDED in (a, b):
+        return False
+    (sa, _, da), (sb, _, db) = a.partition("+"), b.partition("+")
+    n = min(len(sa), len(sb))
+    return n >= 7 and sa[:n] == sb[:n] and da == db
+
+
+def commit_check(r: dict, b: dict, equivalences: list) -> dict:
+    """The code commits of a comparison's two rows and whether it is on one commit.
+
+    Returns ``{"commits": {"variant": [...], "against": [...]}, "same_commit": True | False |
+    None, "equivalence": path | None}``: the distinct commits each side's seeds ran on
+    (``row["commits"]``; ``"unrecorded"`` for records without provenance), whether both sides
+    ran on one and the same commit (None where a side is unrecorded), and the equivalence record
+    that vouches for a pair on different (or unrecorded) commits: one that ``covers`` this pair,
+    found its short reruns ``identical`` at every commit it ran, and whose commits include every
+    commit of both sides, a side's commits being its recorded ones or, where unrecorded, the
+    ones the record states for it (``variant_commits`` / ``against_commits``, from the commit
+    history, with its ``source``)."""
+    cv, ca = _distinct(r.get("commits")), _distinct(b.get("commits"))
+    known = UNRECORDED not in cv + ca
+    same = (len(set(cv)) == 1 and len(set(ca)) == 1 and _same_code(cv[0], ca[0])) if known \
+        else None
+    out = {"commits": {"variant": cv, "against": ca}, "same_commit": same, "equivalence": None}
+    if same:
+        return out
+    for eq in equivalences:
+        if eq.get("identical") is not True:
+            continue
+        ran = [str(c) for c in eq.get("commits") or []]
+        for cover in eq.get("covers") or []:
+            if (cover.get("variant"), cover.get("against")) != (r["variant"], b["variant"]):
+                continue
+            sides = []
+            for mine, stated in ((cv, cover.get("variant_commits")),
+                                 (ca, cover.get("against_commits"))):
+                recorded = [c for c in mine if c != UNRECORDED]
+                sides += recorded + ([str(c) for c in stated or []] if UNRECORDED in mine
+                                     or not recorded else [])
+                if UNRECORDED in mine and not stated:
+                    sides.append(UNRECORDED)
+            if sides and all(any(_same_code(c, x) for x in ran) for c in sides):
+                out["equivalence"] = eq["path"]
+                return out
     return out
 
 

@@ -166,9 +166,11 @@ def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL, wait: boo
 
 def run_one(spec: RunSpec) -> dict:
     """Train one run (resuming it from its checkpoint where possible) and return its record
-    ``{"variant", "seed", "system", "config", "result", "resumed", "fingerprint"}``
-    (``result``: the run's ``result.json``, evaluation curve included; ``fingerprint``: W's
-    files, the system's source and the resolved env settings it ran with). One thread.
+    ``{"variant", "seed", "system", "config", "result", "resumed", "resume_reason",
+    "provenance", "fingerprint"}`` (``result``: the run's ``result.json``, evaluation curve and
+    provenance included; ``resume_reason``: :func:`resume_reason`, None when not resumed;
+    ``provenance``: the run's, :func:`ndclf.provenance.provenance`; ``fingerprint``: W's files,
+    the system's source and the resolved env settings it ran with). One thread.
 
     The run folder's lock is taken first, waiting while another process holds it (or, with
     ``spec.defer_if_busy``, raising :class:`RunBusy`), and held while the folder is read,
@@ -198,8 +200,10 @@ def run_one(spec: RunSpec) -> dict:
         conflicts = _resume_conflicts(cfg, run_dir)
         resume = not conflicts
         done = read_result(run_dir) if resume else None
-        if done is not None and done.get("finished") and \
-                int(done.get("total_frames", 0)) >= cfg.rl.frames:
+        finished_by_other = done is not None and bool(done.get("finished")) and \
+            int(done.get("total_frames", 0)) >= cfg.rl.frames
+        reason = resume_reason(run_dir, cfg.rl.frames, finished_by_other) if resume else None
+        if finished_by_other:
             result = done  # finished meanwhile (e.g. by a study running beside this one)
         else:
             # a run killed before its first checkpoint has nothing to resume: start it afresh;
@@ -217,9 +221,38 @@ def run_one(spec: RunSpec) -> dict:
     if result is None or not result.get("finished"):
         raise RuntimeError(f"{spec.label}: train returned but {run_dir}/result.json is not "
                            f"marked finished")
+    from ndclf.provenance import provenance
     return {"variant": spec.variant, "seed": spec.seed, "system": res.system_label(cfg),
             "config": to_dict(cfg), "result": result, "resumed": resume,
+            "resume_reason": reason, "provenance": result.get("provenance") or provenance(),
             "fingerprint": result.get("fingerprint") or run_fingerprint(cfg)}
+
+
+def resume_reason(run_dir: Path, frames: int, finished_by_other: bool) -> str:
+    """Why a study's worker resumed a run instead of starting it (the record's
+    ``resume_reason``): another process finished it meanwhile (another study lane or ``ndclf
+    train``), its budget was raised (the checkpoint's ``config.yaml`` has a smaller
+    ``rl.frames`` than ``frames``), or it was stopped before it finished (a study stopped,
+    killed or restarted) and continues from its checkpoint."""
+    import yaml
+    if finished_by_other:
+        return ("finished by another process (another study lane or ndclf train on the same run "
+                "folder); this record is that run's")
+    try:
+        old = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+        old_frames = int((old.get("rl") or {}).get("frames"))
+    except (OSError, ValueError, TypeError, AttributeError, yaml.YAMLError):
+        old_frames = None
+    try:
+        at = int(json.loads((run_dir / "checkpoint.json").read_text()).get("frames"))
+    except (OSError, ValueError, TypeError, AttributeError):
+        at = None
+    where = f" at {at} frames" if at is not None else ""
+    if old_frames is not None and old_frames < frames:
+        return f"budget raised: rl.frames {old_frames} -> {frames}, continued from the " \
+               f"checkpoint{where}"
+    return f"stopped before it finished (study stopped, killed or restarted): continued from " \
+           f"the checkpoint{where}"
 
 
 def _init_worker() -> None:
@@ -615,7 +648,23 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         finals[v.name] = row["final_metric"]
     if not rows:  # never replace a results table with an empty one
         return rows
-    comparisons = res.add_comparisons(rows, study.bootstrap_reps, study.comparisons)
+    comparisons = res.add_comparisons(rows, study.bootstrap_reps, study.comparisons,
+                                      res.load_equivalences(plan.results_dir))
+    unrecorded = 0
+    for c in comparisons:  # a pair across commits needs an equivalence record (issue 38)
+        if c["equivalence"] is not None or c["same_commit"] is True:
+            continue
+        if c["same_commit"] is None:
+            unrecorded += 1
+            continue
+        print(f"study {system}: {c['variant']} vs {c['against']} ran on different commits "
+              f"({', '.join(c['commits']['variant'])} vs {', '.join(c['commits']['against'])}) "
+              f"and no equivalence record in {plan.results_dir / res.EQUIVALENCE_DIR} covers it",
+              file=sys.stderr)
+    if unrecorded:
+        print(f"study {system}: {unrecorded} comparison(s) have a side whose commits are "
+              f"unrecorded (records written before provenance) and no equivalence record",
+              file=sys.stderr)
     out = plan.results_dir
     atomic_write_text(out / "summary.json", res.dump_json(rows))
     atomic_write_text(out / "table.md", markdown_table(rows))
@@ -628,11 +677,13 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
         "written": time.strftime("%Y-%m-%dT%H:%M:%S"), "argv": sys.argv}))
     if plots and rows:
         from ndclf.study import plots as pl
+        from ndclf.study.stats import PLOT_REPS
+        plot_reps = min(study.bootstrap_reps, PLOT_REPS)  # bands are drawn, not printed
         m, thr = study.criterion.metric, study.criterion.threshold
         for axis in pl.AXES:
             if axis == "sim_seconds" and any(r.get("budget_sim_seconds") is None for r in rows):
                 continue
-            bands = pl.variant_bands(curves, m, axis, study.bootstrap_reps)
+            bands = pl.variant_bands(curves, m, axis, plot_reps)
             pl.plot_curves(curves, m, thr, axis, out / f"curves_{axis}.png",
                            title=f"{system}: {m} vs {pl.AXES[axis]}", bands=bands)
             if comparisons:
@@ -641,7 +692,7 @@ def summarize(plan: StudyPlan, plots: bool = True) -> list[dict]:
                                     title=f"{system}: comparisons, {m} vs {pl.AXES[axis]}",
                                     bands=bands)
         pl.plot_profile(finals, m, out / "profile.png", title=f"{system}: final {m}",
-                        reps=study.bootstrap_reps)
+                        reps=plot_reps)
     if plan.aggregate:  # not with --results: nothing is written outside that folder
         root = out.resolve().parent
         atomic_write_text(root / "summary.json", res.dump_json(res.aggregate(root)))

@@ -196,7 +196,9 @@ class StudySettings:
         workers: runs at once (None: one per CPU core; each run uses one thread).
         backend: ``"local"`` (process pool) or ``"ray"`` (one Ray task per run).
         cpus_per_run: CPUs each Ray task asks for.
-        bootstrap_reps: bootstrap replications of the confidence intervals.
+        bootstrap_reps: bootstrap replications of the confidence intervals (default 100000:
+            their ends' Monte Carlo error below the tables' last digit, see
+            :mod:`ndclf.study.stats`; the curve bands of the plots use at most 20000).
         comparisons: pairs compared besides each variant and its ``baseline``
             (:class:`ComparisonSettings`).
         selection: the rule that picks the headline pair from the tuning rows
@@ -213,7 +215,7 @@ class StudySettings:
     workers: Optional[int] = None
     backend: Backend = "local"
     cpus_per_run: float = 1.0
-    bootstrap_reps: int = 2000
+    bootstrap_reps: int = 100_000
     comparisons: list[ComparisonSettings] = field(default_factory=list)
     selection: Optional[SelectionSettings] = None
 

@@ -1,24 +1,39 @@
-"""Statistics of a study, after Agarwal et al. (NeurIPS 2021), on the ``rliable`` package.
+"""Statistics of a study, after Agarwal et al. (NeurIPS 2021): rliable's estimators, bootstrapped
+in vectorised NumPy.
 
 Score arrays follow rliable's convention: ``(runs,)`` or ``(runs, T)`` here, one task per study
-row (rliable's task axis is added internally). Every interval is a stratified bootstrap 95%
-percentile interval over runs (seeds), drawn with NumPy's global generator seeded with ``seed``
-for the call and restored afterwards (rliable 1.2 draws its indices from ``np.random`` and
-ignores its ``random_state``), so the same scores give the same interval. What rliable lacks is
-written here: steps-to-criterion, step-function resampling of curves onto a common axis, and
-censoring at the budget.
+row. Point estimates are rliable's (``aggregate_iqm``, the Mann-Whitney probability of
+improvement). Every interval is a stratified bootstrap 95% percentile interval over runs (seeds)
+as rliable's ``get_interval_estimates`` makes it (runs resampled with replacement; two samples
+resampled independently; ``np.percentile``'s linear interpolation), but all ``reps``
+replications are drawn and evaluated at once (rliable evaluates one replication per Python
+call), from a ``numpy.random.Generator`` (PCG64) seeded with ``seed`` for the call: the same
+scores give the same interval, and no global random state is touched.
+
+Monte Carlo error: an interval end is a percentile of ``reps`` bootstrap replications, itself
+random. :func:`interval` also returns its Monte Carlo standard error, from the order statistics
+around the end's rank (:func:`_mc_error`). At the study's default :data:`DEFAULT_REPS`
+replications this error is below the last printed digit of the tables (measured on the committed
+rows; each row's ``mc_error`` is in ``summary.json``). What rliable lacks is written here too:
+steps-to-criterion, step-function resampling of curves onto a common axis, and censoring at the
+budget.
 """
 
 from __future__ import annotations
 
 import numbers
-from contextlib import contextmanager
-from typing import Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 import scipy.stats
 
 CI_SIZE = 0.95
+#: bootstrap replications of the study's intervals by default (``study.bootstrap_reps``)
+DEFAULT_REPS = 100_000
+#: at most this many replications for the curve bands and profiles of the plots (not printed)
+PLOT_REPS = 20_000
+#: replications evaluated at once (bounds the memory of a curve's bootstrap)
+_CHUNK_CELLS = 4_000_000
 
 
 def _rly():
@@ -26,15 +41,9 @@ def _rly():
     return library, metrics
 
 
-@contextmanager
-def _seeded(seed: int):
-    """NumPy's global generator seeded with ``seed`` inside the block, restored after it."""
-    saved = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        yield
-    finally:
-        np.random.set_state(saved)
+def _trimmed(a: np.ndarray, axis: int = -1) -> np.ndarray:
+    """rliable's ``aggregate_iqm`` (scipy's 25% ``trim_mean``) along ``axis``."""
+    return scipy.stats.trim_mean(a, proportiontocut=0.25, axis=axis)
 
 
 def iqm(scores: Sequence[float]) -> float:
@@ -46,93 +55,180 @@ def iqm(scores: Sequence[float]) -> float:
     return float(metrics.aggregate_iqm(x))
 
 
-def iqm_interval(scores: Sequence[float], reps: int = 2000, seed: int = 0
+def _replicates(samples: Sequence[np.ndarray], statistic: Callable, reps: int,
+                seed: int) -> np.ndarray:
+    """``statistic(*resampled)`` for ``reps`` bootstrap replications: each sample ``(runs, …)``
+    resampled over runs with replacement, independently of the others; ``statistic`` gets
+    arrays ``(r, runs, …)`` and returns ``(r, …)``. Drawn in chunks of replications."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    cells = max(1, sum(int(np.prod(s.shape)) for s in samples))
+    chunk = max(1, min(reps, _CHUNK_CELLS // cells))
+    out = []
+    done = 0
+    while done < reps:
+        r = min(chunk, reps - done)
+        drawn = [s[rng.integers(0, s.shape[0], size=(r, s.shape[0]))] for s in samples]
+        out.append(np.asarray(statistic(*drawn), dtype=float))
+        done += r
+    return np.concatenate(out, axis=0)
+
+
+def _ends(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 95% percentile interval's ends of replications ``(reps, …)`` (NaN replications,
+    e.g. a ratio over a zero, left out)."""
+    q = [100 * (1 - CI_SIZE) / 2, 100 * (1 + CI_SIZE) / 2]
+    with np.errstate(all="ignore"):
+        lo, hi = np.nanpercentile(values, q, axis=0)
+    return lo, hi
+
+
+def _mc_error(values: np.ndarray) -> tuple[float, float]:
+    """Monte Carlo standard error of each end of the interval of replications ``(reps,)``: half the spread of
+    the replications between the ranks one binomial standard deviation either side of the
+    end's rank, ``(q(p + s) − q(p − s)) / 2`` with ``s = sqrt(p (1 − p) / reps)``. Distribution
+    free, and right for the discrete bootstrap distributions of a few seeds: where both ranks
+    fall on one value (a probability of 5 × 5 runs takes only 51 values) the end does not move
+    from one set of replications to the next, and the error is 0."""
+    v = np.asarray(values, dtype=float).reshape(-1)
+    v = v[~np.isnan(v)]
+    if v.size < 2:
+        return float("nan"), float("nan")
+    out = []
+    for p in ((1 - CI_SIZE) / 2, (1 + CI_SIZE) / 2):
+        s = np.sqrt(p * (1 - p) / v.size)
+        hi, lo = np.quantile(v, [min(p + s, 1.0), max(p - s, 0.0)])
+        out.append(abs(float(hi) - float(lo)) / 2)
+    return out[0], out[1]
+
+
+def interval(samples: Sequence[Sequence[float]], statistic: Callable, reps: int = DEFAULT_REPS,
+             seed: int = 0) -> dict:
+    """A bootstrap 95% percentile interval of ``statistic`` (module docstring).
+
+    Args:
+        samples: one or more samples, each ``(runs,)`` (resampled independently).
+        statistic: ``(*arrays (r, runs)) -> (r,)``, vectorised over replications.
+        reps: bootstrap replications; seed: the generator's seed.
+    Returns:
+        ``{"point", "ci": [lower, upper], "mc_error": [of lower, of upper], "reps"}``: the
+        statistic of the samples themselves, the interval, and each end's Monte Carlo standard
+        error (same units as the statistic).
+    """
+    arrays = [np.asarray(s, dtype=float).reshape(-1) for s in samples]
+    if any(a.size == 0 for a in arrays):
+        raise ValueError("bootstrap of an empty sample")
+    point = float(np.asarray(statistic(*[a[None] for a in arrays])).reshape(-1)[0])
+    values = _replicates(arrays, statistic, reps, seed)
+    lo, hi = _ends(values)
+    elo, ehi = _mc_error(values)
+    return {"point": point, "ci": [float(lo), float(hi)], "mc_error": [float(elo), float(ehi)],
+            "reps": int(reps)}
+
+
+def iqm_estimate(scores: Sequence[float], reps: int = DEFAULT_REPS, seed: int = 0) -> dict:
+    """:func:`interval` of the IQM of ``scores`` over runs (point: rliable's)."""
+    if np.asarray(scores).size == 0:
+        raise ValueError("iqm_interval of an empty sample")
+    out = interval([scores], lambda a: _trimmed(a, axis=-1), reps, seed)
+    out["point"] = iqm(scores)
+    return out
+
+
+def iqm_interval(scores: Sequence[float], reps: int = DEFAULT_REPS, seed: int = 0
                  ) -> tuple[float, float, float]:
     """``(IQM, lower, upper)``: the IQM of ``scores`` over runs and its stratified bootstrap 95%
-    confidence interval (``reps`` replications)."""
-    library, metrics = _rly()
-    x = np.asarray(scores, dtype=float).reshape(-1, 1)
-    if x.size == 0:
-        raise ValueError("iqm_interval of an empty sample")
-    with _seeded(seed):
-        point, ci = library.get_interval_estimates(
-            {"x": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps,
-            confidence_interval_size=CI_SIZE)
-    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+    confidence interval (``reps`` replications; :func:`iqm_estimate` adds the Monte Carlo
+    error)."""
+    e = iqm_estimate(scores, reps, seed)
+    return e["point"], e["ci"][0], e["ci"][1]
 
 
-def probability_of_improvement(x: Sequence[float], y: Sequence[float], reps: int = 2000,
+def _prob_improvement(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """P(X > Y) (ties one half) of samples ``a (r, n)`` and ``b (r, m)``: ``(r,)``."""
+    x, y = a[..., :, None], b[..., None, :]
+    return ((x > y).mean(axis=(-2, -1)) + 0.5 * (x == y).mean(axis=(-2, -1)))
+
+
+def improvement_estimate(x: Sequence[float], y: Sequence[float], reps: int = DEFAULT_REPS,
+                         seed: int = 0, higher_is_better: bool = True) -> dict:
+    """:func:`interval` of P(X > Y) (:func:`probability_of_improvement`)."""
+    sign = 1.0 if higher_is_better else -1.0
+    a = sign * np.asarray(x, dtype=float).reshape(-1)
+    b = sign * np.asarray(y, dtype=float).reshape(-1)
+    if a.size == 0 or b.size == 0:
+        raise ValueError("probability_of_improvement needs runs on both sides")
+    return interval([a, b], _prob_improvement, reps, seed)
+
+
+def probability_of_improvement(x: Sequence[float], y: Sequence[float], reps: int = DEFAULT_REPS,
                                seed: int = 0, higher_is_better: bool = True
                                ) -> tuple[float, float, float]:
     """``(P, lower, upper)``: P(X > Y) for a run of X and a run of Y drawn at random (ties count
     one half; rliable's Mann-Whitney form), with a 95% bootstrap interval (runs of X and of Y
     resampled independently). ``higher_is_better=False`` compares −x with −y (steps, lower wins).
     """
-    library, metrics = _rly()
-    sign = 1.0 if higher_is_better else -1.0
-    a = sign * np.asarray(x, dtype=float).reshape(-1, 1)
-    b = sign * np.asarray(y, dtype=float).reshape(-1, 1)
+    e = improvement_estimate(x, y, reps, seed, higher_is_better)
+    return e["point"], e["ci"][0], e["ci"][1]
+
+
+def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = _trimmed(b, axis=-1)
+    with np.errstate(all="ignore"):
+        return np.where(d != 0, _trimmed(a, axis=-1) / np.where(d != 0, d, 1.0), np.nan)
+
+
+def ratio_estimate(x: Sequence[float], y: Sequence[float], reps: int = DEFAULT_REPS,
+                   seed: int = 0) -> Optional[dict]:
+    """:func:`interval` of IQM(x) / IQM(y) (:func:`iqm_ratio_interval`); None where IQM(y) is
+    0."""
+    a = np.asarray(x, dtype=float).reshape(-1)
+    b = np.asarray(y, dtype=float).reshape(-1)
     if a.size == 0 or b.size == 0:
-        raise ValueError("probability_of_improvement needs runs on both sides")
-    with _seeded(seed):
-        point, ci = library.get_interval_estimates(
-            {"p": [a, b]}, lambda s, t: np.array([metrics.probability_of_improvement(s, t)]),
-            reps=reps, confidence_interval_size=CI_SIZE)
-    return float(point["p"][0]), float(ci["p"][0, 0]), float(ci["p"][1, 0])
+        raise ValueError("iqm_ratio_interval needs runs on both sides")
+    if iqm(b) == 0.0:
+        return None
+    out = interval([a, b], _ratio, reps, seed)
+    out["point"] = iqm(a) / iqm(b)
+    return out
 
 
-def iqm_ratio_interval(x: Sequence[float], y: Sequence[float], reps: int = 2000, seed: int = 0
+def iqm_ratio_interval(x: Sequence[float], y: Sequence[float], reps: int = DEFAULT_REPS,
+                       seed: int = 0
                        ) -> tuple[Optional[float], Optional[float], Optional[float]]:
     """``(IQM(x) / IQM(y), lower, upper)``: the ratio of the two samples' IQMs with a 95% bootstrap
     interval (runs of X and of Y resampled independently); None where IQM(y) is 0."""
-    library, metrics = _rly()
-    a = np.asarray(x, dtype=float).reshape(-1, 1)
-    b = np.asarray(y, dtype=float).reshape(-1, 1)
-    if a.size == 0 or b.size == 0:
-        raise ValueError("iqm_ratio_interval needs runs on both sides")
-    if float(metrics.aggregate_iqm(b)) == 0.0:
+    e = ratio_estimate(x, y, reps, seed)
+    if e is None:
         return None, None, None
-
-    def ratio(s, t):
-        d = metrics.aggregate_iqm(t)
-        return np.array([metrics.aggregate_iqm(s) / d if d else np.nan])
-
-    with _seeded(seed):
-        point, ci = library.get_interval_estimates({"r": [a, b]}, ratio, reps=reps,
-                                                   confidence_interval_size=CI_SIZE)
-    return float(point["r"][0]), float(ci["r"][0, 0]), float(ci["r"][1, 0])
+    return e["point"], e["ci"][0], e["ci"][1]
 
 
-def curve_interval(curves: np.ndarray, reps: int = 2000, seed: int = 0
+def curve_interval(curves: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """IQM over runs at every point of ``curves`` ``(runs, T)`` and its 95% bootstrap band:
     ``(point (T,), lower (T,), upper (T,))``."""
-    library, metrics = _rly()
     c = np.asarray(curves, dtype=float)
     if c.ndim != 2 or c.shape[0] == 0:
         raise ValueError(f"curves must be (runs, T) with runs >= 1, got shape {c.shape}")
-    s = c[:, None, :]  # (runs, tasks=1, T)
-
-    def func(a):
-        # rliable's aggregate_iqm (a 25% trimmed mean over runs × tasks) at every point at once:
-        # one vectorised trim_mean per bootstrap replication instead of one call per point
-        return scipy.stats.trim_mean(a.reshape(-1, a.shape[-1]), proportiontocut=0.25, axis=0)
-
-    with _seeded(seed):
-        point, ci = library.get_interval_estimates(
-            {"c": s}, func, reps=reps, confidence_interval_size=CI_SIZE)
-    return point["c"], ci["c"][0], ci["c"][1]
+    values = _replicates([c], lambda a: _trimmed(a, axis=-2), reps, seed)  # (reps, T)
+    lo, hi = _ends(values)
+    return _trimmed(c, axis=0), lo, hi
 
 
 def performance_profile(scores: dict[str, Sequence[float]], taus: Sequence[float],
-                        reps: int = 2000, seed: int = 0) -> tuple[dict, dict]:
+                        reps: int = DEFAULT_REPS, seed: int = 0) -> tuple[dict, dict]:
     """Score distributions (fraction of runs with score > τ, for each τ in ``taus``) per key and
     their 95% bootstrap bands: ``({key: (len(taus),)}, {key: (2, len(taus))})`` (rliable's
-    ``create_performance_profile``)."""
-    library, _ = _rly()
-    d = {k: np.asarray(v, dtype=float).reshape(-1, 1) for k, v in scores.items()}
-    with _seeded(seed):
-        return library.create_performance_profile(d, np.asarray(taus, dtype=float), reps=reps)
+    ``create_performance_profile``, runs resampled)."""
+    t = np.asarray(taus, dtype=float)
+    profiles, cis = {}, {}
+    for k, v in scores.items():
+        x = np.asarray(v, dtype=float).reshape(-1)
+        profiles[k] = (x[:, None] > t[None, :]).mean(axis=0)
+        values = _replicates([x], lambda a: (a[..., None] > t).mean(axis=-2), reps, seed)
+        lo, hi = _ends(values)
+        cis[k] = np.stack([lo, hi])
+    return profiles, cis
 
 
 def first_reaching(evals: Sequence[dict], metric: str, threshold: float,

@@ -18,11 +18,12 @@ from typing import Optional
 
 HEADER = ("system", "algorithm", "variant", "discount", "β", "seeds", "budget",
           "steps to criterion, IQM [95% CI]", "episodes / s of data to criterion (IQM)",
-          "never met", "final success / return (IQM)", "wall time / run", "paper", "command")
+          "never met", "final success / return (IQM)", "wall time / run", "paper", "command",
+          "code commit (seeds)")
 
 
 COMPARISON_HEADER = ("variant", "against", "comparison", "steps-to-criterion IQM ratio [95% CI]",
-                     "P(fewer steps) [95% CI]", "P(higher final metric) [95% CI]")
+                     "P(fewer steps) [95% CI]", "P(higher final metric) [95% CI]", "commits")
 
 
 def _num(x: Optional[float], fmt: str = "{:.3g}") -> str:
@@ -64,7 +65,32 @@ def row_cells(row: dict) -> list[str]:
             f"{st['final_success_rate_iqm']['point']:.2f} / "
             f"{st['final_return_iqm']['point']:.1f}",
             f"{wall / 60:.1f} min" if wall >= 60 else f"{wall:.0f} s",
-            row.get("claim") or "", f"`{row['command']}`"]
+            row.get("claim") or "", f"`{row['command']}`", commits_cell(row)]
+
+
+def commits_cell(row: dict) -> str:
+    """The commits its seeds ran on (``row["commits"]``: one list per seed), each with its seed
+    count: ``e59c414 (3), unrecorded (2)``; ``unrecorded`` for records without provenance."""
+    counts: dict = {}
+    for labels in row.get("commits") or [["unrecorded"]] * row["seeds"]:
+        key = "+".join(labels or ["unrecorded"])
+        counts[key] = counts.get(key, 0) + 1
+    return ", ".join(f"{k} ({n})" for k, n in counts.items())
+
+
+def commit_status(c: dict) -> str:
+    """The commits cell of a comparison: ``same (abc1234)``; ``different: A vs B`` or
+    ``unrecorded: A vs B``, followed by ``equivalent: <record>`` where an equivalence record
+    vouches for the pair or ``NO equivalence record``."""
+    cm = c.get("commits")
+    if not cm:
+        return ""
+    if c.get("same_commit") is True:
+        return f"same ({cm['variant'][0]})"
+    what = "different" if c.get("same_commit") is False else "unrecorded"
+    sides = f"{what}: {', '.join(cm['variant'])} vs {', '.join(cm['against'])}"
+    eq = c.get("equivalence")
+    return f"{sides}; " + (f"equivalent: {eq}" if eq else "NO equivalence record")
 
 
 def _markdown_rows(header, cells: list[list[str]]) -> list[str]:
@@ -85,7 +111,8 @@ def comparison_cells(c: dict) -> list[str]:
     if r is not None and lo is not None:
         ratio += f" [{lo:.2f}, {hi:.2f}]"
     return [c["variant"], c["against"], c.get("label") or "", ratio,
-            _p(c["prob_fewer_steps_to_criterion"]), _p(c["prob_improvement_final_metric"])]
+            _p(c["prob_fewer_steps_to_criterion"]), _p(c["prob_improvement_final_metric"]),
+            commit_status(c)]
 
 
 def comparison_table(rows: list[dict]) -> str:
@@ -96,8 +123,52 @@ def comparison_table(rows: list[dict]) -> str:
     lines = _markdown_rows(COMPARISON_HEADER, [comparison_cells(c) for c in comps])
     lines += ["", "Ratio below 1: the variant met the criterion in fewer env steps (IQM over "
                   "seeds); \"≈\": seeds that never met it counted at the budget. P: probability "
-                  "that a run of the variant beats a run of the other (0.5: no difference)."]
+                  "that a run of the variant beats a run of the other (0.5: no difference). "
+                  "Commits: the code each side's seeds ran on (\"unrecorded\": records written "
+                  "before provenance); a pair on different or unrecorded commits holds only with "
+                  "the equivalence record named (short reruns at both commits on one machine, "
+                  "bit-identical)."]
     return "\n".join(lines) + "\n"
+
+
+def _intervals(rows: list[dict]):
+    """Every bootstrap interval in the rows' stats: ``(kind, estimate)`` with kind ``"iqm"``
+    (a row's IQM), ``"p"`` (a probability) or ``"ratio"`` (a comparison's steps ratio)."""
+    for r in rows:
+        st = r.get("stats", {})
+        for k, e in st.items():
+            if k.endswith("_iqm") and isinstance(e, dict):
+                yield "iqm", e
+        for c in st.get("comparisons", []):
+            for k in ("prob_fewer_steps_to_criterion", "prob_improvement_final_metric"):
+                yield "p", c.get(k) or {}
+            yield "ratio", {"ci": c.get("steps_ratio_iqm_ci"),
+                            "mc_error": c.get("steps_ratio_iqm_mc_error"),
+                            "reps": (c.get("prob_fewer_steps_to_criterion") or {}).get("reps")}
+
+
+def bootstrap_note(rows: list[dict]) -> str:
+    """The line on the bootstrap: its replications and the largest Monte Carlo standard error
+    of an interval end (order statistics, :mod:`ndclf.study.stats`): relative to the end for the
+    IQMs, absolute for the probabilities and the ratios. Empty when no interval holds one (rows
+    written before Monte Carlo errors were)."""
+    worst = {"iqm": 0.0, "p": 0.0, "ratio": 0.0}
+    reps, seen = set(), False
+    for kind, e in _intervals(rows):
+        errs, ends = e.get("mc_error") or [], e.get("ci") or []
+        for err, end in zip(errs, ends):
+            if err is None or end is None or err != err:
+                continue
+            seen = True
+            worst[kind] = max(worst[kind], err / abs(end) if kind == "iqm" and end else err)
+        if e.get("reps"):
+            reps.add(int(e["reps"]))
+    if not seen:
+        return ""
+    n = "/".join(f"{r:,}" for r in sorted(reps)) or "?"
+    return (f"95% intervals: stratified bootstrap over seeds, {n} resamples; Monte Carlo "
+            f"standard error of an interval end at most {100 * worst['iqm']:.2g}% of it (IQMs), "
+            f"{worst['p']:.1g} (probabilities), {worst['ratio']:.1g} (steps ratios).")
 
 
 def markdown_table(rows: list[dict]) -> str:
@@ -111,6 +182,9 @@ def markdown_table(rows: list[dict]) -> str:
                       f"budget, so the IQM is a lower bound. Wall time: the mean per run "
                       f"under whatever load its machine had (runs sharing cores are slower), "
                       f"so compare data, not wall time, across rows."]
+        note = bootstrap_note(rows)
+        if note:
+            lines += ["", note]
     comps = comparison_table(rows)
     return "\n".join(lines) + "\n" + ("\n" + comps if comps else "")
 

@@ -1,12 +1,20 @@
 """examples/diagnosis/rerun_row.py: a committed study run, re-trained from its record's resolved
-config, reproduces the committed evaluations bit for bit (here the first 2000 frames of the
-DCLF-shaped Dubins run at 0.99, seed 0; the full 3e4-frame curve was checked at issue 24), and a
-curve that differs is reported as such."""
+config (the first 2000 frames of the DCLF-shaped Dubins run at 0.99, seed 0), checked the way
+that holds on any x86-64 machine (issue 38):
+
+* same machine: the same short run twice gives bit-identical evaluations;
+* across machines: the rerun's first evaluation is within a relative 1e-3 of the committed one
+  and its criterion step within one evaluation (:func:`rerun.equivalent`; measured on an AMD
+  EPYC against the committed row, recorded on another CPU: the first evaluation 1e-5 apart, the
+  second 3.4e-3, so bit-for-bit equality with the committed row is not asserted);
+
+and each check can fail: another seed's curve is neither identical nor within tolerance."""
 
 import importlib.util
 import json
-import os
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("rerun_row",
@@ -14,17 +22,74 @@ _spec = importlib.util.spec_from_file_location("rerun_row",
 rerun = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(rerun)
 
+ROW = ROOT / "results/dubins/runs/sac-dclf-g0.99"
 
-def test_a_committed_row_reproduces_bit_for_bit(tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(ROOT)
-    monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    assert rerun.main(["dubins", "sac-dclf-g0.99", "0", "--frames", "2000",
-                       "--out", str(tmp_path)]) == 0
-    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert line == {"run": "dubins/sac-dclf-g0.99/seed0", "frames": 2000,
-                    "evaluations_compared": 2, "identical": True}
-    # the comparison can fail: the same run against another seed's committed curve
-    evals = next((tmp_path / "dubins" / "sac-dclf-g0.99" / "seed0" / "runs").rglob("evals.csv"))
-    other = rerun._rows(ROOT / "results/dubins/runs/sac-dclf-g0.99/seed1.csv", 2000)
-    assert rerun._rows(evals, None) != other
-    assert os.path.getsize(evals) > 0
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    """The committed row's config trained twice for 2000 frames (1000 of them with SAC updates):
+    ``[(JSON line, evals rows), (JSON line, evals rows)]``."""
+    out = []
+    for i in range(2):
+        folder = tmp_path_factory.mktemp(f"rerun{i}")
+        mp = pytest.MonkeyPatch()
+        mp.chdir(ROOT)
+        mp.setenv("OMP_NUM_THREADS", "1")
+        try:
+            import io
+            from contextlib import redirect_stdout
+            buf = io.StringIO()
+            with redirect_stdout(buf):
+                code = rerun.main(["dubins", "sac-dclf-g0.99", "0", "--frames", "2000",
+                                   "--out", str(folder), "--tolerance"])
+        finally:
+            mp.undo()
+        line = json.loads(buf.getvalue().strip().splitlines()[-1])
+        evals = next((folder / "dubins" / "sac-dclf-g0.99" / "seed0").rglob("evals.csv"))
+        out.append((code, line, rerun._rows(evals, None)))
+    return out
+
+
+def test_the_same_run_twice_is_bit_identical(two_runs):
+    (_, _, a), (_, _, b) = two_runs
+    assert len(a) == 2 and [r["frames"] for r in a] == ["1000", "2000"]
+    assert a == b  # every column but wall_time, as written
+
+
+def test_a_committed_row_reproduces_within_the_cross_machine_tolerance(two_runs):
+    code, line, rows = two_runs[0]
+    assert code == 0  # --tolerance: the exit code says within tolerance
+    assert line["run"] == "dubins/sac-dclf-g0.99/seed0" and line["frames"] == 2000
+    assert line["evaluations_compared"] == 2
+    assert line["within_tolerance"] is True
+    assert line["first_eval_max_rel_diff"] <= rerun.RTOL
+    check = rerun.equivalent(rows, rerun._rows(ROW / "seed0.csv", 2000))
+    assert check["first_eval_within"] and check["criterion_within_one_eval"]
+
+
+def test_another_seeds_curve_is_neither_identical_nor_within_tolerance(two_runs):
+    rows = two_runs[0][2]
+    other = rerun._rows(ROW / "seed1.csv", 2000)
+    assert rows != other
+    check = rerun.equivalent(rows, other)
+    assert not check["first_eval_within"] and not check["within_tolerance"]
+
+
+def test_equivalent_tolerances():
+    """The first evaluation within RTOL passes, 2·RTOL fails; the criterion one evaluation
+    apart passes, two apart fails; a prefix that has not met it matches a rerun meeting it at
+    the last evaluation."""
+    def curve(ret, success):
+        return [{"frames": str(1000 * (i + 1)), "mean_return": str(r), "success_rate": str(s)}
+                for i, (r, s) in enumerate(zip(ret, success))]
+    base = curve([-100.0, -90, -80, -70], [0.1, 0.5, 0.9, 0.95])
+    near = curve([-100.0 * (1 + 0.5e-3), -91, -80, -70], [0.1, 0.5, 0.9, 0.95])
+    far = curve([-100.0 * (1 + 2e-3), -90, -80, -70], [0.1, 0.5, 0.9, 0.95])
+    assert rerun.equivalent(near, base)["within_tolerance"]
+    assert not rerun.equivalent(far, base)["first_eval_within"]
+    late = curve([-100.0, -90, -80, -70], [0.1, 0.5, 0.6, 0.9])     # one evaluation later
+    later = curve([-100.0, -90, -80, -70], [0.1, 0.5, 0.6, 0.7])    # not met: two later
+    assert rerun.equivalent(late, base)["criterion_within_one_eval"]
+    assert not rerun.equivalent(later, base)["criterion_within_one_eval"]
+    assert rerun.equivalent(base[:3], curve([-100.0, -90], [0.1, 0.5]))[
+        "criterion_within_one_eval"]

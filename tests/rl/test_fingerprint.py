@@ -54,7 +54,8 @@ def test_changed_values_or_settings_are_a_content_change(tmp_path):
     _grid(values).save(path)
     before = _fingerprint(tmp_path)
     bumped = values.clone()
-    bumped[2, 3] = 1e-12  # one node, one ulp-sized change
+    bumped[2, 3] = 1e-3  # one node, a real change (an ulp-sized one is equal within
+    # tolerance: tests/rl/test_fingerprint_tolerance.py)
     _grid(bumped).save(path)
     assert fingerprint_changes(before, _fingerprint(tmp_path)) == [
         f"W {KEY}: content changed"]
