@@ -47,6 +47,8 @@ def test_control_command_writes_the_contract(tmp_path, monkeypatch):
     assert row["success_rate"] > 0
     assert 0 < row["mean_time_to_goal"] <= 3.0  # 300 steps of 0.01 s
     assert (out / "dubins" / "control.csv").read_text().startswith("system,variant,controller")
+    # issue 38: each row computed now carries the provenance of the code and machine
+    assert row["provenance"]["versions"]["torch"] and row["provenance"]["cpu"]["machine"]
 
 
 def test_control_command_rejects_bad_input(tmp_path, capsys):

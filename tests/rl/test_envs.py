@@ -423,6 +423,8 @@ def test_bench_env_writes_consistent_figures(tmp_path, capsys):
         assert ratio == pytest.approx(rates[key] / rates["gym_single"])
     for key, ratio in row["ratio_to_numpy_single"].items():
         assert ratio == pytest.approx(rates[key] / rates["numpy_single"])
+    assert set(data["provenance"]) == {"code", "versions", "cpu", "threads",
+                                       "torch_determinism"}  # issue 38: bench JSON too
     assert set(ratios) == set(row["ratio_to_numpy_single"]) == {"raw_step", "env_step",
                                                                "collector_step"}
     assert row["rate_target_met"] == (rates["env_step"] >= 1e6)
