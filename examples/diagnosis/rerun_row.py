@@ -23,7 +23,12 @@ Two comparisons, both printed as one JSON line ``{"run", "frames", "evaluations_
   :data:`RTOL` (1e-3, 100× the cross-CPU difference measured above; the first evaluation comes
   after at most one batch of updates, before chaotic training dynamics amplify rounding), and the
   frame of the first evaluation meeting the study's criterion within one evaluation of the
-  committed one (both within the compared prefix, or both not).
+  committed one (both within the compared prefix, or both not). This holds where the first
+  evaluation comes after few updates (Dubins: 1000 frames, one batch past
+  ``init_random_frames``); where it comes after thousands (the drone's first evaluation, at
+  5000 frames), runs on two CPUs have parted before it (measured: drone ``sac-none-g0.97``
+  seed 0, 4% apart in mean_return, 158 vs 155 training episodes), and only the bit-for-bit
+  comparison on one machine says anything.
 
 **Equivalence of two commits** (``--at A --at B``; issue 38): the same short run at each commit,
 on this machine: a detached ``git worktree`` of each commit below ``--out``, the record's config
@@ -228,7 +233,11 @@ def main(argv=None) -> int:
         from ndclf.files import atomic_write_text
         from ndclf.provenance import provenance
         covers = [_cover(c) for c in args.covers]
+        given = list(sys.argv[1:] if argv is None else argv)  # the command, without --out
+        shown = [a for i, a in enumerate(given)
+                 if a != "--out" and (i == 0 or given[i - 1] != "--out")]
         rec = {"kind": "equivalence", "format_version": 1, "run": run,
+               "command": "python examples/diagnosis/rerun_row.py " + " ".join(shown),
                "frames": line["frames"], "commits": list(curves),
                "identical": same if args.at else None,
                "tolerance": {"first_eval_rtol": RTOL, "criterion": "within one evaluation",
