@@ -157,7 +157,10 @@ def improvement_estimate(x: Sequence[float], y: Sequence[float], reps: int = DEF
     b = sign * np.asarray(y, dtype=float).reshape(-1)
     if a.size == 0 or b.size == 0:
         raise ValueError("probability_of_improvement needs runs on both sides")
-    return interval([a, b], _prob_improvement, reps, seed)
+    out = interval([a, b], _prob_improvement, reps, seed)
+    _, metrics = _rly()  # the point as rliable computes it (0.285, not 0.28500000000000003)
+    out["point"] = float(metrics.probability_of_improvement(a.reshape(-1, 1), b.reshape(-1, 1)))
+    return out
 
 
 def probability_of_improvement(x: Sequence[float], y: Sequence[float], reps: int = DEFAULT_REPS,

@@ -81,15 +81,18 @@ def commits_cell(row: dict) -> str:
 def commit_status(c: dict) -> str:
     """The commits cell of a comparison: ``same (abc1234)``; ``different: A vs B`` or
     ``unrecorded: A vs B``, followed by ``equivalent: <record>`` where an equivalence record
-    vouches for the pair or ``NO equivalence record``."""
+    vouches for the pair or ``NO equivalence record``; plain ``unrecorded`` (and the record
+    that vouches for it, if any) when no seed of either side recorded its commit."""
     cm = c.get("commits")
     if not cm:
         return ""
     if c.get("same_commit") is True:
         return f"same ({cm['variant'][0]})"
+    eq = c.get("equivalence")
+    if c.get("same_commit") is None and set(cm["variant"] + cm["against"]) == {"unrecorded"}:
+        return "unrecorded" + (f"; equivalent: {eq}" if eq else "")  # records before provenance
     what = "different" if c.get("same_commit") is False else "unrecorded"
     sides = f"{what}: {', '.join(cm['variant'])} vs {', '.join(cm['against'])}"
-    eq = c.get("equivalence")
     return f"{sides}; " + (f"equivalent: {eq}" if eq else "NO equivalence record")
 
 

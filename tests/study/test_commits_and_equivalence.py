@@ -82,7 +82,10 @@ def test_unrecorded_sides_need_the_commits_the_record_states(tmp_path):
     rows = _rows(None, None)
     (c,) = res.add_comparisons(rows, reps=500, equivalences=_eq(tmp_path, [A, B]))
     assert c["same_commit"] is None and c["equivalence"] is None
-    assert commit_status(c).startswith("unrecorded")
+    assert commit_status(c) == "unrecorded"
+    rows = _rows(A, None)
+    (c,) = res.add_comparisons(rows, reps=500)
+    assert commit_status(c) == "unrecorded: aaaaaaa vs unrecorded; NO equivalence record"
     eqs = _eq(tmp_path, [A, B], variant_commits=["aaaaaaa"], against_commits=["bbbbbbb"])
     rows = _rows(None, None)
     (c,) = res.add_comparisons(rows, reps=500, equivalences=eqs)
