@@ -25,6 +25,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
+import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,9 +34,10 @@ from typing import Any, Optional, Sequence
 
 import yaml
 
-from ndclf.files import atomic_write_text
+from ndclf.files import atomic_write, atomic_write_text
 # the one settings parser, its error and to_dict (ndclf.validation), as the config loader's names
 from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # noqa: F401
+                              check_integer,
                               check_number, field_message, from_dict, to_dict, yaml11_number)
 
 
@@ -149,13 +152,33 @@ class ReachGridsConfig:
     stay_in_box: bool = False
     grids: list[SubsystemGridConfig] = field(default_factory=list)
     targets: list[ReachTargetConfig] = field(default_factory=list)
+    #: also solve the sampled-data minimum time T_Δ (``reach_sampled_<name>.pt`` for the
+    #: subsystems with ``subsystems: true``, ``reach_sampled_full.pt`` with ``full: true``) at the
+    #: env's control period Δ = ``rl.env.dt`` (:mod:`ndclf.grid_solver.sampled`), same targets
+    sampled: bool = False
+    #: control samples per control axis of the sampled-data solve (>= 2: the box's vertices and
+    #: evenly spaced interior values), plus the target's holding control
+    control_samples: int = 11
+    #: env steps a control is held in the sampled-data solve (1: the env's own task; k > 1
+    #: solves the task of acting every k·Δ, an upper bound of T_Δ, for a Δ so short that one step
+    #: stays inside its grid cell)
+    hold_steps: int = 1
+    #: a subsystem's grid for the sampled-data solve (entries as ``grids``; default its reach
+    #: grid). Landing points off this grid count as leaving (T = horizon): T_Δ is then an upper
+    #: bound, exact where optimal paths stay on the grid
+    sampled_grids: list[SubsystemGridConfig] = field(default_factory=list)
+    #: the sampled-data sweeps stop when no node moves by more than this, s
+    sampled_tol: float = 1e-4
 
     def validate(self) -> None:
         """Raise ValueError naming the bad field and its allowed values."""
-        for name in ("subsystems", "full", "stay_in_box"):
+        for name in ("subsystems", "full", "stay_in_box", "sampled"):
             check_flag(self, name)
         check_number(self, "horizon", 0.0, lo_open=True)
-        for key in ("grids", "targets"):
+        check_integer(self, "control_samples", 2)
+        check_integer(self, "hold_steps", 1)
+        check_number(self, "sampled_tol", 0.0, lo_open=True)
+        for key in ("grids", "targets", "sampled_grids"):
             names = [e.name for e in getattr(self, key)]
             dup = sorted({n for n in names if names.count(n) > 1})
             if dup:
@@ -169,6 +192,11 @@ class ReachGridsConfig:
     def grid_for(self, spec: "SubsystemGridConfig") -> "SubsystemGridConfig":
         """The reach grid of a ``subsystems:`` entry: its ``grids`` entry, else ``spec``."""
         return next((g for g in self.grids if g.name == spec.name), spec)
+
+    def sampled_grid_for(self, spec: "SubsystemGridConfig") -> "SubsystemGridConfig":
+        """The sampled-data grid of a ``subsystems:`` entry: its ``sampled_grids`` entry, else its
+        reach grid (:meth:`grid_for`)."""
+        return next((g for g in self.sampled_grids if g.name == spec.name), self.grid_for(spec))
 
 
 def reach_systems() -> tuple[str, ...]:
@@ -374,7 +402,7 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
     system = definition.system
     reach = cfg.reach
     known = [s.name for s in cfg.subsystems]
-    for key in ("grids", "targets"):
+    for key in ("grids", "targets", "sampled_grids"):
         for i, entry in enumerate(getattr(reach, key)):
             if entry.name not in known:
                 raise ConfigError(f"{where}.reach.{key}[{i}].name: {entry.name!r} is not in "
@@ -397,16 +425,21 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
             if val is not None and n is not None and len(val) != n:
                 raise ConfigError(f"{where}.reach.targets[{i}].{key}: needs {n} entries (one per "
                                   f"{what} of {t.name}), got {len(val)}")
-    for i, g in enumerate(reach.grids):
-        k = len(system.subsystem_spec(g.name).states)
-        for key in ("shape", "lo", "hi"):
-            val = getattr(g, key)
-            if val is not None and len(val) != k:
-                raise ConfigError(f"{where}.reach.grids[{i}].{key}: needs {k} entries (one per "
-                                  f"state of {g.name}), got {len(val)}")
-        _check_solver_overrides(cfg, g, f"{where}.reach.grids[{i}].solver")
-        _check_box(g, system, list(system.subsystem_spec(g.name).states),
-                   f"{where}.reach.grids[{i}]")
+    for section in ("grids", "sampled_grids"):
+        for i, g in enumerate(getattr(reach, section)):
+            k = len(system.subsystem_spec(g.name).states)
+            for key in ("shape", "lo", "hi"):
+                val = getattr(g, key)
+                if val is not None and len(val) != k:
+                    raise ConfigError(f"{where}.reach.{section}[{i}].{key}: needs {k} entries "
+                                      f"(one per state of {g.name}), got {len(val)}")
+            _check_solver_overrides(cfg, g, f"{where}.reach.{section}[{i}].solver")
+            _check_box(g, system, list(system.subsystem_spec(g.name).states),
+                       f"{where}.reach.{section}[{i}]")
+    if reach.sampled and not reach.any:
+        raise ConfigError(f"{where}.reach.sampled: true solves the sampled-data times of the "
+                          f"reach grids the section asks for, and it asks for none: set "
+                          f"reach.subsystems and/or reach.full to true; allowed: false")
     if reach.any and definition.reach_targets is None:
         have = {t.name for t in reach.targets if t.half_widths is not None
                 and t.control is not None}
@@ -493,15 +526,120 @@ def _resolve_env_settings(cfg: ExperimentConfig, definition, where: str) -> None
     cfg.__dict__["_env_settings"] = resolved
 
 
+# ------------------------------------------------------------------- built-in names, shipped files
+# What ships inside the package, so that a built-in name works from any folder. The wheel holds
+# the repository's configs/*.yaml, checkpoints/<system>/ (the fitted networks, KB each) and the
+# small solved grids a built-in job reads (grids/<experiment>/: the Dubins car's full minimum
+# time to reach, 1.4 MB) under ndclf/data/; in a clone, ndclf/data/configs and
+# ndclf/data/checkpoints are links to the repository's own folders (one copy of each file).
+# resolve_config turns a built-in name into a config path (an edited local copy wins);
+# seed_artifacts copies a shipped config's networks and grids into the current folder where they
+# are missing, so every write goes to the current folder and none into the installed package.
+SHIPPED_DATA = Path(__file__).resolve().parent / "data"
+SHIPPED_CONFIGS = SHIPPED_DATA / "configs"
+SHIPPED_CHECKPOINTS = SHIPPED_DATA / "checkpoints"
+SHIPPED_GRIDS = SHIPPED_DATA / "grids"
+
+
+def builtin_names() -> tuple[str, ...]:
+    """The names of the shipped configs (``dubins``, ``drone``, ``lunar_lander``), sorted."""
+    return tuple(sorted(p.stem for p in SHIPPED_CONFIGS.glob("*.yaml")))
+
+
+def shipped_config(name: str) -> Optional[Path]:
+    """The package's config of built-in ``name`` (None if there is none)."""
+    path = SHIPPED_CONFIGS / f"{name}.yaml"
+    return path if path.is_file() else None
+
+
+def _bare_name(text: str) -> Optional[str]:
+    """``name`` for ``name``, ``name.yaml`` and ``configs/name.yaml``; None for anything else."""
+    p = Path(text)
+    parts = p.parts
+    if len(parts) == 2 and parts[0] == "configs" and p.suffix == ".yaml":
+        return p.stem
+    if len(parts) == 1 and p.suffix in ("", ".yaml"):
+        return p.stem
+    return None
+
+
+def resolve_config(path) -> Path:
+    """The config file ``path`` names: itself when it exists; for a built-in name (``dubins``,
+    ``dubins.yaml`` or ``configs/dubins.yaml``) that is not a file here, ``./configs/<name>.yaml``
+    or ``./<name>.yaml`` when one exists, else the package's shipped config. Otherwise ``path``
+    unchanged (the loader then says it does not exist)."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    name = _bare_name(str(path))
+    if name is None:
+        return p
+    for local in (Path("configs") / f"{name}.yaml", Path(f"{name}.yaml")):
+        if local.is_file():
+            return local
+    return shipped_config(name) or p
+
+
+def is_shipped(path) -> bool:
+    """Whether ``path`` is one of the package's own configs."""
+    try:
+        return Path(path).resolve().parent == SHIPPED_CONFIGS.resolve()
+    except OSError:
+        return False
+
+
+def _copy_missing(src: Path, dst: Path) -> list[str]:
+    """Copy every file of folder ``src`` that ``dst`` lacks (atomically, each); returns their
+    names. Nothing when ``src`` is missing or is ``dst`` itself."""
+    if not src.is_dir() or (dst.exists() and dst.resolve() == src.resolve()):
+        return []
+    copied = []
+    for f in sorted(src.iterdir()):
+        target = dst / f.name
+        if f.is_file() and not target.exists():
+            dst.mkdir(parents=True, exist_ok=True)
+            atomic_write(target, lambda tmp, f=f: shutil.copyfile(f, tmp))
+            copied.append(f.name)
+    return copied
+
+
+def seed_artifacts(experiment: str, system: str, checkpoint_dir, grid_dir) -> None:
+    """Copy the shipped fitted networks of ``system`` into ``checkpoint_dir`` when that folder
+    has no ``dclf.json``, and the shipped grids of ``experiment`` into ``grid_dir`` (each file
+    that is missing there); says on stderr what it copied. Relative folders are the current
+    folder's."""
+    ckpt = Path(checkpoint_dir)
+    if not (ckpt / "dclf.json").is_file():
+        copied = _copy_missing(SHIPPED_CHECKPOINTS / system, ckpt)
+        if copied:
+            print(f"ndclf: copied the shipped fitted networks of {system} to {ckpt}{os.sep}",
+                  file=sys.stderr)
+    copied = _copy_missing(SHIPPED_GRIDS / experiment, Path(grid_dir))
+    if copied:
+        print(f"ndclf: copied the shipped grid(s) {', '.join(copied)} of {experiment} to "
+              f"{grid_dir}{os.sep}", file=sys.stderr)
+
+
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
     """Read, override and validate an experiment YAML file.
+
+    ``path`` may be a built-in name (``dubins``, ``dubins.yaml``, ``configs/dubins.yaml``) from
+    any folder: the current folder's ``configs/<name>.yaml`` or ``<name>.yaml`` when it exists,
+    else the config shipped inside the package (:func:`resolve_config`); a shipped
+    config's fitted networks and grids are then copied into the current folder's
+    ``checkpoint_dir`` and ``grid_dir`` where missing (:func:`seed_artifacts`), so
+    that every write goes to the current folder.
 
     Raises:
         ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
     """
-    path = Path(path)
+    given = Path(path)
+    path = resolve_config(given)
+    from_package = path != given and is_shipped(path)
     if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+        names = ", ".join(builtin_names())
+        raise ConfigError(f"config file {str(path)!r} does not exist"
+                          + (f" (built-in names: {names})" if names else ""))
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -509,7 +647,11 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping")
     apply_overrides(data, overrides)
-    return _build_experiment(data, path.stem, base_dir=path.resolve().parent)
+    cfg = _build_experiment(data, path.stem, base_dir=path.resolve().parent)
+    if from_package:
+        seed_artifacts(cfg.experiment, cfg.system_name, cfg.checkpoint_path,
+                               cfg.grid_dir)
+    return cfg
 
 
 def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config",

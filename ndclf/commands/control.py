@@ -7,12 +7,17 @@ an RL run's evaluation). A second rollout with the same seed (deterministic cont
 measures what the evaluation does not: the mean time to goal over the successful episodes and
 the fraction of steps with Ẇ = ∇W·(f + Gu) ≤ −γW + tol.
 
-W variants (those whose files are missing are skipped with a note):
-``sum``/``max`` (the fitted networks, combined), ``grid_sum``/``grid_max`` (the solved subsystem
-grids), ``full`` (the full-dimensional CLVF ``<grid_dir>/full.pt``), ``reach`` (maxᵢ of the
-subsystems' minimum times to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_full``
-(``<grid_dir>/reach_full.pt``). Each decomposed row also gives the certified level c of its
-combination (from ``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
+W variants (those whose files are missing are skipped with a note) are the kinds of W of
+:mod:`ndclf.potentials` that offer controllers, each as ``<kind>`` (combined by ``rl.combine`` or
+the kind's default) or ``<kind>-<combine>``; by default every kind's own list
+(:func:`ndclf.potentials.control_variants`): ``dclf-sum``/``dclf-max`` (the fitted networks,
+combined), ``dclf_grid-sum``/``dclf_grid-max`` (the solved subsystem grids), ``clvf`` (the
+full-dimensional CLVF ``<grid_dir>/full.pt``), ``reach`` (maxᵢ of the subsystems' minimum times
+to reach, ``<grid_dir>/reach_<name>.pt``), ``reach_full`` (``<grid_dir>/reach_full.pt``). The
+older names ``sum``, ``max``, ``grid_sum``, ``grid_max``, ``full`` are accepted aliases
+(:data:`ndclf.potentials.CONTROL_ALIASES`); a row records the name it was run by. Each row of a
+kind tied to ``ndclf check`` also gives the certified level c of its combination (from
+``<checkpoint_path>/check.json``) and the fraction of start states with W < c.
 
 ``--solve-reach`` first solves the reach-time grids (Dubins: the goal ball ‖p‖ ≤ goal_radius;
 a subsystem's target is its projection |xᵢ| ≤ goal_radius); ``ndclf solve CONFIG`` writes the
@@ -36,10 +41,12 @@ import sys
 import time
 from pathlib import Path
 
-VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
+from ndclf.potentials import CONTROL_ALIASES, CONTROLLERS, control_variants
+
+#: the variants run by default (the registry's, at import; :func:`control_variants`: now)
+VARIANTS = control_variants()
 #: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
 SEED_LIMIT = 2 ** 62
-CONTROLLERS = ("qp", "greedy")
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
@@ -52,10 +59,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config value (repeatable)")
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
-                        help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
+                        help="CLF-QP, greedy bang-bang on ∇W·G, or the one-step lookahead "
+                             "argmin_u W(F_Δ(x, u)) over control samples at the env's own period "
+                             "(repeatable; default all three; lookahead needs a system with its "
+                             "own task)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
-                        help=f"W variant (repeatable; default all available): "
-                             f"{', '.join(VARIANTS)}")
+                        help=f"W variant: a kind of W, or <kind>-<combine> (repeatable; "
+                             f"default all available: {', '.join(VARIANTS)}; the old names "
+                             f"{', '.join(CONTROL_ALIASES)} are accepted)")
     parser.add_argument("--episodes", type=int, default=200, help="start states (default 200)")
     parser.add_argument("--seed", type=int, default=None, help="start seed (default rl.seed)")
     parser.add_argument("--slack-weight", type=float, default=1e6, help="QP slack weight ρ")
@@ -93,52 +104,25 @@ def solve_reach_grids(cfg, system) -> list[Path]:
 
 # ---------------------------------------------------------------------------- W variants
 def load_variant(cfg, variant: str):
-    """``(W, gamma, combine)`` for a variant, or raise FileNotFoundError naming the file."""
-    from ndclf.grid_solver import ValueGrid
-    from ndclf.neural.dclf import GridDCLF, load_dclf, load_grid_dclf, read_metadata
+    """``(W, gamma, combine)`` for a variant (a kind of W, ``<kind>-<combine>`` or an old alias:
+    :func:`ndclf.potentials.control_variant`), loaded by its registry entry; raise
+    FileNotFoundError naming the missing file, ValueError for an unknown name."""
+    from ndclf.potentials import control_variant, kind_of, load_kind
 
-    if variant in ("sum", "max"):
-        W = load_dclf(cfg.checkpoint_path, combine=variant)
-        return W, min(float(e["gamma"]) for e in W.metadata["subsystems"]), variant
-    meta = read_metadata(cfg.checkpoint_path)
-    gamma = min(float(e["gamma"]) for e in meta["subsystems"])
-    if variant in ("grid_sum", "grid_max"):
-        combine = variant.split("_")[1]
-        return load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir, combine=combine), gamma, combine
-    if variant in ("full", "reach_full"):
-        path = cfg.grid_dir / ("full.pt" if variant == "full" else "reach_full.pt")
-        if not path.is_file():
-            how = ("" if variant == "full" else " with `reach: {full: true}`, or --solve-reach")
-            raise FileNotFoundError(f"{path} does not exist (run `ndclf solve CONFIG`{how})")
-        vg = ValueGrid.load(path)
-        return vg, (vg.gamma if variant == "full" else gamma), None
-    if variant == "reach":
-        paths = [cfg.grid_dir / f"reach_{e['name']}.pt" for e in meta["subsystems"]]
-        missing = [str(p) for p in paths if not p.is_file()]
-        if missing:
-            raise FileNotFoundError(f"{', '.join(missing)} do not exist (run `ndclf solve CONFIG` "
-                                    f"with `reach: {{subsystems: true}}`, or --solve-reach)")
-        # maxᵢ Tᵢ unless rl.combine says otherwise, as for `rl.shaping: reach` (with separate
-        # controls the greedy controller of the sum descends every Tᵢ at once; that of the max
-        # moves only the slowest subsystem and leaves the others at the control box's centre)
-        combine = getattr(cfg.rl, "combine", None) or "max"
-        W = GridDCLF([ValueGrid.load(p) for p in paths], [e["states"] for e in meta["subsystems"]],
-                     meta["state_dim"], combine=combine)
-        return W, gamma, combine
-    raise ValueError(f"--W: unknown variant {variant!r}; allowed: {', '.join(VARIANTS)}")
+    name, combine = control_variant(variant, getattr(cfg.rl, "combine", None))
+    W = load_kind(cfg, name, combine)
+    return W, kind_of(name).decay_rate(cfg, W), combine
 
 
 def certified_of(cfg, variant: str, combine):
-    """The certified level of ``variant`` recorded by ``ndclf check`` (None if not recorded)."""
-    if combine is None or variant.startswith("reach"):
+    """The certified level of ``variant`` recorded by ``ndclf check`` (None if not recorded, or
+    for a kind that ``ndclf check`` does not certify)."""
+    from ndclf.potentials import certified_level, control_variant, kind_of
+
+    backend = kind_of(control_variant(variant)[0]).check_backend
+    if combine is None or backend is None:
         return None
-    path = Path(cfg.checkpoint_path) / "check.json"
-    backend = "grid" if variant.startswith("grid") else "network"
-    try:
-        level = json.loads(path.read_text())["results"][backend][combine]["certified"]["level"]
-    except (FileNotFoundError, KeyError, json.JSONDecodeError):
-        return None
-    return math.inf if level is None else float(level)
+    return certified_level(cfg, backend, combine)
 
 
 # ---------------------------------------------------------------------------- rollouts
@@ -158,12 +142,29 @@ class StateMap:
         return td.get("state")
 
 
-def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float):
-    """States ``(N, n)`` → controls ``(N, m)``."""
+def lookahead_samples(cfg, system, u_ref):
+    """The lookahead controller's control samples on the full system: ``reach.control_samples``
+    values per axis (vertices included) and each axis's equilibrium control ``u_ref``."""
+    from ndclf.grid_solver.sampled import add_axis_values, control_samples
+
+    base = control_samples(system.control_lo, system.control_hi, cfg.reach.control_samples)
+    return add_axis_values(base, u_ref)
+
+
+def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
+                    task=None, samples=None):
+    """States ``(N, n)`` → controls ``(N, m)`` (``task`` and ``samples``: the lookahead's step
+    map, termination and control samples)."""
     from ndclf.control import clf_qp_control, greedy_control
 
     if kind == "greedy":
         return lambda x: greedy_control(W, system, x)
+    if kind == "lookahead":
+        from ndclf.control.lookahead import task_lookahead
+        if task is None:
+            raise ValueError(f"--controller lookahead needs the system's own step map; "
+                             f"{system.name!r} has an external env (no task)")
+        return task_lookahead(W, task, samples)
     return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
                                     slack_weight=slack_weight)
 
@@ -173,32 +174,22 @@ def extra_metrics(env, smap, controller, W, gamma: float, dt: float, seed: int,
     """Time to goal (successful episodes, s) and the decrease fraction, from one rollout that
     ends each episode as :func:`ndclf.rl.evaluation.evaluate` does."""
     import torch
-    from torchrl.envs.utils import step_mdp
 
-    env.set_seed(seed)
-    td = env.reset()
-    n = td.batch_size.numel()
-    running = torch.ones(n, dtype=torch.bool)
-    length = torch.zeros(n)
-    success = torch.zeros(n, dtype=torch.bool)
-    dec, steps = 0, 0
-    for _ in range(max_steps):
+    from ndclf.rl.evaluation import run_episodes
+
+    counts = {"decreasing": 0, "steps": 0}
+
+    def act(td, running):
         x = smap.state(td).to(torch.float64)
         u = controller(x)
         w, g = W.value_and_grad(x)
         rate = (g.to(x) * smap.system.dynamics(x, u)).sum(-1) + gamma * w.to(x)
-        dec += int((running & (rate <= decrease_tol)).sum())
-        steps += int(running.sum())
-        td.set("action", smap.action(u.float()).clamp(-1, 1))
-        td = env.step(td)
-        nxt = td.get("next")
-        length += running.float()
-        ends = running & nxt.get("done").reshape(-1)
-        success |= ends & nxt.get("terminated").reshape(-1) & nxt.get("success").reshape(-1)
-        running &= ~ends
-        if not running.any():
-            break
-        td = step_mdp(td)
+        counts["decreasing"] += int((running & (rate <= decrease_tol)).sum())
+        counts["steps"] += int(running.sum())
+        return smap.action(u.float()).clamp(-1, 1)
+
+    success, length = run_episodes(env, act, seed, max_steps)
+    dec, steps = counts["decreasing"], counts["steps"]
     t = float(length[success].mean()) * dt if success.any() else math.nan
     return {"mean_time_to_goal": t, "decrease_fraction": dec / max(steps, 1),
             "extra_success_rate": float(success.float().mean())}
@@ -229,7 +220,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     dt = float(dt if dt is not None else definition.env_dt or math.nan)
     smap = StateMap(definition)
     u_ref = equilibrium_control(system)
-    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
+    task = definition.make_task(settings) if definition.task is not None else None
+    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
+                                 task=task, samples=lookahead_samples(cfg, system, u_ref))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
@@ -251,12 +244,34 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
             "overrides": list(getattr(args, "overrides", []) or [])}
 
 
+#: lookahead success at the env's own rate from which a W passes the controller gate (issue 37)
+GATE = 0.9
+
+
+def gate_reading(row: dict) -> str:
+    """The rule's reading of a lookahead row (docs: "which potential"): a W whose one-step
+    lookahead controller solves the task at the env's own period (success >= :data:`GATE`) is a
+    candidate for shaping and a guide for ``rl.explore``; below it, shaping by W was never seen
+    to save data in this project's measurements, so run no RL shaped by it."""
+    rate = float(row["success_rate"])
+    if rate >= GATE:
+        return (f"gate: {row['variant']} passes (lookahead success {rate:.3f} >= {GATE} at the "
+                f"env's own rate): a candidate potential for rl.shaping, and a guide for "
+                f"rl.explore")
+    return (f"gate: {row['variant']} fails (lookahead success {rate:.3f} < {GATE} at the env's "
+            f"own rate): its controller does not solve the task the agent faces; shaping by a W "
+            f"below the gate saved no data in any measurement here, so expect none")
+
+
 def row_key(row: dict) -> tuple:
     """What makes two rows the same measurement: experiment, W variant, controller, episodes,
     seed, γ and the ``--set`` overrides. Rows written before these were recorded lack
     ``experiment`` (then the system's name), ``seed`` (then 0, the default ``rl.seed``) and
     ``overrides`` (then none)."""
-    return (row.get("experiment") or row.get("system"), row.get("variant"),
+    from ndclf.potentials import canonical_variant
+    variant = row.get("variant")
+    return (row.get("experiment") or row.get("system"),
+            canonical_variant(variant) if isinstance(variant, str) else variant,
             row.get("controller"), row.get("episodes"),
             row.get("seed") or 0,
             None if row.get("gamma") is None else round(float(row["gamma"]), 12),
@@ -309,7 +324,7 @@ def write_results(rows: list[dict], folder: Path, extra_json: str | None) -> Non
         ValueError: an existing file is not a list of rows (checked before anything is written).
     """
     from ndclf.files import atomic_write_text
-    from ndclf.neural.checkpoint import json_safe
+    from ndclf.files import json_safe
 
     from ndclf.provenance import provenance
     prov = provenance()  # the rows computed now (rows merged from the file keep their own)
@@ -356,10 +371,11 @@ def check_arguments(args) -> None:
         raise ValueError(f"--gamma must be a finite decay rate >= 0 (1/s), got {args.gamma}")
     if args.seed is not None and not 0 <= args.seed < SEED_LIMIT:
         raise ValueError(f"--seed must be an integer in [0, 2**62), got {args.seed}")
-    unknown = [v for v in (args.variants or []) if v not in VARIANTS]
+    from ndclf.potentials import control_names
+    unknown = [v for v in (args.variants or []) if v not in control_names()]
     if unknown:
         raise ValueError(f"--W: unknown variant(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(VARIANTS)}")
+                         f"{', '.join(control_names())}")
     if args.json:
         _writable(Path(args.json), "--json")
 
@@ -393,7 +409,7 @@ def main(args) -> int:
     except ValueError as exc:
         print(f"ndclf control: {exc}", file=sys.stderr)
         return 2
-    variants = args.variants or list(VARIANTS)
+    variants = args.variants or list(control_variants())
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)
@@ -418,13 +434,21 @@ def main(args) -> int:
             print(f"ndclf control: {exc}", file=sys.stderr)
             return 2
     rows = []
-    for variant, kind in [(v, c) for v in loaded for c in (args.controller or CONTROLLERS)]:
+    from ndclf.systems import get_definition
+    own_task = get_definition(cfg.system).task is not None
+    kinds = [c for c in (args.controller or CONTROLLERS) if own_task or c != "lookahead"]
+    if len(kinds) < len(args.controller or CONTROLLERS):
+        print(f"lookahead: skipped ({cfg.system} has an external env, no step map of its own)")
+    for variant, kind in [(v, c) for v in loaded for c in kinds]:
         row = run_variant(cfg, system, variant, kind, args, loaded=loaded[variant])
         rows.append(row)
-        print(f"{system_label(cfg)} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
+        print(f"{system_label(cfg)} {variant:<10} {kind:<9} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")
+    for row in rows:
+        if row["controller"] == "lookahead":
+            print(gate_reading(row))
     if not rows:
         print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
         return 1

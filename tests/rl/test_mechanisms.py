@@ -1,10 +1,10 @@
 """Mechanisms that use W beside the shaped reward: the β schedule and controller-guided
 exploration (ndclf.rl.settings.BetaScheduleSettings / ExploreSettings, ndclf.rl.guide,
-ndclf.rl.loop.Learner).
+ndclf.rl.loop.make_agent, the SAC agent).
 
 Mutations tried (each makes a test here fail): a schedule that never decays (``factor`` returning
 1.0); the exponential schedule without its cut at ``until``; the SAC minibatch's reward taken as
-stored (``_rescaled`` skipped); the guide replaced by the learner during the warm-up (mask all
+stored (``rescale_reward`` skipped); the guide replaced by the learner during the warm-up (mask all
 False); the hand-over mask ``<=`` instead of ``<``; the noise drawn from the global generator.
 """
 
@@ -201,13 +201,15 @@ def test_handover_is_off_by_default_and_infinite_in_the_warm_up():
 
 # ---------------------------------------------------------------------------- the potentials table
 def test_the_potentials_table_names_exactly_the_settings_kinds():
-    import typing
-
+    from ndclf.potentials import kind_names
     from ndclf.rl.potentials import KINDS
     from ndclf.rl.settings import KIND_COMBINE, SHAPINGS
 
-    literal = typing.get_args(typing.get_type_hints(RLSettings)["shaping"])
-    assert set(literal) == set(SHAPINGS) == {"none", *KINDS} == set(KIND_COMBINE)
+    assert set(SHAPINGS) == set(KINDS) == set(KIND_COMBINE) == set(kind_names())
+    assert {"none", "dclf", "dclf_grid", "clvf", "dclf_certified", "reach", "reach_full"} \
+        <= set(SHAPINGS)
+    with pytest.raises(ValueError, match=r"^shaping must be one of 'none', 'dclf'.*; got 'nope'"):
+        RLSettings(shaping="nope").validate()
 
 
 def test_the_transform_and_the_gym_wrapper_follow_a_schedule():
