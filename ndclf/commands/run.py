@@ -5,9 +5,10 @@ side, one ``ndclf train`` process per core, on the same seed and frame budget:
 
 1. loads ``configs/<name>.yaml`` (or ``--config``) with the job's overrides and any ``--set``
    on top (applied to both runs);
-2. makes what the recipe's W needs when it is missing (the fitted DCLF: ``ndclf solve`` +
-   ``ndclf fit``; reach-time grids: ``ndclf solve --only reach_…``, about 2 min for the Dubins
-   3D grid on one core), reusing what is on disk;
+2. makes what the recipe's W needs when it is missing, as its kind's registry entry says
+   (:mod:`ndclf.potentials`; the fitted DCLF: ``ndclf solve`` + ``ndclf fit``; reach-time
+   grids: ``ndclf solve --only reach_…``, about 2 min for the Dubins 3D grid on one core),
+   reusing what is on disk;
 3. runs both trainings at once (``<log_dir>/main_job/<label>/…``, TensorBoard in each), then
    prints each run's steps to the study criterion (``study.criterion`` of the config), writes
    ``<log_dir>/main_job/<experiment>_comparison.png`` (both evaluation curves) and ends with the
@@ -55,7 +56,8 @@ def add_arguments(parser) -> None:
     """Arguments of ``ndclf run``."""
     parser.add_argument("name", choices=sorted(JOBS), help="which main job to run")
     parser.add_argument("--config", default=None,
-                        help="experiment YAML (default configs/<name>.yaml)")
+                        help="experiment YAML (default configs/<name>.yaml, else the "
+                             "package's own config of that name)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config value (repeatable; both runs)")
     parser.add_argument("--resume", action="store_true", help="resume the training runs")
@@ -80,35 +82,31 @@ def _run_command(name: str, argv: list) -> None:
 
 
 def ensure_potential(cfg, config_path: Path, overrides: list) -> None:
-    """Make the files ``cfg.rl.shaping`` (and ``rl.explore.potential``) need when missing:
-    reuse the fitted DCLF or solve and fit it; solve missing reach-time and full CLVF grids."""
-    from ndclf.rl.potentials import KINDS
+    """Make the files ``cfg.rl.shaping`` (and ``rl.explore.potential``) need when missing, as
+    their registry entries say: reuse the fitted DCLF or solve and fit it (kinds that read the
+    networks), then solve the kinds' missing grids (those the config asks ``ndclf solve`` for)."""
+    from ndclf.potentials import kind_of
 
-    kinds = {cfg.rl.shaping, cfg.rl.explore.potential or cfg.rl.shaping} - {"none"}
+    kinds = [kind_of(k) for k in dict.fromkeys(
+        (cfg.rl.shaping, cfg.rl.explore.potential or cfg.rl.shaping)) if k != "none"]
     if not kinds:
         return
     sets = [a for o in overrides for a in ("--set", o)]
     meta = Path(cfg.checkpoint_path) / "dclf.json"
-    if meta.is_file():
-        print(f"reusing the fitted DCLF in {cfg.checkpoint_path}", file=sys.stderr)
-    else:
-        grids = [Path(cfg.grid_dir) / f"{s.name}.pt" for s in cfg.subsystems]
-        if not grids or not all(p.is_file() for p in grids):
-            print(f"solving the subsystem CLVFs of {config_path}", file=sys.stderr)
-            _run_command("solve", [config_path, *sets])
-        print(f"fitting the DCLF networks of {config_path}", file=sys.stderr)
-        _run_command("fit", [config_path, *sets])
+    if any(kind.fit for kind in kinds):
+        if meta.is_file():
+            print(f"reusing the fitted DCLF in {cfg.checkpoint_path}", file=sys.stderr)
+        else:
+            grids = [Path(cfg.grid_dir) / f"{s.name}.pt" for s in cfg.subsystems]
+            if not grids or not all(p.is_file() for p in grids):
+                print(f"solving the subsystem CLVFs of {config_path}", file=sys.stderr)
+                _run_command("solve", [config_path, *sets])
+            print(f"fitting the DCLF networks of {config_path}", file=sys.stderr)
+            _run_command("fit", [config_path, *sets])
     gdir = Path(cfg.grid_dir)
-    wanted = []
-    for kind in kinds:
-        entry = KINDS[kind]
-        if kind in ("clvf", "reach_full"):
-            stem = "full" if kind == "clvf" else "reach_full"
-            if not (gdir / f"{stem}.pt").is_file():
-                wanted.append(stem)
-        elif entry.subsystem_grids is not None and kind == "reach":
-            wanted += [f"reach_{s.name}" for s in cfg.subsystems
-                       if not (gdir / f"reach_{s.name}.pt").is_file()]
+    wanted = [job.stem for kind in kinds if not kind.fit for job in kind.grids(cfg)
+              if not (gdir / f"{job.stem}.pt").is_file()]
+    wanted = list(dict.fromkeys(wanted))
     if wanted:
         print(f"solving {', '.join(wanted)} for {config_path}", file=sys.stderr)
         _run_command("solve", [config_path, *sets, *[a for w in wanted for a in ("--only", w)]])
@@ -133,7 +131,8 @@ def steps_to_criterion(evals_csv: Path, metric: str, threshold: float):
 
 
 def comparison_png(curves: dict, metric: str, threshold: float, path: Path, title: str) -> None:
-    """Both runs' evaluation ``metric`` against frames, the criterion as a dashed line."""
+    """Both runs' evaluation ``metric`` against frames, the criterion as a dashed line; the
+    title is wrapped to fit the figure's width (never cut at its edges)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -145,7 +144,8 @@ def comparison_png(curves: dict, metric: str, threshold: float, path: Path, titl
     ax.axhline(threshold, color="gray", ls="--", lw=1, label=f"criterion {metric} ≥ {threshold}")
     ax.set_xlabel("env steps")
     ax.set_ylabel(metric)
-    ax.set_title(title, fontsize=9)
+    import textwrap
+    ax.set_title(textwrap.fill(title, 78), fontsize=8)  # wrapped: whole inside the figure
     ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -172,6 +172,8 @@ def main(args) -> int:
     from ndclf.rl.run import run_dir_for
 
     job = JOBS[args.name]
+    # configs/<name>.yaml here, else the package's own: load_config resolves the name (and copies
+    # the shipped networks and grids here where missing, ndclf.config), so the job runs anywhere
     config_path = Path(args.config or Path("configs") / f"{args.name}.yaml")
     user = list(args.overrides) + (["rl.progress=false"] if args.no_progress else [])
     base = load_config(config_path, user)
@@ -220,7 +222,7 @@ def main(args) -> int:
     if len(labels) == 2 and None not in steps.values():
         print(f"  ratio recipe / baseline: {steps['recipe'] / steps['baseline']:.2f}")
     png = Path(base.rl.log_dir) / "main_job" / f"{base.experiment}_comparison.png"
-    comparison_png(curves, metric, threshold, png, f"{args.name}: {job.note}"[:110])
+    comparison_png(curves, metric, threshold, png, f"{args.name}: {job.note}")
     print(f"comparison plot: {png}")
     last = curves[labels[0]][-1] if curves[labels[0]] else {}
     print(f"final eval: success_rate={last.get('success_rate', float('nan')):.4f} "
