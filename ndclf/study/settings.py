@@ -196,8 +196,8 @@ class StudySettings:
         workers: runs at once (None: one per CPU core; each run uses one thread).
         backend: ``"local"`` (process pool) or ``"ray"`` (one Ray task per run).
         cpus_per_run: CPUs each Ray task asks for.
-        bootstrap_reps: bootstrap replications of the confidence intervals (default 100000:
-            their ends' Monte Carlo error below the tables' last digit, see
+        bootstrap_reps: bootstrap replications of the confidence intervals (default 100000;
+            the largest Monte Carlo error of an interval end is stated below each table, see
             :mod:`ndclf.study.stats`; the curve bands of the plots use at most 20000).
         comparisons: pairs compared besides each variant and its ``baseline``
             (:class:`ComparisonSettings`).

@@ -12,9 +12,12 @@ scores give the same interval, and no global random state is touched.
 
 Monte Carlo error: an interval end is a percentile of ``reps`` bootstrap replications, itself
 random. :func:`interval` also returns its Monte Carlo standard error, from the order statistics
-around the end's rank (:func:`_mc_error`). At the study's default :data:`DEFAULT_REPS`
-replications this error is below the last printed digit of the tables (measured on the committed
-rows; each row's ``mc_error`` is in ``summary.json``). What rliable lacks is written here too:
+around the end's rank (:func:`_mc_error`); each interval's ``mc_error`` is in ``summary.json``
+and the largest is stated below each table. At the study's default :data:`DEFAULT_REPS`
+replications it is at most 0.9% of an IQM's interval end and 0.01 of a steps ratio's on the
+committed rows; a probability of a few seeds a side is discrete (5 × 5 runs: steps of 0.02), and
+where an end sits on a step its error is up to half of one (0.05 on Lunar Lander's 3-seed SAC
+pair; at most 0.0025 on the headline pairs). What rliable lacks is written here too:
 steps-to-criterion, step-function resampling of curves onto a common axis, and censoring at the
 budget.
 """
