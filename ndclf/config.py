@@ -267,8 +267,8 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
             raise ConfigError(f"{where}.{key}: is empty (null); give a mapping of settings, or "
                               f"leave the key out to use the defaults")
         sections[key] = from_dict(cls, data.pop(key, None), f"{where}.{key}")
-    if data.get("study") is not None:  # variants × seeds for `ndclf study` (ndclf.study.settings)
-        from ndclf.study.settings import StudySettings
+    if data.get("study") is not None:  # variants × seeds for `ndclf study` (ndclf.study_settings)
+        from ndclf.study_settings import StudySettings
         sections["study"] = from_dict(StudySettings, data.pop("study"), f"{where}.study")
     else:
         data.pop("study", None)
@@ -297,15 +297,7 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
         if sub.name not in known:
             raise ConfigError(f"{where}.subsystems[{i}].name: {sub.name!r} is not a subsystem of "
                               f"{cfg.system}; allowed: {', '.join(sorted(known))}")
-        k = len(system.subsystem_spec(sub.name).states)
-        for key in ("shape", "lo", "hi"):
-            val = getattr(sub, key)
-            if val is not None and len(val) != k:
-                raise ConfigError(f"{where}.subsystems[{i}].{key}: needs {k} entries (one per "
-                                  f"state of {sub.name}), got {len(val)}")
-        _check_solver_overrides(cfg, sub, f"{where}.subsystems[{i}].solver")
-        _check_box(sub, system, list(system.subsystem_spec(sub.name).states),
-                   f"{where}.subsystems[{i}]")
+        _check_grid(cfg, sub, system, f"{where}.subsystems[{i}]")
     if cfg.full_grid is not None:
         _check_solver_overrides(cfg, cfg.full_grid, f"{where}.full_grid.solver")
         n = system.state_dim
@@ -398,15 +390,7 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
                 raise ConfigError(f"{where}.reach.targets[{i}].{key}: needs {n} entries (one per "
                                   f"{what} of {t.name}), got {len(val)}")
     for i, g in enumerate(reach.grids):
-        k = len(system.subsystem_spec(g.name).states)
-        for key in ("shape", "lo", "hi"):
-            val = getattr(g, key)
-            if val is not None and len(val) != k:
-                raise ConfigError(f"{where}.reach.grids[{i}].{key}: needs {k} entries (one per "
-                                  f"state of {g.name}), got {len(val)}")
-        _check_solver_overrides(cfg, g, f"{where}.reach.grids[{i}].solver")
-        _check_box(g, system, list(system.subsystem_spec(g.name).states),
-                   f"{where}.reach.grids[{i}]")
+        _check_grid(cfg, g, system, f"{where}.reach.grids[{i}]")
     if reach.any and definition.reach_targets is None:
         have = {t.name for t in reach.targets if t.half_widths is not None
                 and t.control is not None}
@@ -423,6 +407,19 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
     if reach.full and cfg.full_grid is None:
         raise ConfigError(f"{where}.reach.full: true needs a `full_grid:` section (the reach grid "
                           f"uses its grid); allowed: false")
+
+
+def _check_grid(cfg: ExperimentConfig, grid: SubsystemGridConfig, system, where: str) -> None:
+    """A subsystem's grid entry (``subsystems:``, ``reach.grids``): one ``shape``/``lo``/``hi``
+    entry per state of the subsystem, its solver overrides valid, its box (:func:`_check_box`)."""
+    states = list(system.subsystem_spec(grid.name).states)
+    for key in ("shape", "lo", "hi"):
+        val = getattr(grid, key)
+        if val is not None and len(val) != len(states):
+            raise ConfigError(f"{where}.{key}: needs {len(states)} entries (one per state of "
+                              f"{grid.name}), got {len(val)}")
+    _check_solver_overrides(cfg, grid, f"{where}.solver")
+    _check_box(grid, system, states, where)
 
 
 def _check_box(grid: SubsystemGridConfig, system, states: list, where: str) -> None:

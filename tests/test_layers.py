@@ -19,13 +19,14 @@ Floors, lowest first (a module may import its own floor and those below it, neve
 5. ``ndclf.potentials`` (the registry of the kinds of W);
 6. ``ndclf.rl``;
 7. ``ndclf.config``, which builds the settings of every floor below it, and
-   ``ndclf.study.settings``, the settings of the config's ``study:`` section (it imports only
-   floor 0, so config parses the whole file without reaching up to the study runner);
+   ``ndclf.study_settings``, the settings of the config's ``study:`` section (it imports only
+   floor 0, so config parses the whole file without reaching up into the study package;
+   ``ndclf.study.settings`` re-exports them on floor 8);
 8. ``ndclf.study`` (variants × seeds over ``rl``);
 9. ``ndclf.commands``, ``ndclf.cli``, ``ndclf.bench``, ``ndclf.__main__`` (entry points).
 
 A floor is named by a dotted path under ``ndclf``; the longest one that prefixes a module wins
-(``study.settings`` is on 7, the rest of ``study`` on 8). Importing a module first runs its
+(a ``"study.settings": 7`` entry would put that module on 7 and the rest of ``study`` on 8). Importing a module first runs its
 parent packages' ``__init__``, so a module set below its package's floor also needs the
 module-level imports of those packages to stay on its floor.
 
@@ -53,7 +54,7 @@ FLOORS = {
     "control": 4,
     "potentials": 5,
     "rl": 6,
-    "config": 7, "study.settings": 7,
+    "config": 7, "study_settings": 7,
     "study": 8,
     "commands": 9, "cli": 9, "bench": 9, "__main__": 9,
 }
@@ -310,7 +311,7 @@ def test_known_exceptions_still_exist(graph):
 
 # ------------------------------------------------------------------------ the test of the test
 
-def test_rules_catch_an_injected_violation(graph):
+def test_rules_catch_an_injected_violation(graph, monkeypatch):
     """A fake upward edge of each kind and a fake cycle through a lazy import, in the parsed
     graph, are reported."""
     for kind in KINDS:
@@ -321,7 +322,8 @@ def test_rules_catch_an_injected_violation(graph):
     g["ndclf.grid_solver.grid"]["ndclf.grid_solver.value_grid"] = Edge(1, "local")
     assert any({"ndclf.grid_solver.grid", "ndclf.grid_solver.value_grid"} <= set(c)
                for c in cycles(g))
-    # study.settings sits below its package: an import the package adds runs on its behalf
+    # a module set below its package: an import the package adds runs on its behalf
+    monkeypatch.setitem(FLOORS, "study.settings", 7)
     g = {k: dict(v) for k, v in graph.items()}
     g["ndclf.study"]["ndclf.study.runner"] = Edge(1, "module")
     assert ("ndclf.study.settings", "ndclf.study.runner", 1, "via ndclf.study") \
@@ -368,7 +370,8 @@ def test_parser_on_a_fake_package(tmp_path):
 
 def test_floor_of_takes_the_longest_path():
     assert floor_of("ndclf") == 0 and floor_of("ndclf.validation") == 0
-    assert floor_of("ndclf.study.settings") == 7 and floor_of("ndclf.study") == 8
+    assert floor_of("ndclf.study_settings") == 7 and floor_of("ndclf.study.settings") == 8
+    assert floor_of("ndclf.study") == 8
     assert floor_of("ndclf.study.runner") == 8 and floor_of("ndclf.commands.train") == 9
     assert floor_of("ndclf.potentials.registry") == 5 < floor_of("ndclf.rl.settings") == 6
     with pytest.raises(KeyError):

@@ -104,7 +104,7 @@ def test_one_device_check_for_every_section():
 
 def test_choice_tuples_are_the_literals_arguments():
     from ndclf.rl import settings as rl
-    from ndclf.study import settings as study
+    from ndclf import study_settings as study
     hints = get_type_hints(rl.RLSettings)
     assert rl.ALGOS == get_args(hints["algo"]) == ("sac", "ppo")
     # rl.shaping is checked against the registry of kinds (ndclf.potentials), not a Literal

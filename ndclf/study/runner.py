@@ -342,7 +342,7 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
     cfg = load_config(path, list(cli_overrides))
     if cfg.study is None:
         raise ConfigError(f"{config_path}: no `study:` section (variants, seeds, criterion); "
-                          f"see ndclf/study/settings.py")
+                          f"see ndclf/study_settings.py")
     study = cfg.study
     try:
         variants = study.select(list(variant_names) if variant_names else None)

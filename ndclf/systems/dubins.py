@@ -20,7 +20,7 @@ import torch
 from ndclf.systems.base import ControlAffineSystem, SubsystemSpec
 from ndclf.systems.definition import StateSlice, SystemDefinition
 from ndclf.systems.integration import wrap_periodic
-from ndclf.systems.task import ControlTask, check_reward_fields
+from ndclf.systems.task import ControlTask, check_episode_fields, check_reward_fields
 from ndclf.validation import check_integer, check_number, check_pair
 
 SPEED = 1.0
@@ -97,9 +97,7 @@ class DubinsEnvSettings:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field and its allowed values."""
-        check_number(self, "dt", 0.0, 1.0, lo_open=True)
-        check_integer(self, "max_steps", 1)
-        check_number(self, "goal_radius", 0.0, lo_open=True)
+        check_episode_fields(self)
         check_pair(self, "start_distance", 0.0, 5.0)
         if self.start_distance[0] <= self.goal_radius:
             raise ValueError(f"start_distance lo must be > goal_radius = {self.goal_radius} "

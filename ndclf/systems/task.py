@@ -200,6 +200,14 @@ class ControlTask:
         raise NotImplementedError
 
 
+def check_episode_fields(settings) -> None:
+    """Check the episode fields of a goal task's settings: ``dt`` in (0, 1] s, ``max_steps`` >= 1
+    and ``goal_radius`` > 0 (ValueError naming the field)."""
+    check_number(settings, "dt", 0.0, 1.0, lo_open=True)
+    check_integer(settings, "max_steps", 1)
+    check_number(settings, "goal_radius", 0.0, lo_open=True)
+
+
 def check_reward_fields(settings) -> None:
     """Check the reward fields every task's settings share: ``cost_scale`` > 0,
     ``success_bonus`` >= 0 and ``exit_penalty`` None or >= 0 (ValueError naming the field)."""
@@ -237,9 +245,7 @@ class GoalTaskSettings:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field (lengths are checked by the task)."""
-        check_number(self, "dt", 0.0, 1.0, lo_open=True)
-        check_integer(self, "max_steps", 1)
-        check_number(self, "goal_radius", 0.0, lo_open=True)
+        check_episode_fields(self)
         check_reward_fields(self)
         for name in ("start_lo", "start_hi", "cost_weights"):
             check_vector(self, name, allow_none=True)
