@@ -265,6 +265,10 @@ def kind_jobs(cfg, system, check_tol: float = CHECK_TOL) -> list[tuple]:
             jobs.append((stem, partial(solve_one, system, grid_for(system, cfg.full_grid),
                                        cfg.solver_for(cfg.full_grid), check_tol=check_tol)))
         elif job.solver == "reach":
+            if stem not in targets:
+                raise ValueError(f"grid {stem!r}: the 'reach' solver writes reach_<subsystem> and "
+                                 f"reach_full ({', '.join(targets)}); give a kind's own grid a "
+                                 f"callable solver")
             sys_, spec, target = targets[stem]
             grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
             jobs.append((stem, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,

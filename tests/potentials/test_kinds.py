@@ -111,3 +111,20 @@ def test_one_reader_of_the_certified_level(tmp_path):
     assert potentials.certified_level(cfg, "grid", "sum") is None
     (cfg.checkpoint_path / "check.json").write_text("{not json")
     assert potentials.certified_level(cfg, "network", "sum") is None
+
+
+def test_a_kind_asking_the_reach_solver_for_another_stem_is_refused(tmp_path):
+    from ndclf.commands.solve import kind_jobs
+    from ndclf.systems import get_system
+
+    cfg = _cfg(tmp_path)
+    potentials.register(potentials.PotentialKind(
+        "odd", load=lambda cfg, combine: None,
+        grids=lambda cfg: [potentials.GridJob("odd_grid", "reach", "x1_theta")]))
+    try:
+        with pytest.raises(ValueError, match=r"'odd_grid': the 'reach' solver writes"):
+            kind_jobs(cfg, get_system("dubins"))
+    finally:
+        potentials.unregister("odd")
+    stems = [stem for stem, _ in kind_jobs(cfg, get_system("dubins"))]
+    assert stems == ["x1_theta", "x2_theta", "reach_x1_theta", "reach_x2_theta"]
