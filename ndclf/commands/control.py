@@ -59,7 +59,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a config value (repeatable)")
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
-                        help="CLF-QP or greedy bang-bang on ∇W·G (repeatable; default both)")
+                        help="CLF-QP, greedy bang-bang on ∇W·G, or the one-step lookahead "
+                             "argmin_u W(F_Δ(x, u)) over control samples at the env's own period "
+                             "(repeatable; default all three; lookahead needs a system with its "
+                             "own task)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
                         help=f"W variant: a kind of W, or <kind>-<combine> (repeatable; "
                              f"default all available: {', '.join(VARIANTS)}; the old names "
@@ -139,12 +142,29 @@ class StateMap:
         return td.get("state")
 
 
-def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float):
-    """States ``(N, n)`` → controls ``(N, m)``."""
+def lookahead_samples(cfg, system, u_ref):
+    """The lookahead controller's control samples on the full system: ``reach.control_samples``
+    values per axis (vertices included) and each axis's equilibrium control ``u_ref``."""
+    from ndclf.grid_solver.sampled import add_axis_values, control_samples
+
+    base = control_samples(system.control_lo, system.control_hi, cfg.reach.control_samples)
+    return add_axis_values(base, u_ref)
+
+
+def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
+                    task=None, samples=None):
+    """States ``(N, n)`` → controls ``(N, m)`` (``task`` and ``samples``: the lookahead's step
+    map, termination and control samples)."""
     from ndclf.control import clf_qp_control, greedy_control
 
     if kind == "greedy":
         return lambda x: greedy_control(W, system, x)
+    if kind == "lookahead":
+        from ndclf.control.lookahead import task_lookahead
+        if task is None:
+            raise ValueError(f"--controller lookahead needs the system's own step map; "
+                             f"{system.name!r} has an external env (no task)")
+        return task_lookahead(W, task, samples)
     return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
                                     slack_weight=slack_weight)
 
@@ -200,7 +220,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     dt = float(dt if dt is not None else definition.env_dt or math.nan)
     smap = StateMap(definition)
     u_ref = equilibrium_control(system)
-    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight)
+    task = definition.make_task(settings) if definition.task is not None else None
+    controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
+                                 task=task, samples=lookahead_samples(cfg, system, u_ref))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
@@ -220,6 +242,25 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
             "seconds": time.perf_counter() - start, "experiment": cfg.experiment,
             "seed": cfg.rl.seed if args.seed is None else args.seed,
             "overrides": list(getattr(args, "overrides", []) or [])}
+
+
+#: lookahead success at the env's own rate from which a W passes the controller gate (issue 37)
+GATE = 0.9
+
+
+def gate_reading(row: dict) -> str:
+    """The rule's reading of a lookahead row (docs: "which potential"): a W whose one-step
+    lookahead controller solves the task at the env's own period (success >= :data:`GATE`) is a
+    candidate for shaping and a guide for ``rl.explore``; below it, shaping by W was never seen
+    to save data in this project's measurements, so run no RL shaped by it."""
+    rate = float(row["success_rate"])
+    if rate >= GATE:
+        return (f"gate: {row['variant']} passes (lookahead success {rate:.3f} >= {GATE} at the "
+                f"env's own rate): a candidate potential for rl.shaping, and a guide for "
+                f"rl.explore")
+    return (f"gate: {row['variant']} fails (lookahead success {rate:.3f} < {GATE} at the env's "
+            f"own rate): its controller does not solve the task the agent faces; shaping by a W "
+            f"below the gate saved no data in any measurement here, so expect none")
 
 
 def row_key(row: dict) -> tuple:
@@ -388,13 +429,21 @@ def main(args) -> int:
             print(f"ndclf control: {exc}", file=sys.stderr)
             return 2
     rows = []
-    for variant, kind in [(v, c) for v in loaded for c in (args.controller or CONTROLLERS)]:
+    from ndclf.systems import get_definition
+    own_task = get_definition(cfg.system).task is not None
+    kinds = [c for c in (args.controller or CONTROLLERS) if own_task or c != "lookahead"]
+    if len(kinds) < len(args.controller or CONTROLLERS):
+        print(f"lookahead: skipped ({cfg.system} has an external env, no step map of its own)")
+    for variant, kind in [(v, c) for v in loaded for c in kinds]:
         row = run_variant(cfg, system, variant, kind, args, loaded=loaded[variant])
         rows.append(row)
-        print(f"{system_label(cfg)} {variant:<10} {kind:<6} success {row['success_rate']:.3f}  "
+        print(f"{system_label(cfg)} {variant:<10} {kind:<9} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")
+    for row in rows:
+        if row["controller"] == "lookahead":
+            print(gate_reading(row))
     if not rows:
         print("ndclf control: no W variant available (run ndclf solve/fit first)", file=sys.stderr)
         return 1
