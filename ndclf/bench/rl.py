@@ -311,7 +311,9 @@ events = acc.Scalars("perf/fps")
 steps = [e.step for e in events]
 seconds = sum((b - a) / e.value for a, b, e in zip([0] + steps[:-1], steps, events))
 rows = [{k: v for k, v in r.items() if k != "wall_time"} for r in result.evals]
-print("BENCH " + json.dumps({"frames": steps[-1], "seconds": seconds, "evals": rows}))
+import ndclf
+print("BENCH " + json.dumps({"frames": steps[-1], "seconds": seconds, "evals": rows,
+                             "package": ndclf.__file__}))
 """
 
 
@@ -337,12 +339,17 @@ def _ppo_run(tree: Path, config: str, frames: int, log_dir: Path) -> dict:
     import subprocess
     import sys
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
-    done = subprocess.run([sys.executable, "-c", _PPO_RUN, config, str(frames), str(log_dir)],
-                          capture_output=True, text=True, env=env)
+    # -P: the working folder (this tree, where the config's relative paths point) is not put
+    # before PYTHONPATH, so the anchor's process imports the anchor's package
+    done = subprocess.run([sys.executable, "-P", "-c", _PPO_RUN, config, str(frames),
+                           str(log_dir)], capture_output=True, text=True, env=env)
     if done.returncode:
         raise RuntimeError(f"PPO run of {tree} failed:\n{done.stderr[-2000:]}")
     line = [x for x in done.stdout.splitlines() if x.startswith("BENCH ")][-1]
-    return json.loads(line[len("BENCH "):])
+    run = json.loads(line[len("BENCH "):])
+    if not Path(run["package"]).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"the run meant for {tree} imported {run['package']}")
+    return run
 
 
 def bench_ppo(args) -> dict:
