@@ -17,6 +17,8 @@ kind               W                                                         fil
 ``clvf``           the full-dimensional CLVF grid                            ``full.pt``
 ``reach``          maxᵢ Tᵢ, the subsystems' minimum times to reach (s)       ``reach_<name>.pt``
 ``reach_full``     the full-system minimum time to reach (s)                 ``reach_full.pt``
+``reach_sampled``  maxᵢ T_Δ,ᵢ, sampled-data minimum times at the env's Δ (s)  ``reach_sampled_*``
+``reach_sampled_full`` T_Δ of the full system on ``full_grid`` (s)          ``reach_sampled_full.pt``
 =================  ========================================================  ===================
 
 How to add a kind
@@ -72,6 +74,7 @@ from ndclf.potentials.registry import (CONTROL_ALIASES, CONTROLLERS, DEFAULT_COM
 # grids and of `ndclf control`'s default variants); a new kind's module goes here
 from ndclf.potentials import dclf as _dclf  # noqa: E402,F401  dclf, dclf_grid, dclf_certified
 from ndclf.potentials import grids as _grids  # noqa: E402,F401  clvf, reach, reach_full
+from ndclf.potentials import sampled as _sampled  # noqa: E402,F401  reach_sampled(_full)
 
 __all__ = [
     "CONTROL_ALIASES", "CONTROLLERS", "DEFAULT_COMBINE", "KINDS", "NAMES", "W_SECTIONS",
