@@ -293,8 +293,8 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
             raise ConfigError(f"{where}.{key}: is empty (null); give a mapping of settings, or "
                               f"leave the key out to use the defaults")
         sections[key] = from_dict(cls, data.pop(key, None), f"{where}.{key}")
-    if data.get("study") is not None:  # variants × seeds for `ndclf study` (ndclf.study.settings)
-        from ndclf.study.settings import StudySettings
+    if data.get("study") is not None:  # variants × seeds for `ndclf study` (ndclf.study_settings)
+        from ndclf.study_settings import StudySettings
         sections["study"] = from_dict(StudySettings, data.pop("study"), f"{where}.study")
     else:
         data.pop("study", None)
@@ -325,15 +325,7 @@ def _build_experiment(data: dict, where: str, base_dir=None) -> ExperimentConfig
         if sub.name not in known:
             raise ConfigError(f"{where}.subsystems[{i}].name: {sub.name!r} is not a subsystem of "
                               f"{cfg.system}; allowed: {', '.join(sorted(known))}")
-        k = len(system.subsystem_spec(sub.name).states)
-        for key in ("shape", "lo", "hi"):
-            val = getattr(sub, key)
-            if val is not None and len(val) != k:
-                raise ConfigError(f"{where}.subsystems[{i}].{key}: needs {k} entries (one per "
-                                  f"state of {sub.name}), got {len(val)}")
-        _check_solver_overrides(cfg, sub, f"{where}.subsystems[{i}].solver")
-        _check_box(sub, system, list(system.subsystem_spec(sub.name).states),
-                   f"{where}.subsystems[{i}]")
+        _check_grid(cfg, sub, system, f"{where}.subsystems[{i}]")
     if cfg.full_grid is not None:
         _check_solver_overrides(cfg, cfg.full_grid, f"{where}.full_grid.solver")
         n = system.state_dim
@@ -427,15 +419,7 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
                                   f"{what} of {t.name}), got {len(val)}")
     for section in ("grids", "sampled_grids"):
         for i, g in enumerate(getattr(reach, section)):
-            k = len(system.subsystem_spec(g.name).states)
-            for key in ("shape", "lo", "hi"):
-                val = getattr(g, key)
-                if val is not None and len(val) != k:
-                    raise ConfigError(f"{where}.reach.{section}[{i}].{key}: needs {k} entries "
-                                      f"(one per state of {g.name}), got {len(val)}")
-            _check_solver_overrides(cfg, g, f"{where}.reach.{section}[{i}].solver")
-            _check_box(g, system, list(system.subsystem_spec(g.name).states),
-                       f"{where}.reach.{section}[{i}]")
+            _check_grid(cfg, g, system, f"{where}.reach.{section}[{i}]")
     if reach.sampled and not reach.any:
         raise ConfigError(f"{where}.reach.sampled: true solves the sampled-data times of the "
                           f"reach grids the section asks for, and it asks for none: set "
@@ -456,6 +440,19 @@ def _check_reach(cfg: ExperimentConfig, definition, where: str) -> None:
     if reach.full and cfg.full_grid is None:
         raise ConfigError(f"{where}.reach.full: true needs a `full_grid:` section (the reach grid "
                           f"uses its grid); allowed: false")
+
+
+def _check_grid(cfg: ExperimentConfig, grid: SubsystemGridConfig, system, where: str) -> None:
+    """A subsystem's grid entry (``subsystems:``, ``reach.grids``): one ``shape``/``lo``/``hi``
+    entry per state of the subsystem, its solver overrides valid, its box (:func:`_check_box`)."""
+    states = list(system.subsystem_spec(grid.name).states)
+    for key in ("shape", "lo", "hi"):
+        val = getattr(grid, key)
+        if val is not None and len(val) != len(states):
+            raise ConfigError(f"{where}.{key}: needs {len(states)} entries (one per state of "
+                              f"{grid.name}), got {len(val)}")
+    _check_solver_overrides(cfg, grid, f"{where}.solver")
+    _check_box(grid, system, states, where)
 
 
 def _check_box(grid: SubsystemGridConfig, system, states: list, where: str) -> None:
