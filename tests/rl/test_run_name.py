@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from ndclf.config import load_config
+from ndclf.potentials import default_combine
 from ndclf.rl.settings import COMBINES, SHAPINGS, RLSettings
 from ndclf.rl.run import run_dir_for
 
@@ -43,7 +44,7 @@ def test_runs_that_differ_in_the_combination_get_different_folders():
     """For every kind, the settings that resolve to different combinations (None resolves to
     the kind's default) have different names; the same combination has the same name."""
     for shaping in SHAPINGS:
-        default = "max" if shaping == "reach" else "sum"
+        default = default_combine(shaping) or "sum"  # the kind's own (registry), e.g. max for reach
         names = {}
         for combine in (None, *COMBINES):
             names.setdefault(combine or default, set()).add(
