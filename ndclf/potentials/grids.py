@@ -62,9 +62,40 @@ CLVF = register(PotentialKind(
 
 
 # ---------------------------------------------------------------------------- reach
-def _reach_files(cfg) -> dict[str, Path]:
+def subsystem_grid_files(cfg, prefix: str) -> dict[str, Path]:
+    """``{"grid_dir/<prefix><name>.pt": path}`` for every ``subsystems:`` entry: the files of a
+    kind that combines one grid per subsystem (``reach_``, ``reach_sampled_``)."""
     gd = Path(cfg.grid_dir)
-    return {f"grid_dir/reach_{s.name}.pt": gd / f"reach_{s.name}.pt" for s in cfg.subsystems}
+    return {f"grid_dir/{prefix}{s.name}.pt": gd / f"{prefix}{s.name}.pt" for s in cfg.subsystems}
+
+
+def check_subsystem_grids(cfg, kind: str, prefix: str, fix: str) -> None:
+    """Raise :class:`ShapingSourceError` naming the missing ``<prefix><name>.pt`` grids of
+    ``kind`` (or the missing ``subsystems:`` list) and ``fix``."""
+    if not cfg.subsystems:
+        raise ShapingSourceError(f"rl.shaping={kind!r} needs a `subsystems:` list (one grid per "
+                                 f"subsystem), or set rl.shaping=none")
+    missing = [str(p) for p in subsystem_grid_files(cfg, prefix).values() if not p.is_file()]
+    if missing:
+        raise ShapingSourceError(f"rl.shaping={kind!r} needs the solved subsystem grids; "
+                                 f"missing: {', '.join(missing)} ({fix})")
+
+
+def load_subsystem_grids(cfg, prefix: str, combine: str):
+    """The :class:`~ndclf.neural.dclf.GridDCLF` of the ``<prefix><name>.pt`` grids on the
+    subsystems' full-state indices (from the system's decomposition), combined by ``combine``."""
+    from ndclf.grid_solver.value_grid import ValueGrid
+    from ndclf.neural.dclf import GridDCLF
+    from ndclf.systems import get_system
+
+    system = get_system(cfg.system)
+    grids = [ValueGrid.load(p) for p in subsystem_grid_files(cfg, prefix).values()]
+    return GridDCLF(grids, [list(system.subsystem_spec(s.name).states) for s in cfg.subsystems],
+                    system.state_dim, combine=combine, names=[s.name for s in cfg.subsystems])
+
+
+def _reach_files(cfg) -> dict[str, Path]:
+    return subsystem_grid_files(cfg, "reach_")
 
 
 def _reach_jobs(cfg) -> list[GridJob]:
@@ -74,25 +105,11 @@ def _reach_jobs(cfg) -> list[GridJob]:
 
 
 def _check_reach(cfg) -> None:
-    if not cfg.subsystems:
-        raise ShapingSourceError("rl.shaping='reach' needs a `subsystems:` list (one reach grid "
-                                 "per subsystem), or set rl.shaping=none")
-    missing = [str(p) for p in _reach_files(cfg).values() if not p.is_file()]
-    if missing:
-        raise ShapingSourceError(f"rl.shaping='reach' needs the solved subsystem grids; "
-                                 f"missing: {', '.join(missing)} ({reach_fix(cfg, 'subsystems')})")
+    check_subsystem_grids(cfg, "reach", "reach_", reach_fix(cfg, "subsystems"))
 
 
 def _load_reach(cfg, combine):
-    from ndclf.grid_solver.value_grid import ValueGrid
-    from ndclf.neural.dclf import GridDCLF
-    from ndclf.systems import get_system
-
-    system = get_system(cfg.system)
-    grids = [ValueGrid.load(p) for p in _reach_files(cfg).values()]
-    return GridDCLF(grids, [list(system.subsystem_spec(s.name).states) for s in cfg.subsystems],
-                    system.state_dim, combine=combine or REACH.combine,
-                    names=[s.name for s in cfg.subsystems])
+    return load_subsystem_grids(cfg, "reach_", combine or REACH.combine)
 
 
 REACH = register(PotentialKind(

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ndclf.potentials.grids import reach_decay_rate
-from ndclf.potentials.registry import GridJob, PotentialKind, ShapingSourceError, register
+from ndclf.potentials.grids import (check_subsystem_grids, load_subsystem_grids, reach_decay_rate,
+                                    subsystem_grid_files)
+from ndclf.potentials.registry import GridJob, PotentialKind, register
 
 
 def _fix(cfg, flag: str) -> str:
@@ -28,9 +29,7 @@ def _fix(cfg, flag: str) -> str:
 
 
 def _sub_files(cfg) -> dict[str, Path]:
-    gd = Path(cfg.grid_dir)
-    return {f"grid_dir/reach_sampled_{s.name}.pt": gd / f"reach_sampled_{s.name}.pt"
-            for s in cfg.subsystems}
+    return subsystem_grid_files(cfg, "reach_sampled_")
 
 
 def _sub_jobs(cfg) -> list[GridJob]:
@@ -40,26 +39,11 @@ def _sub_jobs(cfg) -> list[GridJob]:
 
 
 def _check_sub(cfg) -> None:
-    if not cfg.subsystems:
-        raise ShapingSourceError("rl.shaping='reach_sampled' needs a `subsystems:` list (one "
-                                 "grid per subsystem), or set rl.shaping=none")
-    missing = [str(p) for p in _sub_files(cfg).values() if not p.is_file()]
-    if missing:
-        raise ShapingSourceError(f"rl.shaping='reach_sampled' needs the solved sampled-data "
-                                 f"grids; missing: {', '.join(missing)} "
-                                 f"({_fix(cfg, 'subsystems')})")
+    check_subsystem_grids(cfg, "reach_sampled", "reach_sampled_", _fix(cfg, "subsystems"))
 
 
 def _load_sub(cfg, combine):
-    from ndclf.grid_solver.value_grid import ValueGrid
-    from ndclf.neural.dclf import GridDCLF
-    from ndclf.systems import get_system
-
-    system = get_system(cfg.system)
-    grids = [ValueGrid.load(p) for p in _sub_files(cfg).values()]
-    return GridDCLF(grids, [list(system.subsystem_spec(s.name).states) for s in cfg.subsystems],
-                    system.state_dim, combine=combine or REACH_SAMPLED.combine,
-                    names=[s.name for s in cfg.subsystems])
+    return load_subsystem_grids(cfg, "reach_sampled_", combine or REACH_SAMPLED.combine)
 
 
 REACH_SAMPLED = register(PotentialKind(
