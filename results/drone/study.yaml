@@ -342,7 +342,7 @@ study:
     claim: null
     seeds: 10
     first_seed: 100
-  seeds: 3
+  seeds: 1
   first_seed: 0
   criterion:
     metric: success_rate
@@ -354,10 +354,10 @@ study:
   - rl.eval_every=5000
   results_dir: null
   log_dir: null
-  workers: 2
+  workers: 1
   backend: local
   cpus_per_run: 1.0
-  bootstrap_reps: 2000
+  bootstrap_reps: 100000
   comparisons:
   - variant: sac-dclf-g0.85
     against: sac-none-g0.97
