@@ -7,6 +7,12 @@ W = Σᵢ Vᵢ and the max W = maxᵢ Vᵢ, the fraction with min_u ∇W·f(x, u
 :mod:`ndclf.control.certify` (the largest sublevel set {W < c} on which the subsystems' admissible
 control sets intersect, at the same samples) with the fraction of the sampled box it covers. Prints
 a table and writes ``<checkpoint_path>/check.json``.
+
+An existing ``check.json`` is never silently replaced. Made with the same settings (samples,
+seed, tolerance, exempt states), its entries that this call does not recompute (the grid ones
+under ``--no-grids``, say) are kept and the recomputed ones replaced; made with other settings,
+it is refused before any work, naming both settings and the entries that would be lost, unless
+``--overwrite`` (the new report then replaces the whole file).
 """
 
 from __future__ import annotations
@@ -26,6 +32,57 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     parser.add_argument("--no-grids", action="store_true",
                         help="skip the grid-backed W even if the grids exist")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace a check.json made with other settings (--samples, --seed, "
+                             "decrease_tol) instead of refusing")
+
+
+#: the report fields that say how a check was made: entries merge only when all of them agree
+SETTINGS = ("system", "samples", "seed", "decrease_tol", "exempt")
+
+
+def existing_report(path: Path):
+    """The ``check.json`` at ``path`` as a dict (None when there is none).
+
+    Raises:
+        ConfigError: the file exists but is not a JSON object with a ``results`` mapping.
+    """
+    from ndclf.config import ConfigError
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path} cannot be read as JSON ({exc}); move it away or pass "
+                          f"--overwrite to replace it") from None
+    if not isinstance(data, dict) or not isinstance(data.get("results"), dict):
+        raise ConfigError(f"{path} is not a check report (no `results` mapping); move it away or "
+                          f"pass --overwrite to replace it")
+    return data
+
+
+def merge_reports(old, new: dict, path: Path, overwrite: bool) -> dict:
+    """The report to write at ``path``: ``new`` with the entries of ``old`` (the file there,
+    None if none) that ``new`` did not recompute, when both were made with the same
+    :data:`SETTINGS`; ``new`` alone with ``overwrite``.
+
+    Raises:
+        ConfigError: ``old`` was made with other settings and not ``overwrite``: names the
+            differing settings and the entries that would be lost.
+    """
+    from ndclf.config import ConfigError
+    if old is None or overwrite:
+        return new
+    differ = [f"{k} {old.get(k)!r} -> {new.get(k)!r}" for k in SETTINGS if old.get(k) != new.get(k)]
+    if differ:
+        entries = [f"{b}/{c}" for b, res in old["results"].items()
+                   for c in (res if isinstance(res, dict) else {})]
+        raise ConfigError(
+            f"{path} was made with other settings ({'; '.join(differ)}); writing this check "
+            f"would replace its entries {', '.join(entries) or '(none)'}. Run with the file's "
+            f"settings (--samples {old.get('samples')} --seed {old.get('seed')}) to update it, "
+            f"or pass --overwrite to replace it")
+    return {**new, "results": {**old["results"], **new["results"]}}
 
 
 def exemption(cfg, system):
@@ -87,13 +144,20 @@ def main(args) -> int:
         return 1
     entries = meta["subsystems"]
     tol = cfg.fit.decrease_tol
+    out = Path(cfg.checkpoint_path) / "check.json"
+    exempt, exempt_note = exemption(cfg, system)
+    old = existing_report(out) if not getattr(args, "overwrite", False) else None
+    grids = [Path(cfg.grid_dir) / f"{e['name']}.pt" for e in entries]
+    with_grids = not args.no_grids and all(p.is_file() for p in grids)
+    # refused before any work: the report this call makes, less its results
+    merge_reports(old, {"system": cfg.system, "samples": args.samples, "seed": args.seed,
+                        "decrease_tol": tol, "exempt": exempt_note, "results": {}}, out,
+                  getattr(args, "overwrite", False))
     results = {"network": check_dclf(load_dclf(cfg.checkpoint_path), system, entries,
                                      args.samples, args.seed, tol)}
-    grids = [Path(cfg.grid_dir) / f"{e['name']}.pt" for e in entries]
-    if not args.no_grids and all(p.is_file() for p in grids):
+    if with_grids:
         results["grid"] = check_dclf(load_grid_dclf(cfg.checkpoint_path, cfg.grid_dir), system,
                                      entries, args.samples, args.seed, tol)
-    exempt, exempt_note = exemption(cfg, system)
     boxes = [(e["states"], e["architecture"]["lo"], e["architecture"]["hi"]) for e in entries]
     states = sample_full_states(system, boxes, args.samples,
                                 torch.Generator().manual_seed(args.seed))
@@ -109,8 +173,12 @@ def main(args) -> int:
                 exempt=exempt)
     report = {"system": cfg.system, "samples": args.samples, "seed": args.seed,
               "decrease_tol": tol, "exempt": exempt_note, "results": results}
-    atomic_write_text(Path(cfg.checkpoint_path) / "check.json",
-                      json.dumps(json_safe(report), indent=1))
+    written = merge_reports(old, json_safe(report), out, getattr(args, "overwrite", False))
+    kept = sorted(set(written["results"]) - set(results))
+    atomic_write_text(out, json.dumps(written, indent=1))
+    if kept:
+        print(f"{out}: kept the {', '.join(kept)} entries of the earlier check (same settings, "
+              f"not recomputed now)", file=sys.stderr)
     print(f"{cfg.system}: decrease check on {args.samples} full states "
           f"(rho = min_u grad W . f + gamma W <= tol)")
     print(format_table(report))

@@ -18,24 +18,7 @@ from ndclf.config import ConfigError, load_config
 from ndclf.grid_solver import Grid, solve_clvf
 from ndclf.systems import ControlAffineSystem
 
-ROOT = Path(__file__).resolve().parents[2]
-TINY_RL = {"algo": "sac", "shaping": "none", "frames": 40, "num_envs": 2, "eval_every": 0,
-           "eval_episodes": 2, "checkpoint_every": 0, "progress": False,
-           "env": {"max_steps": 10},
-           "sac": {"hidden": [8], "batch_size": 8, "buffer_size": 100, "frames_per_batch": 20,
-                   "init_random_frames": 20}}
-
-
-def _cfg(tmp_path, **changes):
-    data = {"experiment": "t", "system": "dubins", "output_dir": str(tmp_path / "out"),
-            "checkpoint_dir": str(tmp_path / "ck"),
-            "subsystems": [{"name": "x1_theta", "shape": [11, 12]}],
-            "rl": json.loads(json.dumps(TINY_RL))}
-    data["rl"]["log_dir"] = str(tmp_path / "runs")
-    data.update(changes)
-    path = tmp_path / "cfg.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+from hardening_helpers import ROOT, tiny_config as _cfg
 
 
 def _args(path, *overrides, resume=False, overwrite=False):

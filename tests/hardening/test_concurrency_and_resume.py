@@ -1,6 +1,7 @@
-"""Issue 23: nothing lost, nothing stale. One test (or parametrised row) per failure the issue
-lists: writes that cannot destroy, fingerprints, validated records, one finiteness rule, own
-systems checked at load, the shaped Gymnasium env, the study's flags. Each failed (accepted
+"""Concurrency, resume and records: nothing lost, nothing stale (issue 23). One test (or
+parametrised row) per failure the issue lists: writes that cannot destroy, fingerprints,
+validated records, one finiteness rule, own systems checked at load, the shaped Gymnasium env,
+the study's flags. Each failed (accepted
 silently, a traceback, or data lost) on the commit before the fix (df38084)."""
 
 import argparse
@@ -22,26 +23,7 @@ from ndclf.config import ConfigError, load_config, to_dict
 from ndclf.study import results as res
 from ndclf.study.runner import plan_study
 
-ROOT = Path(__file__).resolve().parents[2]
-TINY_RL = {"algo": "sac", "shaping": "none", "frames": 40, "num_envs": 2, "eval_every": 0,
-           "eval_episodes": 2, "checkpoint_every": 0, "progress": False,
-           "env": {"max_steps": 10},
-           "sac": {"hidden": [8], "batch_size": 8, "buffer_size": 100, "frames_per_batch": 20,
-                   "init_random_frames": 20}}
-
-
-def _write(path: Path, data: dict) -> Path:
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def _cfg(tmp_path, **changes) -> Path:
-    data = {"experiment": "t", "system": "dubins", "output_dir": str(tmp_path / "out"),
-            "checkpoint_dir": str(tmp_path / "ck"),
-            "subsystems": [{"name": "x1_theta", "shape": [11, 12]}],
-            "rl": {**json.loads(json.dumps(TINY_RL)), "log_dir": str(tmp_path / "runs")}}
-    data.update(changes)
-    return _write(tmp_path / "cfg.yaml", data)
+from hardening_helpers import ROOT, TINY_RL, tiny_config as _cfg, write_yaml as _write
 
 
 # ---------------------------------------------------------------------------- one finiteness rule
