@@ -74,6 +74,10 @@ def add_arguments(parser) -> None:
                              "invalid) or stale (other settings, or a fingerprint of W, the "
                              "system or the env settings that differs); without it they are "
                              "refused, each named with its reason")
+    parser.add_argument("--lock-timeout", type=float, default=None, metavar="SECONDS",
+                        help="how long a run waits for its run folder while another process "
+                             "holds it (a study beside this one, ndclf train) before it fails "
+                             "naming that process (default 43200, 12 h)")
     parser.add_argument("--select", action="store_true",
                         help="run and write nothing: print the headline pair that the config's "
                              "study.selection rule picks from the recorded tuning rows (exit 3 "
@@ -92,6 +96,10 @@ def main(args) -> int:
             overrides.append(f"{key}={flag}")
     if args.address and (args.backend or "ray") != "ray":
         raise ConfigError("--address is for --backend ray only")
+    lock_timeout = getattr(args, "lock_timeout", None)
+    if lock_timeout is not None and not (lock_timeout > 0 and lock_timeout < float("inf")):
+        raise ConfigError(f"--lock-timeout must be a finite number of seconds > 0, got "
+                          f"{lock_timeout!r}")
     if args.rebuild and args.report_only:
         raise ConfigError("--rebuild re-runs bad and stale records; --report-only runs nothing: "
                           "give one of them")
@@ -122,7 +130,8 @@ def main(args) -> int:
               file=sys.stderr)
     try:
         failures = [] if args.report_only else execute(plan, address=args.address,
-                                                       progress=not args.no_progress)
+                                                       progress=not args.no_progress,
+                                                       lock_timeout=lock_timeout)
     except (StudyStopped, KeyboardInterrupt) as exc:
         import signal
         why = str(exc) if isinstance(exc, StudyStopped) else "stopped by SIGINT"

@@ -1,9 +1,15 @@
 """The run folder's rules: one writer at a time, no silent overwrite, resume only the same run.
 
-* :func:`run_lock` — a lock file ``<run_dir>.lock`` (beside the folder, holding the owner's pid)
-  taken with ``O_CREAT | O_EXCL``; a second ``ndclf train`` on the same folder is refused while the
-  owner lives; a lock left by a dead process is taken over; ``train`` itself takes it too
-  (re-entrant within one process).
+* :func:`run_lock` — a lock file ``<run_dir>.lock`` (beside the folder) taken with
+  ``O_CREAT | O_EXCL``, holding the owner's identity: ``<pid> <host> <start> <boot>``, the start
+  time of the process (clock ticks after boot, ``/proc/<pid>/stat`` field 22) and the boot id
+  (``/proc/sys/kernel/random/boot_id``), so a pid reused by an unrelated process (after a
+  reboot, in another container) does not pass for the owner. A second ``ndclf train`` on the
+  same folder is refused while the owner lives; a lock left by a dead process (or by a pid now
+  running another process) is taken over, and so is an empty or unparseable lock file older
+  than :data:`LOCK_GRACE` seconds (its writer died between creating and writing it); a lock
+  file that cannot be read is refused, naming it. ``train`` itself takes the lock too
+  (re-entrant within one process). :func:`lock_owner` says who holds a folder.
 * :func:`check_run_folder` — a folder that already holds a trained run (``checkpoint.pt`` or
   ``result.json``) is refused unless ``resume`` (continue it) or ``overwrite`` (replace it).
 * :func:`config_changes` — on resume, the resolved config must equal the saved ``config.yaml``
@@ -20,9 +26,11 @@ from __future__ import annotations
 import os
 import shutil
 import socket
+import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Optional
 
 import yaml
 
@@ -57,10 +65,128 @@ def _alive(pid: int) -> bool:
         return False
     except PermissionError:
         return True
+    except OverflowError:  # not a pid this system can have
+        return False
     try:  # /proc/<pid>/stat: "pid (comm) state ..."; comm may hold spaces and parentheses
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except (OSError, IndexError):
         return True
+
+
+#: seconds an empty or unparseable lock file is taken for one being written (its creator
+#: writes its identity right after creating it); older, it is stale
+LOCK_GRACE = 10.0
+
+
+def _start_time(pid: int) -> str | None:
+    """Process ``pid``'s start time in clock ticks after boot (``/proc/<pid>/stat`` field 22),
+    as text; None where it cannot be read."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _boot_id() -> str:
+    """This boot's id (``/proc/sys/kernel/random/boot_id``), ``-`` where there is none."""
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text().strip() or "-"
+    except OSError:
+        return "-"
+
+
+def _identity() -> str:
+    """This process's lock line: ``<pid> <host> <start> <boot>``."""
+    pid = os.getpid()
+    return f"{pid} {socket.gethostname()} {_start_time(pid) or '-'} {_boot_id()}\n"
+
+
+@dataclass(frozen=True)
+class LockOwner:
+    """Who a lock file names: ``pid``, ``host``, ``start`` (process start, clock ticks after
+    boot) and ``boot`` (boot id); ``start``/``boot`` None in a lock written before they were
+    recorded, ``pid`` None when the file was empty or unparseable."""
+
+    path: Path
+    pid: Optional[int]
+    host: Optional[str] = None
+    start: Optional[str] = None
+    boot: Optional[str] = None
+
+    def describe(self) -> str:
+        """``process <pid> on host <host>`` (``an unknown process`` without a pid)."""
+        if self.pid is None:
+            return "an unknown process (empty lock file)"
+        return f"process {self.pid}" + (f" on host {self.host}" if self.host else "")
+
+    def alive(self) -> bool:
+        """Whether the named process still runs and is the one that wrote the lock: the pid
+        runs, and where the lock records a start time of this boot, the pid's start time
+        matches it (else the pid was reused). An empty lock counts as alive while younger than
+        :data:`LOCK_GRACE` seconds."""
+        if self.pid is None:
+            try:
+                age = time.time() - self.path.stat().st_mtime
+            except OSError:
+                return False
+            return age < LOCK_GRACE
+        if self.pid == os.getpid():
+            return True
+        if not _alive(self.pid):
+            return False
+        if self.boot not in (None, "-") and self.boot != _boot_id() and _boot_id() != "-":
+            return False  # written before a reboot: its process is gone
+        if self.start not in (None, "-"):
+            now = _start_time(self.pid)
+            if now is not None and now != self.start:
+                return False  # the pid now runs another process
+        return True
+
+
+class LockFileError(RunFolderError):
+    """A run folder's lock file exists but cannot be read (permissions, not a file)."""
+
+
+def _read_owner(path: Path) -> Optional[LockOwner]:
+    """The owner a lock file names (None: there is no lock file).
+
+    Raises:
+        LockFileError: the file exists but cannot be read.
+    """
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, NotADirectoryError):  # no lock file (or no folder for one)
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LockFileError(f"lock file {path} cannot be read ({exc}); delete it if no process "
+                            f"uses the run folder {path.with_suffix('')}") from None
+    fields = text.split()
+    try:
+        pid = int(fields[0])
+    except (ValueError, IndexError):
+        return LockOwner(path, None)
+    if pid <= 0:
+        return LockOwner(path, None)
+    return LockOwner(path, pid, *(fields[1:4] + [None] * (3 - len(fields[1:4]))))
+
+
+def lock_owner(run_dir: str | os.PathLike) -> Optional[LockOwner]:
+    """The live process (other than this one) holding ``run_dir``'s lock, or None: no lock
+    file, a stale one, or this process's own.
+
+    Raises:
+        LockFileError: the lock file cannot be read.
+    """
+    owner = _read_owner(lock_path(run_dir).resolve())
+    if owner is None or owner.pid == os.getpid() or not owner.alive():
+        return None
+    return owner
+
+
+def _in_use(run_dir, owner: LockOwner) -> RunFolderError:
+    return RunFolderError(f"run folder {Path(run_dir)} is in use by {owner.describe()} (lock "
+                          f"{owner.path}); wait for it to finish, or delete the lock file if no "
+                          f"such process runs")
 
 
 #: lock files this process holds -> how many nested ``run_lock`` blocks hold each
@@ -75,7 +201,9 @@ def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
     releases it.
 
     Raises:
-        RunFolderError: another live process holds it (names the pid and the lock file).
+        RunFolderError: another live process holds it (names the process and the lock file),
+            or the lock's folder cannot be created (names it and ``rl.log_dir``).
+        LockFileError: the lock file cannot be read.
     """
     path = lock_path(run_dir).resolve()
     if _HELD.get(path):
@@ -85,26 +213,32 @@ def run_lock(run_dir: str | os.PathLike) -> Iterator[Path]:
         finally:
             _HELD[path] -= 1
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    me = f"{os.getpid()} {socket.gethostname()}\n"
-    for _ in range(2):
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunFolderError(f"cannot create the run folder's parent {path.parent} "
+                             f"({exc.strerror or exc}); set rl.log_dir to a folder that can be "
+                             f"created") from None
+    for _ in range(3):
         try:
             fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
-            try:
-                owner = path.read_text().split()
-                pid = int(owner[0])
-            except (OSError, ValueError, IndexError):
-                pid = None
-            if pid is not None and pid != os.getpid() and not _alive(pid):
-                path.unlink(missing_ok=True)  # stale: its owner died
+            owner = _read_owner(path)
+            if owner is None:
+                continue  # released just now
+            if owner.pid != os.getpid() and not owner.alive():
+                path.unlink(missing_ok=True)  # stale: its owner died (or its pid was reused)
                 continue
-            raise RunFolderError(f"run folder {Path(run_dir)} is in use by process {pid} (lock "
-                                 f"{path}); wait for it to finish, or delete the lock file if no "
-                                 f"such process runs") from None
+            raise _in_use(run_dir, owner) from None
+        except OSError as exc:
+            raise RunFolderError(f"cannot create the lock file {path} ({exc.strerror or exc}); "
+                                 f"set rl.log_dir to a writable folder") from None
         with os.fdopen(fd, "w") as fh:
-            fh.write(me)
+            fh.write(_identity())
         break
+    else:
+        raise RunFolderError(f"run folder {Path(run_dir)}: its lock {path} changed hands three "
+                             f"times while being taken; try again")
     _HELD[path] = 1
     try:
         yield path
@@ -182,6 +316,9 @@ def check_run_folder(run_dir: str | os.PathLike, resolved: dict, *, resume: bool
     if resume and overwrite:
         raise RunFolderError("--resume and --overwrite exclude each other: resume continues the "
                              "run, overwrite replaces it")
+    owner = lock_owner(run_dir)  # another live process writes there: say so first
+    if owner is not None and not _HELD.get(lock_path(run_dir).resolve()):
+        raise _in_use(run_dir, owner)
     if resume:
         if not (run_dir / "checkpoint.pt").is_file():
             raise RunFolderError(f"--resume: no checkpoint to resume from in {run_dir}")

@@ -42,6 +42,11 @@ from ndclf.files import atomic_write_text
 from ndclf.study import results as res
 
 
+#: seconds a run waits for a run folder's lock held by another process before it gives up
+#: (``ndclf study --lock-timeout``); a run of the study beside it may take hours
+LOCK_TIMEOUT = 12 * 3600.0
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a study: everything a worker needs (picklable, plain data).
@@ -53,7 +58,9 @@ class RunSpec:
             rebuild: the run replaces a bad or stale record (``--rebuild``), and its run folder
             where that holds a checkpoint of other settings; defer_if_busy: a run folder locked
             by another process makes the worker raise :class:`RunBusy` at once instead of
-            waiting (the driver puts the run at the end of the queue, to wait there).
+            waiting (the driver puts the run at the end of the queue, to wait there);
+            lock_timeout: seconds the worker waits for a lock held by another process before
+            the run fails (``--lock-timeout``).
     """
 
     config_path: str
@@ -64,6 +71,7 @@ class RunSpec:
     gpus: float = 0.0
     rebuild: bool = False
     defer_if_busy: bool = False
+    lock_timeout: float = LOCK_TIMEOUT
 
     @property
     def label(self) -> str:
@@ -129,6 +137,8 @@ def _resume_conflicts(cfg, run_dir: Path) -> list[str]:
 
 #: seconds between two tries at a run folder's lock held by another process
 LOCK_POLL = 5.0
+#: seconds between two "still waiting" lines
+LOCK_REPORT_EVERY = 600.0
 
 
 class RunBusy(RuntimeError):
@@ -137,25 +147,48 @@ class RunBusy(RuntimeError):
     so that the driver starts the other runs first and comes back to this one."""
 
 
+class LockWaitTimeout(RuntimeError):
+    """A run waited ``lock_timeout`` seconds for its run folder's lock and gave up."""
+
+
 @contextmanager
-def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL, wait: bool = True):
+def _wait_for_lock(run_dir: Path, label: str, poll: float = LOCK_POLL, wait: bool = True,
+                   timeout: float = LOCK_TIMEOUT, report_every: float = LOCK_REPORT_EVERY,
+                   clock: Callable[[], float] = time.monotonic):
     """Hold the run folder's lock for the block, waiting while another live process holds it
     (another study or ``ndclf train`` on the same run: once it is done, this one finds the run
-    finished or resumable instead of clearing it under a writer). Says once that it waits.
-    ``wait=False``: raise :class:`RunBusy` instead of waiting."""
-    from ndclf.rl.run_folder import RunFolderError, run_lock
-    said = False
+    finished or resumable instead of clearing it under a writer). Says that it waits and for
+    whom (the holder's pid, host and lock file), again every ``report_every`` seconds, and gives
+    up after ``timeout`` seconds. ``wait=False``: raise :class:`RunBusy` instead of waiting.
+
+    Raises:
+        RunBusy: ``wait`` is False and the lock is held.
+        LockWaitTimeout: still held after ``timeout`` seconds (names the holder).
+        LockFileError: the lock file cannot be read (refused at once, not waited on).
+    """
+    from ndclf.rl.run_folder import LockFileError, RunFolderError, run_lock
+    start = clock()
+    said = None
     while True:
         try:
             lock = run_lock(run_dir)
             lock.__enter__()
+        except LockFileError:
+            raise
         except RunFolderError as exc:
             if not wait:
                 raise RunBusy(str(exc)) from None
-            if not said:
-                print(f"[{label}] waiting: {exc}", file=sys.stderr, flush=True)
-                said = True
-            time.sleep(poll)
+            waited = clock() - start
+            if waited >= timeout:
+                raise LockWaitTimeout(
+                    f"gave up after waiting {waited:.0f} s for the lock: {exc} (the wait limit "
+                    f"is ndclf study --lock-timeout, {timeout:g} s)") from None
+            if said is None or clock() - said >= report_every:
+                what = "waiting" if said is None else f"still waiting ({waited:.0f} s)"
+                print(f"[{label}] {what}: {exc}; gives up after {timeout:g} s "
+                      f"(--lock-timeout)", file=sys.stderr, flush=True)
+                said = clock()
+            time.sleep(min(poll, max(timeout - waited, 0.0)) or poll)
             continue
         break
     try:
@@ -194,7 +227,8 @@ def run_one(spec: RunSpec) -> dict:
     run_dir = run_dir_for(cfg)
     # Everything below holds the run folder's lock: it is read, cleared and trained in by one
     # process at a time (another study on the same folder waits, then finds the run done).
-    with _wait_for_lock(run_dir, spec.label, wait=not spec.defer_if_busy):
+    with _wait_for_lock(run_dir, spec.label, wait=not spec.defer_if_busy,
+                        timeout=spec.lock_timeout):
         conflicts = _resume_conflicts(cfg, run_dir)
         resume = not conflicts
         done = read_result(run_dir) if resume else None
@@ -436,42 +470,148 @@ def _settle(spec: RunSpec, get_value: Callable, resubmit: Callable, on_done: Cal
         on_error(spec, exc)
 
 
+#: times a run whose worker process died (killed, out of memory) is started again, from its
+#: checkpoint where it has one, before it is reported failed
+WORKER_DEATH_RETRIES = 2
+
+
+def _worker_loop(conn) -> None:
+    """A study worker process: run :func:`run_one` for each spec received on ``conn`` and send
+    back ``("ok", record)`` or ``("error", exception)``; ends on ``None`` (or when the driver is
+    gone: :func:`_init_worker`)."""
+    _init_worker()
+    while True:
+        try:
+            spec = conn.recv()
+        except (EOFError, OSError):
+            return
+        if spec is None:
+            return
+        try:
+            reply = ("ok", run_one(spec))
+        except Exception as exc:  # the driver decides (busy: requeue; else: failed)
+            reply = ("error", exc)
+        try:
+            conn.send(reply)
+        except Exception:  # an exception that does not pickle: its type and message
+            conn.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]}")))
+
+
+class _Worker:
+    """One worker process of :func:`_run_local` and the spec it runs (None: idle)."""
+
+    def __init__(self, ctx):
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_loop, args=(child,), daemon=True,
+                                name="ndclf-study-worker")
+        self.proc.start()
+        child.close()
+        self.spec: Optional[RunSpec] = None
+
+    def stop(self, force: bool) -> None:
+        """Ask the process to end (``force``: terminate it) and reap it."""
+        if force:
+            self.proc.terminate()
+        else:
+            try:
+                self.conn.send(None)
+            except (OSError, ValueError):
+                pass
+        self.proc.join(timeout=10)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(timeout=10)
+        self.conn.close()
+
+
 def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable,
-               on_busy: Callable = lambda spec, exc: None) -> None:
-    """Run :func:`run_one` for every spec in a ``spawn`` process pool of ``workers`` processes,
-    calling ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends; a
-    spec whose run was busy (:class:`RunBusy`) is queued again, to wait, after
-    ``on_busy(spec, exc)``. On any exception in the driver (Ctrl-C, :class:`StudyStopped`) the
-    workers are terminated at once and no further spec starts; a worker whose driver dies ends
-    itself (:func:`_init_worker`)."""
+               on_busy: Callable = lambda spec, exc: None,
+               on_lost: Callable = lambda spec, why: None) -> None:
+    """Run :func:`run_one` for every spec on ``workers`` ``spawn`` worker processes, calling
+    ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends; a spec whose
+    run was busy (:class:`RunBusy`) is queued again, to wait, after ``on_busy(spec, exc)``.
+
+    Each worker is a process of its own: one that dies (SIGKILL, the out-of-memory killer) loses
+    only its run, which is queued again (it resumes from its last checkpoint: the lock its dead
+    worker left is stale) after ``on_lost(spec, why)``, at most :data:`WORKER_DEATH_RETRIES`
+    times, then reported failed; the other workers go on, and their runs are recorded. On any
+    exception in the driver (Ctrl-C, :class:`StudyStopped`) the workers are terminated at once
+    and no further spec starts; a worker whose driver dies ends itself (:func:`_init_worker`)."""
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from collections import deque
+    from multiprocessing.connection import wait
 
     ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
-    futures: dict = {}
-
-    def submit(s: RunSpec) -> None:
-        futures[pool.submit(run_one, s)] = s
-
-    for s in specs:
-        submit(s)
+    queue = deque(specs)
+    deaths: dict = {}
+    pool: list[_Worker] = []
     try:
-        while futures:
-            done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-            for fut in done:
-                _settle(futures.pop(fut), fut.result, submit, on_done, on_error, on_busy)
+        while queue or any(w.spec is not None for w in pool):
+            for w in [w for w in pool if w.spec is None and not w.proc.is_alive()]:
+                pool.remove(w)  # an idle worker that ended (killed between two runs)
+                w.conn.close()
+            for w in [w for w in pool if w.spec is None] + [None] * (workers - len(pool)):
+                if not queue:  # hand out queued runs: idle workers first, then new ones
+                    break
+                if w is None:
+                    w = _Worker(ctx)
+                    pool.append(w)
+                w.spec = queue.popleft()
+                try:
+                    w.conn.send(w.spec)
+                except OSError:  # it died just now: the loop below sees its sentinel
+                    pass
+            busy = {w.conn: w for w in pool if w.spec is not None}
+            busy.update({w.proc.sentinel: w for w in pool if w.spec is not None})
+            for ready in wait(list(busy)):
+                w = busy[ready]
+                if w.spec is None:  # its conn and its sentinel were both ready: handled
+                    continue
+                spec, w.spec = w.spec, None
+                try:
+                    status, value = w.conn.recv() if w.conn.poll() else (None, None)
+                except (EOFError, OSError):
+                    status, value = None, None
+                if status is None:  # the process died with the run
+                    w.proc.join(timeout=10)
+                    pool.remove(w)
+                    w.conn.close()
+                    code = w.proc.exitcode
+                    why = (f"its worker process {w.proc.pid} died "
+                           f"({_exit_text(code)}) while running it")
+                    deaths[spec.label] = deaths.get(spec.label, 0) + 1
+                    if deaths[spec.label] > WORKER_DEATH_RETRIES:
+                        on_error(spec, RuntimeError(
+                            f"{why}, {deaths[spec.label]} times; not started again"))
+                    else:
+                        on_lost(spec, why)
+                        queue.append(replace(spec, defer_if_busy=False))
+                    continue
+
+                def get(status=status, value=value):
+                    if status == "error":
+                        raise value
+                    return value
+                _settle(spec, get, queue.append, on_done, on_error, on_busy)
     except BaseException:
-        # ``shutdown(wait=True)`` would wait for the running runs (hours); a queued call could
-        # even start one more. Python 3.11 has no public way to stop the workers: terminate them.
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:
-            proc.join(timeout=10)
+        for w in pool:
+            w.stop(force=True)
         raise
-    pool.shutdown(wait=True)
+    for w in pool:
+        w.stop(force=False)
+
+
+def _exit_text(code) -> str:
+    """A worker's exit code in words (``killed by SIGKILL`` for -9)."""
+    import signal
+    if code is None:
+        return "exit code unknown"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
 
 
 def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: float,
@@ -515,7 +655,8 @@ def _run_ray(specs: list[RunSpec], workers: int, address: Optional[str], cpus: f
 
 
 def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional[int] = None,
-            address: Optional[str] = None, progress: bool = True) -> list[tuple[str, str]]:
+            address: Optional[str] = None, progress: bool = True,
+            lock_timeout: Optional[float] = None) -> list[tuple[str, str]]:
     """Run the plan's pending runs, writing each finished run's result files as it comes in.
 
     Args:
@@ -523,6 +664,8 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         workers: runs at once (default: ``study.workers``, else one per CPU core).
         address: a Ray cluster address (``--backend ray`` only; None: a local cluster).
         progress: show the study's progress bar (runs done / total, ETA).
+        lock_timeout: seconds a run waits for a run folder another process holds before it
+            fails (default :data:`LOCK_TIMEOUT`).
     Returns:
         ``[(run label, error message), …]`` of runs that failed (empty when all finished).
     """
@@ -556,15 +699,20 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
     def on_busy(spec: RunSpec, exc: BaseException) -> None:
         bar.write(f"[{spec.label}] busy, run after the others: {exc}")
 
+    def on_lost(spec: RunSpec, why: str) -> None:
+        bar.write(f"[{spec.label}] {why}; queued again (it resumes from its last checkpoint)")
+
     # a run that another process holds goes to the end of the queue, once (run_one: RunBusy)
-    specs = [replace(s, defer_if_busy=True) for s in plan.pending]
+    specs = [replace(s, defer_if_busy=True,
+                     **({} if lock_timeout is None else {"lock_timeout": float(lock_timeout)}))
+             for s in plan.pending]
     restore = _stop_on_signals()
     try:
         n = max(1, min(workers, len(plan.pending)))
         if backend == "ray":
             _run_ray(specs, n, address, study.cpus_per_run, on_done, on_error, on_busy)
         else:
-            _run_local(specs, n, on_done, on_error, on_busy)
+            _run_local(specs, n, on_done, on_error, on_busy, on_lost)
     finally:
         restore()
         bar.close()
