@@ -30,6 +30,24 @@ def _rows(path: Path, frames: int | None) -> list[dict]:
             if frames is None or int(r["frames"]) <= frames]
 
 
+def _missing(results: Path, system: str, variant: str, seed: int) -> str | None:
+    """Why ``results/<system>/runs/<variant>/seed<seed>.json`` cannot be read, naming what
+    exists instead (None: it is there)."""
+    def listing(folder: Path, pattern: str, strip: str = "") -> str:
+        names = sorted(p.name[len(strip):].removesuffix(".json") for p in folder.glob(pattern))
+        return ", ".join(names) or "(none)"
+    runs = results / system / "runs"
+    if not runs.is_dir():
+        return (f"no study records for system {system!r} (no folder {runs}); recorded systems: "
+                f"{', '.join(sorted(p.parent.name for p in results.glob('*/runs'))) or '(none)'}")
+    if not (runs / variant).is_dir():
+        return f"system {system!r} has no variant {variant!r}; recorded: {listing(runs, '*')}"
+    if not (runs / variant / f"seed{seed}.json").is_file():
+        return (f"variant {system}/{variant} has no record of seed {seed}; recorded seeds: "
+                f"{listing(runs / variant, 'seed*.json', 'seed')}")
+    return None
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("system")
@@ -40,14 +58,21 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="/tmp/ndclf-rerun", help="run folders go below it")
     args = parser.parse_args(argv)
 
+    if args.frames is not None and args.frames < 1:
+        parser.error(f"--frames must be an integer >= 1 (frames to train and compare), got "
+                     f"{args.frames}")
     folder = Path("results") / args.system / "runs" / args.variant
+    missing = _missing(Path("results"), args.system, args.variant, args.seed)
+    if missing:
+        print(f"rerun_row: {missing}", file=sys.stderr)
+        return 2
     record = json.loads((folder / f"seed{args.seed}.json").read_text())
     out = Path(args.out) / args.system / args.variant / f"seed{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     config = out / "config.yaml"
     config.write_text(yaml.safe_dump(record["config"], sort_keys=False))
     sets = ["--set", f"rl.log_dir={out / 'runs'}", "--set", "rl.progress=false"]
-    if args.frames:
+    if args.frames is not None:
         sets += ["--set", f"rl.frames={args.frames}"]
     done = subprocess.run([sys.executable, "-m", "ndclf", "train", str(config), "--overwrite",
                            *sets], capture_output=True, text=True)

@@ -44,6 +44,17 @@ def main(args) -> int:
     from ndclf.neural import load_dclf
     from ndclf.rl.envs import make_env
 
+    from ndclf.commands.control import _writable
+    from ndclf.config import ConfigError
+    from ndclf.files import atomic_write_text
+    if args.json:  # checked before the work, as `ndclf control --json` does
+        try:
+            _writable(Path(args.json), "--json")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    for flag in ("batch", "steps", "rounds"):
+        if getattr(args, flag) < 1:
+            raise ConfigError(f"--{flag} must be an integer >= 1, got {getattr(args, flag)}")
     torch.set_num_threads(1)
     cfg = load_config(args.config)
     env = make_env(cfg.system, 1, cfg.env_settings, seed=0)
@@ -78,5 +89,5 @@ def main(args) -> int:
         ratio = f" ({f['ratio_to_env_step']:.3f} x env step)" if "ratio_to_env_step" in f else ""
         print(f"  {name:<20} {f['best']:.3e} / {f['median']:.3e}{ratio}")
     if args.json:
-        Path(args.json).write_text(json.dumps(figures, indent=1))
+        atomic_write_text(args.json, json.dumps(figures, indent=1))
     return 0

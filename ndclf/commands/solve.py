@@ -255,6 +255,21 @@ def _percent(x) -> str:
     return "-" if x is None else f"{x:.1%}"
 
 
+def _solve_named(name: str, solve, path: Path) -> dict:
+    """``solve(path)``, with a model that fails on the grid reported as a ConfigError naming the
+    grid (the subsystem, ``full`` or ``reach_<subsystem>``) and the state
+    (:class:`~ndclf.grid_solver.broadcast_fields.NonFiniteFieldError`: the dynamics are NaN or
+    inf on part of the grid box, e.g. near its edge, where the config's sampled check of an own
+    model may not look)."""
+    from ndclf.config import ConfigError
+    from ndclf.grid_solver.broadcast_fields import NonFiniteFieldError
+    try:
+        return solve(path)
+    except NonFiniteFieldError as exc:
+        what = "the full grid" if name == "full" else f"grid {name!r}"
+        raise ConfigError(f"{what}: {exc}") from None
+
+
 def main(args) -> int:
     """Solve every subsystem grid of the config; 0 if all converged (a reach grid also when its
     march ran to the horizon), 1 otherwise."""
@@ -295,7 +310,7 @@ def main(args) -> int:
         jobs = [job for job in jobs if job[0] in args.only]
     if not jobs:
         raise ConfigError("subsystems: the config names no grid to solve")
-    rows = [solve(cfg.grid_dir / f"{name}.pt") for name, solve in jobs]
+    rows = [_solve_named(name, solve, cfg.grid_dir / f"{name}.pt") for name, solve in jobs]
     report_path = cfg.output_path / "solve_report.json"
     solved = {r["name"] for r in rows}
     if args.only and report_path.is_file():  # keep the rows of grids this call did not solve
