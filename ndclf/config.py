@@ -38,8 +38,22 @@ from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # n
                               check_number, field_message, from_dict, to_dict, yaml11_number)
 
 
+def _merge(into: dict, value: dict) -> dict:
+    """``value``'s keys written into ``into`` (nested mappings merged key by key), in place."""
+    for k, v in value.items():
+        if isinstance(v, dict) and isinstance(into.get(k), dict):
+            _merge(into[k], v)
+        else:
+            into[k] = v
+    return into
+
+
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
-    """Apply ``key.sub=value`` overrides (values parsed as YAML) to a nested dict, in place."""
+    """Apply ``key.sub=value`` overrides (values parsed as YAML) to a nested dict, in place.
+
+    A mapping given for a key that holds a mapping is merged into it key by key
+    (``--set "rl={algo: ppo}"`` is ``--set rl.algo=ppo``; it does not reset the rest of ``rl``
+    to the defaults)."""
     for item in overrides or ():
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like section.key=value")
@@ -64,7 +78,10 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
             if not isinstance(nxt, dict):
                 raise ConfigError(f"override {item!r}: {k!r} is not a section")
             node = nxt
-        node[keys[-1]] = value
+        if isinstance(value, dict) and isinstance(node.get(keys[-1]), dict):
+            _merge(node[keys[-1]], json.loads(json.dumps(value)))
+        else:
+            node[keys[-1]] = value
     return data
 
 
@@ -488,7 +505,29 @@ def _resolve_env_settings(cfg: ExperimentConfig, definition, where: str) -> None
     except ValueError as exc:
         raise ConfigError(field_message(f"{where}.rl.env", exc,
                                         [f.name for f in dataclasses.fields(cls)])) from exc
+    _check_start_box(resolved, definition.system, f"{where}.rl.env")
     cfg.__dict__["_env_settings"] = resolved
+
+
+def _check_start_box(settings, system, where: str) -> None:
+    """``start_lo`` / ``start_hi`` of env settings that have them (an own model's
+    :class:`~ndclf.systems.task.GoalTaskSettings`) inside the system's state box, where the
+    episodes live (a start outside it leaves the box at once: success 0, silently)."""
+    lo_box, hi_box = system.state_lo, system.state_hi
+    if lo_box is None or hi_box is None:
+        return
+    for key in ("start_lo", "start_hi"):
+        val = getattr(settings, key, None)
+        if val is None or len(val) != system.state_dim:
+            continue  # None: the default box; a wrong length is the task's own error
+        for i, v in enumerate(val):
+            lo, hi = float(lo_box[i]), float(hi_box[i])
+            if not lo <= float(v) <= hi:
+                names = getattr(system, "state_names", None)
+                label = f"state {i}" + (f" ({names[i]})" if names else "")
+                raise ConfigError(f"{where}.{key}: entry {i} is {v}, outside the state box on "
+                                  f"{label}: [{lo}, {hi}]; allowed: starts inside "
+                                  f"state_lo..state_hi")
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ExperimentConfig:
@@ -498,6 +537,9 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
         ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"config {str(path)!r} is a folder, not a YAML file; give a file such "
+                          f"as {str(path / 'dubins.yaml')!r}")
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
     try:
@@ -507,7 +549,17 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping")
     apply_overrides(data, overrides)
-    return _build_experiment(data, path.stem, base_dir=path.resolve().parent)
+    where = path.stem
+    try:
+        return _build_experiment(data, where, base_dir=path.resolve().parent)
+    except ConfigError as exc:
+        # a file named like a section (a results folder's study.yaml): "study.study.seeds"
+        # would read as a field path; name the file instead
+        msg = str(exc)
+        if where in {f.name for f in dataclasses.fields(ExperimentConfig)} \
+                and msg.startswith(where + "."):
+            raise ConfigError(f"{path.name}: {msg[len(where) + 1:]}") from exc
+        raise
 
 
 def config_from_dict(data: dict, overrides: Sequence[str] = (), where: str = "config",

@@ -37,8 +37,9 @@ import time
 from pathlib import Path
 
 VARIANTS = ("sum", "max", "grid_sum", "grid_max", "full", "reach", "reach_full")
-#: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
-SEED_LIMIT = 2 ** 62
+#: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed):
+#: the one seed bound, rl.seed's too
+from ndclf.rl.settings import SEED_LIMIT  # noqa: E402
 CONTROLLERS = ("qp", "greedy")
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",

@@ -15,8 +15,9 @@ from __future__ import annotations
 import json
 import sys
 
-#: seeds are below 2**62 (the env draws its per-reset generator seeds below 2**62)
-SEED_LIMIT = 2 ** 62
+#: seeds are below 2**62 (the env draws its per-reset generator seeds below 2**62): the one
+#: seed bound, rl.seed's too
+from ndclf.rl.settings import SEED_LIMIT  # noqa: E402
 
 
 def add_arguments(parser) -> None:

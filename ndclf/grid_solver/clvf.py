@@ -26,7 +26,7 @@ import warnings
 from typing import Callable, Optional
 
 import torch
-from tqdm.auto import tqdm
+from ndclf.progress import progress_bar
 
 from ndclf.grid_solver.derivatives import GHOST_WIDTH, upwind_derivatives
 from ndclf.grid_solver.grid import Grid
@@ -475,9 +475,10 @@ def march(system, grid: Grid, g: Tensor, target: Callable[[Tensor], Tensor], gam
 
     iterations, residual, converged, marched, stalled = 0, math.inf, False, 0.0, False
     rate = None
-    bar = tqdm(desc=f"{label} {getattr(system, 'name', '')} γ={gamma:g} "
-                    f"{'x'.join(map(str, grid.shape))} {settings.scheme}",
-               unit="step", disable=not settings.progress, leave=False)
+    # tqdm on a terminal, plain lines (no carriage returns) in a log file: ndclf.progress
+    bar = progress_bar(desc=f"{label} {getattr(system, 'name', '')} γ={gamma:g} "
+                            f"{'x'.join(map(str, grid.shape))} {settings.scheme}",
+                       unit="step", disable=not settings.progress, leave=False)
     try:
         while iterations < settings.max_iterations and marched < settings.max_time:
             if (settings.max_wall_time is not None

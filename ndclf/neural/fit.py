@@ -243,6 +243,27 @@ def fit_metrics(net: SubsystemCLVF, system, targets: FitTargets, gamma: float, t
 
 
 # ---------------------------------------------------------------------------- Lightning
+def _plain_epochs(pl, epochs: int, desc: str):
+    """A Lightning callback printing :class:`ndclf.progress.PlainProgress` lines (epochs done,
+    rate, eta, the validation loss) instead of Lightning's bar, for output that is not a
+    terminal."""
+    from ndclf.progress import PlainProgress
+
+    class PlainEpochs(pl.Callback):
+        def on_train_start(self, trainer, module):
+            self.bar = PlainProgress(total=epochs, desc=desc, unit="epoch")
+
+        def on_train_epoch_end(self, trainer, module):
+            loss = trainer.callback_metrics.get(MONITOR)
+            if loss is not None:
+                self.bar.set_postfix(**{MONITOR: f"{float(loss):.3e}"})
+            self.bar.update(1)
+
+        def on_train_end(self, trainer, module):
+            self.bar.close()
+    return PlainEpochs()
+
+
 def _lightning():
     import lightning.pytorch as pl  # heavy import, kept out of `import ndclf.neural`
     return pl
@@ -373,11 +394,19 @@ def fit_subsystem(vg: ValueGrid, system, settings: Optional[FitSettings] = None,
     ckpt = ModelCheckpoint(dirpath=None, monitor=MONITOR, mode="min",
                            save_top_k=1, save_weights_only=True, filename="best")
     callbacks = [ckpt, EarlyStopping(monitor=MONITOR, mode="min", patience=settings.patience)]
+    # Lightning's bar redraws with carriage returns: only on a terminal; elsewhere (a log file)
+    # plain lines of ndclf.progress, one every 5% of the epochs or minute
+    import sys
+
+    from ndclf.progress import is_terminal
+    bar_on_tty = settings.progress and is_terminal(sys.stderr)
+    if settings.progress and not bar_on_tty:
+        callbacks.append(_plain_epochs(pl, settings.max_epochs, f"fit {name}"))
     trainer = pl.Trainer(
         accelerator="cpu", devices=1, max_epochs=settings.max_epochs,
         max_time=timedelta(seconds=settings.max_time) if settings.max_time else None,
         logger=TensorBoardLogger(str(Path(log_dir)), name=name), callbacks=callbacks,
-        enable_model_summary=False, enable_progress_bar=settings.progress,
+        enable_model_summary=False, enable_progress_bar=bar_on_tty,
         num_sanity_val_steps=0, inference_mode=False, deterministic=True,
         log_every_n_steps=max(1, len(loader)))
     with warnings.catch_warnings():

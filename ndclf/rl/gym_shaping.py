@@ -200,7 +200,12 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _state_dim(env_id: str, state_fn: StateFn, env_kwargs: dict) -> int:
+def _probe_state(env_id: str, state_fn: StateFn, env_kwargs: dict) -> Tensor:
+    """``state_fn`` of the env's first observation (seed 0): the state ``(1, n)``.
+
+    Raises:
+        ValueError: ``state_fn`` does not map a batch of one observation to ``(1, n)``.
+    """
     import gymnasium as gym
     probe = gym.make(env_id, **env_kwargs)
     try:
@@ -211,7 +216,30 @@ def _state_dim(env_id: str, state_fn: StateFn, env_kwargs: dict) -> int:
     if state.ndim != 2 or state.shape[0] != 1:
         raise ValueError(f"state_fn must map observations (batch, d) to states (batch, n), got "
                          f"{tuple(state.shape)} for one observation")
-    return int(state.shape[-1])
+    return state
+
+
+def _state_dim(env_id: str, state_fn: StateFn, env_kwargs: dict) -> int:
+    return int(_probe_state(env_id, state_fn, env_kwargs).shape[-1])
+
+
+def _check_W_takes(W, state: Tensor) -> None:
+    """W evaluated once on the probe state ``(1, n)`` of ``state_fn``: it must give ``(1,)``.
+
+    Raises:
+        ValueError: W fails on states of that dimension or gives another shape (both named).
+    """
+    n = int(state.shape[-1])
+    try:
+        with torch.no_grad():
+            value = torch.as_tensor(W(state.to(torch.float32)))
+    except (ValueError, RuntimeError, IndexError, TypeError) as exc:
+        raise ValueError(f"state_fn gives states of dimension {n}, and W fails on them "
+                         f"({type(exc).__name__}: {exc}); state_fn must return the states W "
+                         f"takes") from None
+    if tuple(value.shape) != (1,):
+        raise ValueError(f"W must map states (B, n) to (B,); got {tuple(value.shape)} for one "
+                         f"state of dimension {n} from state_fn")
 
 
 def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: StateFn,
@@ -238,7 +266,8 @@ def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: Sta
     Raises:
         ValueError: unknown ``library`` or mode; beta, gamma or clip not a finite number in its
             range (:func:`check_arguments`, naming the argument); a ``state_fn`` of the wrong
-            shape. TypeError: W, state_fn or success_fn not callable.
+            shape, or whose states W cannot take (W is called once on the first observation's
+            state, here). TypeError: W, state_fn or success_fn not callable.
     """
     from ndclf.rl.shaping import DCLFShaping, check_shaping_args
 
@@ -246,7 +275,9 @@ def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: Sta
                                         library=library, gamma=gamma, clip=clip,
                                         success_fn=success_fn, scale_actions=scale_actions)
     check_shaping_args(mode, beta, clip)
-    state_dim = _state_dim(env_id, state_fn, env_kwargs)
+    probe = _probe_state(env_id, state_fn, env_kwargs)
+    _check_W_takes(W, probe)  # at construction, not at the first step
+    state_dim = int(probe.shape[-1])
     if library == "gymnasium":
         import gymnasium as gym
         env = gym.make(env_id, **env_kwargs)

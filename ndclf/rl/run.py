@@ -53,12 +53,15 @@ def default_env_factory(cfg) -> EnvFactory:
 
 
 def check_rl_settings(cfg) -> None:
-    """``rl`` itself: every field's check, and the collector batch a multiple of ``num_envs``.
+    """``rl`` itself: every field's check, the collector batch a multiple of ``num_envs``, and
+    no setting without effect (:meth:`~ndclf.rl.settings.RLSettings.idle_settings`; those named
+    in ``cfg.__dict__["_idle_ok"]``, a study's shared settings it warned about, pass).
 
     Raises:
         ConfigError: ``rl.<field>: …``.
     """
     from ndclf.rl.loop import frames_per_batch
+    from ndclf.rl.settings import idle_message
     try:
         cfg.rl.validate()
         frames_per_batch(cfg.rl)
@@ -66,6 +69,10 @@ def check_rl_settings(cfg) -> None:
         raise
     except ValueError as exc:
         raise _rl_error(exc) from exc
+    allowed = cfg.__dict__.get("_idle_ok", ())  # a study's shared settings: warned about there
+    for name, why in cfg.rl.idle_settings():
+        if name not in allowed:
+            raise ConfigError(idle_message(cfg.rl, name, why))
 
 
 def _rl_error(exc: ValueError) -> ConfigError:

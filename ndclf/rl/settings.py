@@ -33,6 +33,16 @@ COMBINES: tuple[str, ...] = get_args(Combine)
 SHAPING_MODES: tuple[str, ...] = get_args(ShapingMode)
 SCHEDULES: tuple[str, ...] = get_args(Schedule)
 GUIDES: tuple[str, ...] = get_args(Guide)
+#: seeds are integers in [0, SEED_LIMIT): ``rl.seed`` and the ``--seed`` of ``ndclf control`` and
+#: ``ndclf scale`` (the envs draw their per-reset generator seeds below it, and torch and numpy
+#: take it as a 64-bit integer)
+SEED_LIMIT = 2 ** 62
+#: the largest ``rl.explore.noise`` (std in action units; the actions are clipped to [-1, 1], so
+#: above a few units the guide's action no longer matters: the warm-up is uniform-random-like)
+MAX_EXPLORE_NOISE = 10.0
+#: the smallest ``rl.combine_temperature``: W is computed in float32, where V/τ overflows to inf
+#: (and the smooth maximum to NaN) for τ near 1e-37; 1e-6 leaves a wide margin
+MIN_TEMPERATURE = 1e-6
 
 
 #: How each ``rl.shaping`` kind combines its subsystem values when ``rl.combine`` is None: the
@@ -44,6 +54,16 @@ GUIDES: tuple[str, ...] = get_args(Guide)
 KIND_COMBINE: dict[str, Optional[str]] = {
     "none": None, "dclf": "sum", "dclf_grid": "sum", "dclf_certified": "sum", "clvf": None,
     "reach": "max", "reach_full": None}
+
+
+def idle_message(rl, field: str, why: str) -> str:
+    """``"rl.<field>: <value> has no effect in this run: <why>; …"``, the refusal of a setting
+    :meth:`RLSettings.idle_settings` lists."""
+    value = rl
+    for part in field.split("."):
+        value = getattr(value, part)
+    return (f"rl.{field}: {value!r} has no effect in this run: {why}; remove the setting (or "
+            f"change what makes it count)")
 
 
 def default_combine(shaping: str) -> Optional[str]:
@@ -273,7 +293,7 @@ class ExploreSettings:
         check_choice(self, "guide", GUIDES)
         if self.potential is not None:
             check_choice(self, "potential", tuple(s for s in SHAPINGS if s != "none"))
-        check_number(self, "noise", 0.0, finite=True)
+        check_number(self, "noise", 0.0, MAX_EXPLORE_NOISE, finite=True)
         check_integer(self, "handover_steps", 0)
         check_integer(self, "handover_until", 0)
         check_number(self, "qp_gamma", 0.0, allow_none=True, finite=True)
@@ -375,6 +395,11 @@ class RLSettings:
         if self.combine is not None:
             check_choice(self, "combine", COMBINES)
         check_number(self, "combine_temperature", 0.0, lo_open=True, finite=True)
+        if self.combine_temperature < MIN_TEMPERATURE:
+            raise ValueError(f"combine_temperature must be >= {MIN_TEMPERATURE:g} (units of the "
+                             f"subsystem values; W is computed in float32, where V/τ overflows "
+                             f"for a smaller τ and the smooth maximum becomes NaN), got "
+                             f"{self.combine_temperature!r}")
         check_number(self, "beta", 0.0)
         if not math.isfinite(self.beta):
             raise ValueError(f"beta must be finite, got {self.beta!r}")
@@ -382,6 +407,8 @@ class RLSettings:
         check_number(self, "clip", 0.0, lo_open=True, allow_none=True)
         check_number(self, "gamma", 0.0, 1.0, hi_open=False)
         check_integer(self, "seed", 0)
+        if self.seed >= SEED_LIMIT:
+            raise ValueError(f"seed must be an integer in [0, 2**62), got {self.seed!r}")
         check_integer(self, "frames", 1)
         check_integer(self, "num_envs", 1)
         check_integer(self, "eval_every", 0)
@@ -429,7 +456,57 @@ class RLSettings:
             self.sac.validate()
         if isinstance(self.ppo, PPOSettings):
             self.ppo.validate()
+        if self.algo == "sac" and isinstance(self.sac, SACSettings) \
+                and self.frames < self.sac.init_random_frames:
+            raise ValueError(f"frames ({self.frames}) is below sac.init_random_frames "
+                             f"({self.sac.init_random_frames}): no gradient update would ever "
+                             f"happen (SAC learns once that many random frames are collected); "
+                             f"raise rl.frames or lower rl.sac.init_random_frames")
+        if self.algo == "ppo" and isinstance(self.ppo, PPOSettings) \
+                and self.frames < self.ppo.frames_per_batch:
+            raise ValueError(f"frames ({self.frames}) is below one PPO batch "
+                             f"(ppo.frames_per_batch = {self.ppo.frames_per_batch}): the run would "
+                             f"train a whole batch anyway; raise rl.frames or lower "
+                             f"rl.ppo.frames_per_batch")
         return self
+
+    def idle_settings(self) -> list[tuple[str, str]]:
+        """The settings given a value that has no effect in this run: ``[(field, what would make
+        it count), …]`` (``field`` below ``rl``, e.g. ``"beta_schedule.until"``). ``ndclf train``
+        refuses them (:func:`ndclf.rl.run.check_rl_settings`); a study whose shared overrides
+        make one idle for a variant warns once instead. A setting at its default is never idle.
+
+        * ``beta_schedule.until`` with ``beta_schedule.kind: constant``;
+        * ``combine`` with a shaping kind that combines nothing (``none``, ``clvf``,
+          ``reach_full``); ``combine_temperature`` unless the combination is ``smoothmax``
+          (``combine: smoothmax``, or ``combine`` unset on a DCLF kind whose fit recorded it);
+        * ``shaping_mode: potential`` with ``shaping: none``;
+        * any ``explore`` field with ``explore.guide: none``.
+        """
+        out = []
+        kinds = ", ".join(k for k in SHAPINGS if KIND_COMBINE[k] is not None)
+        if self.beta_schedule.kind == "constant" and self.beta_schedule.until != 0:
+            out.append(("beta_schedule.until", "it counts only with beta_schedule.kind "
+                                               "'linear' or 'exponential'"))
+        nothing = KIND_COMBINE.get(self.shaping, "sum") is None
+        if self.combine is not None and nothing:
+            out.append(("combine", f"shaping {self.shaping!r} combines nothing; it counts with "
+                                   f"shaping {kinds}"))
+        defaults = RLSettings.__dataclass_fields__
+        if self.combine_temperature != defaults["combine_temperature"].default and (
+                nothing or (self.combine or KIND_COMBINE.get(self.shaping)) != "smoothmax"
+                and not (self.combine is None and self.shaping.startswith("dclf"))):
+            out.append(("combine_temperature", "it counts only with combine: smoothmax (and a "
+                                               f"shaping kind that combines: {kinds})"))
+        if self.shaping == "none" and self.shaping_mode != "difference":
+            out.append(("shaping_mode", "it counts only with a shaping kind other than 'none'"))
+        if self.explore.guide == "none":
+            base = ExploreSettings()
+            for f in ("potential", "noise", "handover_steps", "handover_until", "qp_gamma"):
+                if getattr(self.explore, f) != getattr(base, f):
+                    out.append((f"explore.{f}", "it counts only with explore.guide 'greedy' or "
+                                                "'qp'"))
+        return out
 
     @property
     def run_name(self) -> str:

@@ -60,7 +60,9 @@ class RunSpec:
             by another process makes the worker raise :class:`RunBusy` at once instead of
             waiting (the driver puts the run at the end of the queue, to wait there);
             lock_timeout: seconds the worker waits for a lock held by another process before
-            the run fails (``--lock-timeout``).
+            the run fails (``--lock-timeout``); idle_ok: ``rl`` settings without effect in
+            this run that the study's shared settings gave it (warned about when planned, so
+            not refused: :meth:`~ndclf.rl.settings.RLSettings.idle_settings`).
     """
 
     config_path: str
@@ -72,6 +74,7 @@ class RunSpec:
     rebuild: bool = False
     defer_if_busy: bool = False
     lock_timeout: float = LOCK_TIMEOUT
+    idle_ok: tuple = ()
 
     @property
     def label(self) -> str:
@@ -224,6 +227,7 @@ def run_one(spec: RunSpec) -> dict:
     from ndclf.rl.train import train
 
     cfg = load_config(spec.config_path, list(spec.overrides))
+    cfg.__dict__["_idle_ok"] = tuple(spec.idle_ok)  # warned about by the plan
     run_dir = run_dir_for(cfg)
     # Everything below holds the run folder's lock: it is read, cleared and trained in by one
     # process at a time (another study on the same folder waits, then finds the run done).
@@ -325,6 +329,27 @@ def run_overrides(cfg, variant, seed: int, cli_overrides: Sequence[str], log_roo
             "rl.progress=false"]
 
 
+def _shared_idle(cfg, variant, run_cfg, say: bool = True) -> tuple:
+    """The ``rl`` settings without effect in ``variant``'s runs
+    (:meth:`~ndclf.rl.settings.RLSettings.idle_settings`) that the variant's own overrides do
+    not set: the config's or the study's shared settings, idle for this variant only. Each is
+    warned about once, here, and returned (the runs accept them); one the variant sets itself is
+    refused by the run's checks, as ``ndclf train`` refuses it."""
+    from ndclf.rl.settings import idle_message
+    keys = [item.split("=", 1)[0].strip() for item in variant.override_list()]
+    shared = []
+    for name, why in run_cfg.rl.idle_settings():
+        path = f"rl.{name}"
+        if any(path == k or path.startswith(k + ".") for k in keys):
+            continue  # the variant's own setting: refused
+        shared.append(name)
+        if say:
+            print(f"study {cfg.experiment}: variant {variant.name!r}: warning: "
+                  f"{idle_message(run_cfg.rl, name, why)} (set by the config or the study's "
+                  f"shared overrides, not by this variant)", file=sys.stderr)
+    return tuple(shared)
+
+
 def _preflight_message(cfg) -> Optional[str]:
     """What ``ndclf train`` would reject about ``cfg`` before work starts, or None: the RL and
     env settings and the files W is read from (:func:`ndclf.rl.run.check_run`; W is loaded
@@ -399,6 +424,9 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 raise ConfigError(f"study variant {v.name!r}: {exc}") from exc
             # settings other than the seed are the same for every seed: check them once
             if i == 0:
+                idle_ok = _shared_idle(cfg, v, run_cfg, say=preflight_runs)
+            run_cfg.__dict__["_idle_ok"] = idle_ok
+            if i == 0:
                 if preflight_runs:
                     msg = _preflight_message(run_cfg)
                     if msg:
@@ -430,7 +458,7 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                 plan.rebuilt[(v.name, seed)] = why
             gpus = 1.0 if str(run_cfg.rl.device).startswith("cuda") else 0.0
             plan.pending.append(RunSpec(path, tuple(ov), v.name, seed, cwd, gpus,
-                                        rebuild=bool(why)))
+                                        rebuild=bool(why), idle_ok=idle_ok))
     if refused:
         raise ConfigError(
             f"study {cfg.experiment}: {len(refused)} record(s) cannot be used:\n  "
