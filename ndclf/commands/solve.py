@@ -7,7 +7,10 @@ to-reach grids the config's ``reach:`` section asks for (``reach_<subsystem>.pt`
 ``rl.shaping: reach | reach_full`` and ``ndclf control --W reach | reach_full``), and
 ``<output_dir>/solve_report.json`` (one row per grid: converged, residual, iterations, CLF-check
 fraction (None for a reach grid, which is no CLF), wall time), and prints the rows as a table.
-``--only NAME`` picks grids by file stem (``x1_theta``, ``full``, ``reach_x1_theta``,
+Before marching it prints each grid's cost: its points, the memory of the arrays the march
+holds at once (:func:`grid_cost`) and an estimated time from a short timing of a coarse copy of
+the grid; it refuses, with the figures, a grid whose memory exceeds what this machine has
+available (``--force`` runs it anyway). ``--only NAME`` picks grids by file stem (``x1_theta``, ``full``, ``reach_x1_theta``,
 ``reach_full``); ``--reach-only`` keeps the reach grids alone (the CLVF grids of a system whose
 networks are shipped need not be solved again). A reach row also records its target (for a
 holdable ellipsoid: centre, matrix, extents, the LQR weight and the holding rate, < 0).
@@ -17,9 +20,11 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
 from functools import partial
 from pathlib import Path
+from typing import Optional
 
 
 CHECK_TOL = 1e-2
@@ -35,6 +40,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--reach-only", action="store_true",
                         help="solve only the reach-time grids the `reach:` section asks for (not "
                              "the CLVF grids, e.g. when their networks are already fitted)")
+    parser.add_argument("--force", action="store_true",
+                        help="solve a grid whose estimated memory exceeds what the machine has "
+                             "available (refused otherwise)")
     parser.add_argument("--check-tol", type=float, default=CHECK_TOL,
                         help="tolerance of the CLF check min_u ∇V·f + γV <= tol (V/s, default "
                              f"{CHECK_TOL})")
@@ -57,6 +65,100 @@ def grid_for(system, spec, periodic=None):
                     periodic=list(system.periodic) if periodic is None else periodic)
     except ValueError as exc:
         raise ConfigError(f"grid {spec.name!r}: {exc}") from exc
+
+
+#: arrays of the grid's size the march holds at once, per grid axis and fixed: V, its
+#: Runge-Kutta stages and update, the Hamiltonian; per axis the left and right derivatives, the
+#: dissipation and the dynamics field (a rough count, rounded up)
+ARRAYS_FIXED, ARRAYS_PER_AXIS = 8, 4
+#: the coarse grid of the timing probe has at most this many points
+PROBE_POINTS = 4096
+#: steps of the timing probe's longer march (its short one marches a fifth of them)
+PROBE_STEPS = 25
+
+
+def grid_cost(grid, settings) -> dict:
+    """The size of one grid's march: ``points`` (nodes), ``itemsize`` (bytes per value, from
+    ``settings.dtype``: float32 on grids of 4 or more axes under ``"auto"``), ``arrays``
+    (:data:`ARRAYS_FIXED` + :data:`ARRAYS_PER_AXIS` per axis) and ``bytes`` = points × arrays ×
+    itemsize, an estimate of the memory the march holds at once."""
+    import math
+    points = math.prod(int(n) for n in grid.shape)
+    dtype = settings.dtype if settings.dtype != "auto" else (
+        "float32" if len(grid.shape) >= 4 else "float64")
+    itemsize = 4 if dtype == "float32" else 8
+    arrays = ARRAYS_FIXED + ARRAYS_PER_AXIS * len(grid.shape)
+    return {"points": points, "itemsize": itemsize, "arrays": arrays,
+            "bytes": points * arrays * itemsize}
+
+
+def probe_time(system, grid, settings) -> Optional[dict]:
+    """A short timing: the CLVF march on a coarse copy of ``grid`` (at most
+    :data:`PROBE_POINTS` points, the same box) for :data:`PROBE_STEPS` / 5 and
+    :data:`PROBE_STEPS` steps (the difference leaves out the set-up), scaled to the grid:
+    ``step_s`` (seconds per step: the probe's seconds per point-step × points), ``max_steps`` (the most steps the
+    settings allow: ``max_iterations``, and ``max_time`` over the grid's time step, the probe's
+    dt scaled by the finest spacing ratio) and ``upper_s`` = step_s × max_steps (a march that
+    converges stops earlier). None when the probe fails (the solve then reports why)."""
+    import math
+    import time
+    from ndclf.grid_solver import Grid, solve_clvf
+    d = len(grid.shape)
+    per_axis = max(5, int(PROBE_POINTS ** (1.0 / d)))
+    shape = [min(int(n), per_axis) for n in grid.shape]
+    coarse = Grid(lo=list(grid.lo), hi=list(grid.hi), shape=shape, periodic=list(grid.periodic))
+    runs = []
+    try:  # two marches, short and longer: their difference is the cost of the steps alone
+        for n in (PROBE_STEPS // 5, PROBE_STEPS):
+            quick = settings.replace(max_iterations=max(n, 1), max_wall_time=None,
+                                     progress=False, compile=False, warm_start="none",
+                                     scis=False, tol=1e-12)
+            t = time.perf_counter()
+            vg = solve_clvf(system, coarse, settings=quick)
+            runs.append((time.perf_counter() - t, int(vg.iterations)))
+    except Exception:  # noqa: BLE001 - the real solve reports the model's error
+        return None
+    (t1, n1), (t2, n2) = runs
+    per_step = (t2 - t1) / (n2 - n1) if n2 > n1 and t2 > t1 else t2 / max(n2, 1)
+    per_point_step = per_step / math.prod(shape)
+    points = math.prod(int(n) for n in grid.shape)
+    step_s = per_point_step * points
+    ratio = min((hc - lc) / (nc - 1) / ((h - lo) / (n - 1)) for lo, h, n, lc, hc, nc in
+                zip(grid.lo, grid.hi, grid.shape, coarse.lo, coarse.hi, coarse.shape))
+    dt = float(vg.extras.get("dt") or 0.0) / max(ratio, 1.0)
+    max_steps = settings.max_iterations
+    if dt > 0:
+        max_steps = min(max_steps, math.ceil(settings.max_time / dt))
+    return {"step_s": step_s, "max_steps": int(max_steps), "upper_s": step_s * max_steps}
+
+
+def cost_line(name: str, cost: dict, timing: Optional[dict]) -> str:
+    """One grid's cost as printed before the march."""
+    from ndclf.resources import bytes_text
+    text = (f"{name}: {cost['points']:,} points, ~{bytes_text(cost['bytes'])} "
+            f"({cost['arrays']} arrays x {cost['itemsize']} B)")
+    if timing is not None:
+        text += (f", ~{timing['step_s']:.3g} s per step, at most {timing['max_steps']:,} steps: "
+                 f"<= {timing['upper_s']:.3g} s (a converging march stops earlier)")
+    return text
+
+
+def check_costs(jobs_costs: list, force: bool, device: str = "cpu") -> None:
+    """Refuse grids whose memory exceeds what the machine has (ConfigError with the figures),
+    unless ``force``. ``jobs_costs``: ``[(name, grid_cost dict), …]``."""
+    from ndclf.config import ConfigError
+    from ndclf.resources import available_memory, bytes_text
+    have = available_memory(device)
+    if have is None or force:
+        return
+    big = [(name, c) for name, c in jobs_costs if c["bytes"] > have]
+    if big:
+        name, c = big[0]
+        raise ConfigError(
+            f"grid {name!r}: {c['points']:,} points need ~{bytes_text(c['bytes'])} "
+            f"({c['arrays']} arrays x {c['itemsize']} B per point), more than the "
+            f"{bytes_text(have)} this machine has available on {device}; use a coarser shape "
+            f"or pass --force")
 
 
 def _write_json(path: Path, data) -> None:
@@ -279,20 +381,25 @@ def main(args) -> int:
     cfg = load_config(args.config, args.overrides)
     system = get_system(cfg.system)
     jobs = []  # (file stem, solve: path -> report row)
+    sizes = {}  # file stem -> (system, grid, settings, CLVF march: timed by a probe)
     for spec in cfg.subsystems:
         sub = system.subsystem(spec.name)
+        sizes[spec.name] = (sub, grid_for(sub, spec), cfg.solver_for(spec), True)
         jobs.append((spec.name, partial(solve_one, sub, grid_for(sub, spec), cfg.solver_for(spec),
                                         check_tol=args.check_tol)))
     if cfg.full_grid is not None:
         if len(cfg.full_grid.shape) != system.state_dim:
             raise ConfigError(f"full_grid.shape: needs {system.state_dim} entries, got "
                               f"{len(cfg.full_grid.shape)}")
+        sizes["full"] = (system, grid_for(system, cfg.full_grid), cfg.solver_for(cfg.full_grid),
+                         True)
         jobs.append(("full", partial(solve_one, system, grid_for(system, cfg.full_grid),
                                      cfg.solver_for(cfg.full_grid), check_tol=args.check_tol)))
     if cfg.reach.any:
         for name, sys_, spec, target in reach_jobs(cfg, system, subsystems=cfg.reach.subsystems,
                                                    full=cfg.reach.full):
-            grid_for(sys_, spec)  # bad bounds fail here, before anything is solved
+            # bad bounds fail here, before anything is solved
+            sizes[name] = (sys_, grid_for(sys_, spec), cfg.solver_for(spec), False)
             jobs.append((name, partial(solve_reach_one, sys_, spec, cfg.solver_for(spec), target,
                                        horizon=cfg.reach.horizon,
                                        stay_in_box=cfg.reach.stay_in_box)))
@@ -310,6 +417,13 @@ def main(args) -> int:
         jobs = [job for job in jobs if job[0] in args.only]
     if not jobs:
         raise ConfigError("subsystems: the config names no grid to solve")
+    # the cost of each grid, before any march: memory refused above what the machine has
+    costs = [(name, grid_cost(sizes[name][1], sizes[name][2])) for name, _ in jobs]
+    check_costs(costs, getattr(args, "force", False), cfg.solver.device)
+    for name, cost in costs:
+        sub, grid, settings, clvf = sizes[name]
+        timing = probe_time(sub, grid, settings) if clvf else None
+        print(cost_line(name, cost, timing), file=sys.stderr, flush=True)
     rows = [_solve_named(name, solve, cfg.grid_dir / f"{name}.pt") for name, solve in jobs]
     report_path = cfg.output_path / "solve_report.json"
     solved = {r["name"] for r in rows}

@@ -31,6 +31,8 @@ def run_training(cfg, resume: bool = False, overwrite: bool = False) -> int:
     from ndclf.rl.run import prepare
     from ndclf.rl.train import train
 
+    from ndclf.rl.costs import cost_line, run_costs
+    print(cost_line(run_costs(cfg)), file=sys.stderr)  # refused above the machine's: prepare
     prepared = prepare(cfg, resume=resume, overwrite=overwrite)
     with prepared.locked():  # checks the folder again: another process may have run meanwhile
         prepared.record()

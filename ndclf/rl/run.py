@@ -55,7 +55,8 @@ def default_env_factory(cfg) -> EnvFactory:
 def check_rl_settings(cfg) -> None:
     """``rl`` itself: every field's check, the collector batch a multiple of ``num_envs``, and
     no setting without effect (:meth:`~ndclf.rl.settings.RLSettings.idle_settings`; those named
-    in ``cfg.__dict__["_idle_ok"]``, a study's shared settings it warned about, pass).
+    in ``cfg.__dict__["_idle_ok"]``, a study's shared settings it warned about, pass), and a
+    memory estimate within the machine's (:func:`ndclf.rl.costs.check_run_costs`).
 
     Raises:
         ConfigError: ``rl.<field>: …``.
@@ -73,6 +74,8 @@ def check_rl_settings(cfg) -> None:
     for name, why in cfg.rl.idle_settings():
         if name not in allowed:
             raise ConfigError(idle_message(cfg.rl, name, why))
+    from ndclf.rl.costs import check_run_costs
+    check_run_costs(cfg)  # replay buffer, env batches, evaluation: above the machine's memory
 
 
 def _rl_error(exc: ValueError) -> ConfigError:

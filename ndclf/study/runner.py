@@ -414,6 +414,7 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                      results_dir=results, log_root=log_root, aggregate=results_dir is None)
     cwd = os.getcwd()
     refused: list[str] = []
+    largest = None  # (bytes, variant, costs) of the run with the largest memory estimate
     for v in variants:
         now_fp = None
         for i, seed in enumerate(study.seeds_of(v)):  # the variant's own seeds, if it names any
@@ -431,6 +432,11 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
                     msg = _preflight_message(run_cfg)
                     if msg:
                         raise ConfigError(f"study variant {v.name!r}: {msg}")
+                    from ndclf.rl.costs import run_costs
+                    costs = run_costs(run_cfg)
+                    size = sum(b for b, _, _ in costs.values())
+                    if largest is None or size > largest[0]:
+                        largest = (size, v.name, costs)
                 now_fp = run_fingerprint(run_cfg)
             json_path = res.run_paths(results, v.name, seed)[1]
             rec, problem = res.load_run(results, v.name, seed)
@@ -467,6 +473,10 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
               "new run finishes; a run folder holding a checkpoint of other settings is replaced "
               "too), rename the variant, or use another --results folder with run folders of "
               "its own (--set study.log_dir=DIR)")
+    if largest is not None and plan.pending:
+        from ndclf.rl.costs import cost_line
+        print(f"study {cfg.experiment}: largest run (variant {largest[1]!r}), per worker: "
+              f"{cost_line(largest[2])}", file=sys.stderr)
     # seed-major order: a study stopped part-way has covered every variant on its first seeds
     plan.pending.sort(key=lambda spec: spec.seed)
     return plan
