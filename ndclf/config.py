@@ -475,7 +475,8 @@ def _check_experiment_name(name: str, where: str) -> None:
 def _env_numbers(cls, env: dict) -> dict:
     """``rl.env`` with YAML 1.1's number strings (``"1e5"``) read as numbers for the number
     fields of ``cls`` (the settings dataclass the section is checked against)."""
-    hints = typing.get_type_hints(cls)
+    from ndclf.validation import type_hints
+    hints = type_hints(cls)
     out = {}
     for key, value in dict(env or {}).items():
         tp = hints.get(key)

@@ -25,6 +25,7 @@ is annotated with, so a choice is spelled once.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import types
@@ -140,6 +141,18 @@ def _coerce(value: Any, tp, where: str) -> Any:
     return value
 
 
+@functools.lru_cache(maxsize=None)
+def _cached_hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+def type_hints(cls) -> dict:
+    """``typing.get_type_hints(cls)``, computed once per class (the string annotations of a
+    settings dataclass are evaluated on every parse otherwise: most of a config load's time). A
+    copy: callers may not change the cached one."""
+    return dict(_cached_hints(cls))
+
+
 def from_dict(cls, data: Optional[dict], where: str = "config"):
     """Build the dataclass ``cls`` from a mapping, strictly.
 
@@ -151,7 +164,7 @@ def from_dict(cls, data: Optional[dict], where: str = "config"):
         data = {}
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     names = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(names))
     if unknown:

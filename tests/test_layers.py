@@ -14,7 +14,8 @@ Floors, lowest first (a module may import its own floor and those below it, neve
 
 0. ``ndclf`` (the root package), ``ndclf.validation`` (stdlib-only settings checks, used by
    the settings dataclasses of every floor), ``ndclf.files``, ``ndclf.figures`` (matplotlib
-   figures as images) and ``ndclf.progress`` (progress bars and plain progress lines);
+   figures as images), ``ndclf.progress`` (progress bars and plain progress lines) and
+   ``ndclf.resources`` (available memory);
 1. ``ndclf.systems``; 2. ``ndclf.grid_solver``; 3. ``ndclf.neural``; 4. ``ndclf.control``;
 5. ``ndclf.rl``;
 6. ``ndclf.config``, which builds the settings of every floor below it, and
@@ -45,7 +46,7 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "ndclf"
 #: floor of each dotted path under ``ndclf`` ("" is the root package itself); the longest path
 #: that prefixes a module gives its floor
 FLOORS = {
-    "": 0, "validation": 0, "files": 0, "figures": 0, "progress": 0,
+    "": 0, "validation": 0, "files": 0, "figures": 0, "progress": 0, "resources": 0,
     "systems": 1,
     "grid_solver": 2,
     "neural": 3,

@@ -20,22 +20,30 @@ from ndclf.validation import ConfigError
 ITEM = 4
 
 
-def _dims(cfg) -> tuple[int, int]:
-    """(state dimension n, control dimension m) of the config's system."""
+def _dims(cfg) -> Optional[tuple[int, int]]:
+    """(state dimension n, control dimension m) of the config's system; None for a system the
+    registry does not know (a test's own env factory): no estimate then."""
     from ndclf.systems import get_system
-    system = get_system(cfg.system)
+    try:
+        system = get_system(cfg.system)
+    except Exception:  # noqa: BLE001 - SystemSpecError, a user's file failing: not estimated
+        return None
     return int(system.state_dim), int(system.control_dim)
 
 
 def run_costs(cfg) -> dict:
-    """``{part: (bytes, setting, how)}`` of one run (module docstring): ``replay`` (SAC only;
+    """``{part: (bytes, setting, how)}`` of one run (module docstring; empty for a system the
+    registry does not know): ``replay`` (SAC only;
     ``buffer_size`` × (2 observations of ≤ 2n + 2 values, the action, reward and flags)),
     ``envs`` (``num_envs`` × 16n + 4m + 32 values: states, observations, next step, RK4 stages,
     shaping), ``batch`` (``frames_per_batch`` collected transitions of 8n + 2m + 16 values) and
     ``evaluation`` (``eval_episodes`` envs as ``envs``, plus their trajectories, ``max_steps`` ×
     n values each, for the TensorBoard picture)."""
     rl = cfg.rl
-    n, m = _dims(cfg)
+    dims = _dims(cfg)
+    if dims is None:
+        return {}
+    n, m = dims
     obs = 2 * n + 2
     env_values = 16 * n + 4 * m + 32
     out = {}
@@ -46,7 +54,7 @@ def run_costs(cfg) -> dict:
     out["envs"] = (rl.num_envs * env_values * ITEM, "rl.num_envs", f"{rl.num_envs:,} envs")
     out["batch"] = (fpb * (8 * n + 2 * m + 16) * ITEM, f"rl.{rl.algo}.frames_per_batch",
                     f"{fpb:,} transitions")
-    steps = getattr(cfg.env_settings, "max_steps", None) or 1000
+    steps = getattr(getattr(cfg, "env_settings", None), "max_steps", None) or 1000
     traj = int(steps) * n if rl.tb_images else 0
     out["evaluation"] = (rl.eval_episodes * (env_values + traj) * ITEM, "rl.eval_episodes",
                          f"{rl.eval_episodes:,} episodes")

@@ -200,14 +200,34 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def _gym_make(env_id: str, env_kwargs: dict):
+    """``gymnasium.make(env_id, **env_kwargs)``; an ``ndclf/…`` id registers ndclf's envs first
+    (:mod:`ndclf.rl.gym_envs`), and an id Gymnasium does not know is a ValueError saying how
+    ids are registered (Gymnasium's NamespaceNotFound names no fix)."""
+    import gymnasium as gym
+    if isinstance(env_id, str) and env_id.startswith("ndclf/"):
+        import ndclf.rl.gym_envs  # noqa: F401 - registers ndclf/Dubins-v0, ndclf/Drone-v0
+    try:
+        return gym.make(env_id, **env_kwargs)
+    except (gym.error.NamespaceNotFound, gym.error.NameNotFound) as exc:
+        raise ValueError(f"Gymnasium does not know the env id {env_id!r} ({exc}); ndclf's own "
+                         f"ids ({', '.join(_ndclf_ids())}) are registered by `import "
+                         f"ndclf.rl.gym_envs` (or use 'ndclf.rl.gym_envs:ndclf/Dubins-v0'), "
+                         f"another package's by importing that package") from None
+
+
+def _ndclf_ids() -> list:
+    from ndclf.rl.gym_envs import DRONE_ID, DUBINS_ID
+    return [DUBINS_ID, DRONE_ID]
+
+
 def _probe_state(env_id: str, state_fn: StateFn, env_kwargs: dict) -> Tensor:
     """``state_fn`` of the env's first observation (seed 0): the state ``(1, n)``.
 
     Raises:
         ValueError: ``state_fn`` does not map a batch of one observation to ``(1, n)``.
     """
-    import gymnasium as gym
-    probe = gym.make(env_id, **env_kwargs)
+    probe = _gym_make(env_id, env_kwargs)
     try:
         obs, _ = probe.reset(seed=0)
     finally:
@@ -280,7 +300,7 @@ def make_shaped_env(env_id: str, *, W: Callable[[Tensor], Tensor], state_fn: Sta
     state_dim = int(probe.shape[-1])
     if library == "gymnasium":
         import gymnasium as gym
-        env = gym.make(env_id, **env_kwargs)
+        env = _gym_make(env_id, env_kwargs)
         if scale_actions:
             env = gym.wrappers.RescaleAction(env, -1.0, 1.0)
 

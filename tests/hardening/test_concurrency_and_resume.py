@@ -359,7 +359,7 @@ def _study(tmp_path, **study) -> Path:
     data = {"experiment": "tiny", "system": "dubins", "checkpoint_dir": str(ck),
             "output_dir": str(tmp_path / "out"),
             "rl": {"algo": "sac", "shaping": "none", "frames": 100,
-                   "log_dir": str(tmp_path / "runs")},
+                   "sac": {"init_random_frames": 50}, "log_dir": str(tmp_path / "runs")},
             "study": {"seeds": 2, "bootstrap_reps": 20,
                       "results_dir": str(tmp_path / "res" / "dubins"),
                       "criterion": {"metric": "success_rate", "threshold": 0.5},

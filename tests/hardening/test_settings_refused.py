@@ -103,7 +103,7 @@ def test_a_study_warns_once_where_its_shared_overrides_are_idle_for_a_variant(tm
     plan = plan_study(path)
     err = capsys.readouterr().err
     assert err.count("warning: rl.combine: 'max' has no effect") == 1, err
-    assert "variant 'none'" in err and "variant 'dclf'" not in err
+    assert "variant 'none': warning" in err and "variant 'dclf': warning" not in err
     assert {s.variant: s.idle_ok for s in plan.pending} == {"dclf": (), "none": ("combine",)}
 
 
@@ -217,3 +217,22 @@ def test_the_fits_progress_off_a_terminal_is_plain_lines(tmp_path, capsys):
     fit_subsystem(ValueGrid.load(grid), sub, settings, log_dir=tmp_path / "logs", name="x")
     err = capsys.readouterr().err
     assert "\r" not in err and "fit x: " in err and "epoch" in err
+
+
+def test_an_ndclf_gym_id_works_without_importing_gym_envs_and_an_unknown_id_is_explained(
+        monkeypatch):
+    import sys
+
+    import gymnasium as gym
+
+    from ndclf.rl.gym_shaping import make_shaped_env
+    import ndclf.rl.gym_envs  # noqa: F401 - so that the ids can be taken out below
+    for env_id in ("ndclf/Dubins-v0", "ndclf/Drone-v0"):
+        monkeypatch.delitem(gym.registry, env_id)  # as in a fresh interpreter
+    monkeypatch.delitem(sys.modules, "ndclf.rl.gym_envs")
+    env = make_shaped_env("ndclf/Dubins-v0", W=lambda x: (x ** 2).sum(-1),
+                          state_fn=lambda o: o[..., :3], library="gymnasium")
+    assert env.observation_space.shape == (4,)
+    with pytest.raises(ValueError, match=r"does not know the env id 'nosuch/Env-v0'.*import "
+                                         r"ndclf\.rl\.gym_envs"):
+        make_shaped_env("nosuch/Env-v0", W=lambda x: x.sum(-1), state_fn=lambda o: o)

@@ -18,7 +18,8 @@ def tiny_config(root: Path, study: dict) -> Path:
         "experiment": "tiny", "system": "dubins",
         "checkpoint_dir": str(REPO / "checkpoints" / "dubins"),
         "output_dir": str(root / "outputs"),
-        "rl": {"algo": "sac", "shaping": "none", "frames": 100, "log_dir": str(root / "runs")},
+        "rl": {"algo": "sac", "shaping": "none", "frames": 100, "log_dir": str(root / "runs"),
+               "sac": {"init_random_frames": 50}},  # below rl.frames: a run that learns
         "study": {"results_dir": str(root / "res" / "dubins"), **study}}
     path = root / "tiny.yaml"
     path.write_text(yaml.safe_dump(data))

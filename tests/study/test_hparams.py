@@ -24,7 +24,8 @@ def _config(root: Path) -> Path:
         "checkpoint_dir": str(REPO / "checkpoints" / "dubins"),
         "output_dir": str(root / "outputs"),
         "rl": {"algo": "sac", "shaping": "dclf", "beta": 5.0, "frames": 300, "num_envs": 4,
-               "log_dir": str(root / "runs"), "env": {"max_steps": 40}},
+               "log_dir": str(root / "runs"), "env": {"max_steps": 40},
+               "sac": {"init_random_frames": 100}},  # below rl.frames: the runs learn
         "study": {"seeds": 2, "bootstrap_reps": 50, "results_dir": str(root / "res" / "dubins"),
                   "criterion": {"metric": "success_rate", "threshold": 0.9},
                   "variants": [
