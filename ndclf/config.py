@@ -640,14 +640,11 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     Raises:
         ConfigError: unreadable file, bad YAML, unknown key, wrong type or bad value.
     """
-    path = Path(path)
+    given = Path(path)
+    path = resolve_config(given)
     if path.is_dir():
         raise ConfigError(f"config {str(path)!r} is a folder, not a YAML file; give a file such "
                           f"as {str(path / 'dubins.yaml')!r}")
-
-
-    given = Path(path)
-    path = resolve_config(given)
     from_package = path != given and is_shipped(path)
     if not path.is_file():
         names = ", ".join(builtin_names())
@@ -662,7 +659,7 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
     apply_overrides(data, overrides)
     where = path.stem
     try:
-        return _build_experiment(data, where, base_dir=path.resolve().parent)
+        cfg = _build_experiment(data, where, base_dir=path.resolve().parent)
     except ConfigError as exc:
         # a file named like a section (a results folder's study.yaml): "study.study.seeds"
         # would read as a field path; name the file instead
@@ -671,9 +668,6 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Exper
                 and msg.startswith(where + "."):
             raise ConfigError(f"{path.name}: {msg[len(where) + 1:]}") from exc
         raise
-
-
-    cfg = _build_experiment(data, path.stem, base_dir=path.resolve().parent)
     if from_package:
         seed_artifacts(cfg.experiment, cfg.system_name, cfg.checkpoint_path,
                                cfg.grid_dir)
