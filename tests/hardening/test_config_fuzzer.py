@@ -98,12 +98,13 @@ def _names_a_field(message: str, path: tuple) -> bool:
 
 @pytest.mark.parametrize("name", CONFIGS)
 def test_mutated_configs_end_in_a_config_error_or_a_valid_run(name, monkeypatch, tmp_path):
-    from ndclf.rl.run import prepare
+    from ndclf.rl.run import load_checked_potential, prepare
     monkeypatch.chdir(ROOT)  # the configs' relative paths (checkpoints, outputs) resolve here
     base = yaml.safe_load((ROOT / "configs" / f"{name}.yaml").read_text())
     base.setdefault("rl", {})["log_dir"] = str(tmp_path / "runs")
     rng = random.Random(f"fuzz-{name}")
     bad, outcomes = [], {"config error": 0, "valid run": 0}
+    loaded = {}  # W by the settings it is read with
     start = time.perf_counter()
     for i in range(PER_CONFIG):
         data = yaml.safe_load(yaml.safe_dump(base))
@@ -111,7 +112,12 @@ def test_mutated_configs_end_in_a_config_error_or_a_valid_run(name, monkeypatch,
         try:
             cfg = config_from_dict(data, where=name, base_dir=ROOT / "configs")
             if path[0] not in NOT_PREPARED:
-                prepare(cfg, check_folder=False)  # every check of a run before training
+                # every check of a run before training; W loaded (and checked) once per source
+                key = (str(cfg.system), cfg.rl.shaping, cfg.rl.combine,
+                       cfg.rl.combine_temperature, str(cfg.checkpoint_path), str(cfg.grid_dir))
+                if key not in loaded:
+                    loaded[key] = load_checked_potential(cfg)
+                prepare(cfg, check_folder=False, potential=loaded[key])
             outcomes["valid run"] += 1
         except ConfigError as exc:
             outcomes["config error"] += 1
