@@ -19,8 +19,9 @@ from typing import Callable, Iterator, Optional, Union
 #: kept as accepted aliases): old name -> ``<kind>`` or ``<kind>-<combine>``
 CONTROL_ALIASES = {"sum": "dclf-sum", "max": "dclf-max", "grid_sum": "dclf_grid-sum",
                    "grid_max": "dclf_grid-max", "full": "clvf"}
-#: the two controllers of :mod:`ndclf.control`
-CONTROLLERS = ("qp", "greedy")
+#: the controllers of :mod:`ndclf.control`: the CLF-QP, the greedy (bang-bang on ∇W·G) and the
+#: one-step lookahead argmin_u W(F_Δ(x, u)) at the env's own period
+CONTROLLERS = ("qp", "greedy", "lookahead")
 
 
 class ShapingSourceError(FileNotFoundError):
@@ -33,8 +34,10 @@ class GridJob:
 
     Attributes:
         stem: the file stem, also the name ``ndclf solve --only`` takes.
-        solver: ``"clvf"`` (the CLVF march of :func:`ndclf.grid_solver.solve_clvf`) or
-            ``"reach"`` (minimum time to reach, :func:`ndclf.grid_solver.solve_reach_time`),
+        solver: ``"clvf"`` (the CLVF march of :func:`ndclf.grid_solver.solve_clvf`),
+            ``"reach"`` (minimum time to reach, :func:`ndclf.grid_solver.solve_reach_time`) or
+            ``"sampled"`` (the sampled-data minimum time at the env's control period,
+            :func:`ndclf.grid_solver.sampled.solve_sampled_time`, on the reach targets),
             both run by ``ndclf solve`` with the config's solver settings; or a callable
             ``(cfg, system, path) -> report row`` (a dict with at least ``name``, ``shape``,
             ``converged``, ``residual``, ``iterations``, ``wall_time``) that solves and saves the
