@@ -564,14 +564,15 @@ class _Worker:
 
 def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: Callable,
                on_busy: Callable = lambda spec, exc: None,
-               on_lost: Callable = lambda spec, why: None) -> None:
+               on_lost: Optional[Callable] = None) -> None:
     """Run :func:`run_one` for every spec on ``workers`` ``spawn`` worker processes, calling
     ``on_done(spec, value)`` / ``on_error(spec, exc)`` in the driver as each ends; a spec whose
     run was busy (:class:`RunBusy`) is queued again, to wait, after ``on_busy(spec, exc)``.
 
     Each worker is a process of its own: one that dies (SIGKILL, the out-of-memory killer) loses
     only its run, which is queued again (it resumes from its last checkpoint: the lock its dead
-    worker left is stale) after ``on_lost(spec, why)``, at most :data:`WORKER_DEATH_RETRIES`
+    worker left is stale) after ``on_lost(spec, why)`` (default: a line on stderr), at most
+    :data:`WORKER_DEATH_RETRIES`
     times, then reported failed; the other workers go on, and their runs are recorded. On any
     exception in the driver (Ctrl-C, :class:`StudyStopped`) the workers are terminated at once
     and no further spec starts; a worker whose driver dies ends itself (:func:`_init_worker`)."""
@@ -579,6 +580,10 @@ def _run_local(specs: list[RunSpec], workers: int, on_done: Callable, on_error: 
     from collections import deque
     from multiprocessing.connection import wait
 
+    if on_lost is None:
+        def on_lost(spec: RunSpec, why: str) -> None:
+            print(f"[{spec.label}] {why}; queued again (it resumes from its last checkpoint)",
+                  file=sys.stderr, flush=True)
     ctx = mp.get_context("spawn")
     queue = deque(specs)
     deaths: dict = {}
@@ -737,9 +742,6 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
     def on_busy(spec: RunSpec, exc: BaseException) -> None:
         bar.write(f"[{spec.label}] busy, run after the others: {exc}")
 
-    def on_lost(spec: RunSpec, why: str) -> None:
-        bar.write(f"[{spec.label}] {why}; queued again (it resumes from its last checkpoint)")
-
     # a run that another process holds goes to the end of the queue, once (run_one: RunBusy)
     specs = [replace(s, defer_if_busy=True,
                      **({} if lock_timeout is None else {"lock_timeout": float(lock_timeout)}))
@@ -750,7 +752,7 @@ def execute(plan: StudyPlan, *, backend: Optional[str] = None, workers: Optional
         if backend == "ray":
             _run_ray(specs, n, address, study.cpus_per_run, on_done, on_error, on_busy)
         else:
-            _run_local(specs, n, on_done, on_error, on_busy, on_lost)
+            _run_local(specs, n, on_done, on_error, on_busy)
     finally:
         restore()
         bar.close()
