@@ -140,15 +140,23 @@ def _train(record: dict, out: Path, frames: int | None, code: Path | None) -> li
     return _rows(next((out / "runs").rglob("evals.csv")), None)
 
 
-def _worktree(commit: str, base: Path) -> tuple[str, Path]:
-    """``(full sha, folder)`` of a detached worktree of ``commit`` below ``base``."""
+def _worktree(commit: str, base: Path) -> tuple[str, Path, bool]:
+    """``(full sha, folder, made)`` of a detached worktree of ``commit`` below ``base``
+    (``made``: created now, so :func:`_drop_worktree` removes it after the run)."""
     sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{commit}^{{commit}}"],
                          capture_output=True, text=True, check=True).stdout.strip()
     folder = base / "code" / sha[:12]
-    if not (folder / "ndclf").is_dir():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder), sha],
-                       capture_output=True, text=True, check=True)
-    return sha, folder
+    if (folder / "ndclf").is_dir():
+        return sha, folder, False
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder), sha],
+                   capture_output=True, text=True, check=True)
+    return sha, folder, True
+
+
+def _drop_worktree(folder: Path) -> None:
+    """Remove a worktree this tool made (its run folders stay below ``--out``)."""
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)],
+                   capture_output=True, text=True)
 
 
 def _cover(text: str) -> dict:
@@ -210,8 +218,12 @@ def main(argv=None) -> int:
         if args.at:
             curves = {}
             for commit in args.at:
-                sha, code = _worktree(commit, Path(args.out))
-                curves[sha] = _train(record, out / sha[:12], args.frames, code)
+                sha, code, made = _worktree(commit, Path(args.out))
+                try:
+                    curves[sha] = _train(record, out / sha[:12], args.frames, code)
+                finally:
+                    if made:
+                        _drop_worktree(code)
         else:
             curves = {"working tree": _train(record, out, args.frames, None)}
     except (RuntimeError, subprocess.CalledProcessError) as exc:

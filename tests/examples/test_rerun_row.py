@@ -93,3 +93,31 @@ def test_equivalent_tolerances():
     assert not rerun.equivalent(later, base)["criterion_within_one_eval"]
     assert rerun.equivalent(base[:3], curve([-100.0, -90], [0.1, 0.5]))[
         "criterion_within_one_eval"]
+
+
+def test_equivalence_of_two_commits_writes_its_record(tmp_path, monkeypatch, capsys):
+    """``--at A --at B --json``: the curves at both commits (here canned, one per commit folder)
+    are compared bit for bit with each other; the record names the full commits, the pairs it
+    covers with the commits stated for them, and says identical only when every curve is."""
+    monkeypatch.chdir(ROOT)
+    committed = rerun._rows(ROW / "seed0.csv", 2000)
+    made = []
+    monkeypatch.setattr(rerun, "_worktree",
+                        lambda c, base: (c * 40, base / "code" / c, True))
+    monkeypatch.setattr(rerun, "_drop_worktree", made.append)
+    curves = {"a": committed, "b": committed}
+    monkeypatch.setattr(rerun, "_train", lambda rec, out, frames, code: curves[code.name])
+    path = tmp_path / "eq.json"
+    argv = ["dubins", "sac-dclf-g0.99", "0", "--frames", "2000", "--out", str(tmp_path),
+            "--at", "a", "--at", "b", "--json", str(path),
+            "--covers", "sac-dclf-g0.99@a:sac-none-g0.99@b,c"]
+    assert rerun.main(argv) == 0
+    rec = json.loads(path.read_text())
+    assert rec["kind"] == "equivalence" and rec["identical"] is True
+    assert rec["commits"] == ["a" * 40, "b" * 40] and len(made) == 2  # worktrees removed
+    assert rec["covers"] == [{"variant": "sac-dclf-g0.99", "variant_commits": ["a"],
+                              "against": "sac-none-g0.99", "against_commits": ["b", "c"]}]
+    assert "--out" not in rec["command"] and set(rec["provenance"]) >= {"code", "cpu"}
+    curves["b"] = rerun._rows(ROW / "seed1.csv", 2000)  # the other commit gives another curve
+    assert rerun.main(argv) == 1
+    assert json.loads(path.read_text())["identical"] is False
