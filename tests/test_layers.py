@@ -14,8 +14,9 @@ Floors, lowest first (a module may import its own floor and those below it, neve
 
 0. ``ndclf`` (the root package), ``ndclf.validation`` (stdlib-only settings checks, used by
    the settings dataclasses of every floor), ``ndclf.files``, ``ndclf.figures`` (matplotlib
-   figures as images), ``ndclf.progress`` (progress bars and plain progress lines) and
-   ``ndclf.provenance`` (what code and machine made a record);
+   figures as images), ``ndclf.progress`` (progress bars and plain progress lines),
+   ``ndclf.provenance`` (what code and machine made a record) and ``ndclf.resources``
+   (available memory);
 1. ``ndclf.systems``; 2. ``ndclf.grid_solver``; 3. ``ndclf.neural``; 4. ``ndclf.control``;
 5. ``ndclf.potentials`` (the registry of the kinds of W);
 6. ``ndclf.rl``;
@@ -49,6 +50,7 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "ndclf"
 #: that prefixes a module gives its floor
 FLOORS = {
     "": 0, "validation": 0, "files": 0, "figures": 0, "progress": 0, "provenance": 0,
+    "resources": 0,
     "systems": 1,
     "grid_solver": 2,
     "neural": 3,

@@ -45,8 +45,9 @@ from ndclf.potentials import CONTROL_ALIASES, CONTROLLERS, control_variants
 
 #: the variants run by default (the registry's, at import; :func:`control_variants`: now)
 VARIANTS = control_variants()
-#: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed)
-SEED_LIMIT = 2 ** 62
+#: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed):
+#: the one seed bound, rl.seed's too
+from ndclf.rl.settings import SEED_LIMIT  # noqa: E402
 FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",

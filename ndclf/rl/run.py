@@ -85,13 +85,17 @@ def default_env_factory(cfg: RunConfig) -> EnvFactory:
 
 
 def check_rl_settings(cfg: RunConfig) -> None:
-    """``rl`` itself: every field's check, and the collector batch a multiple of ``num_envs``
-    (:func:`ndclf.rl.agent.frames_per_batch`).
+    """``rl`` itself: every field's check, the collector batch a multiple of ``num_envs``
+    (:func:`ndclf.rl.agent.frames_per_batch`), no setting without effect
+    (:meth:`~ndclf.rl.settings.RLSettings.idle_settings`; those named in
+    ``cfg.__dict__["_idle_ok"]``, a study's shared settings it warned about, pass), and a
+    memory estimate within the machine's (:func:`ndclf.rl.costs.check_run_costs`).
 
     Raises:
         ConfigError: ``rl.<field>: …``.
     """
     from ndclf.rl.agent import frames_per_batch
+    from ndclf.rl.settings import idle_message
     try:
         cfg.rl.validate()
         frames_per_batch(cfg.rl)
@@ -99,6 +103,12 @@ def check_rl_settings(cfg: RunConfig) -> None:
         raise
     except ValueError as exc:
         raise _rl_error(exc) from exc
+    allowed = getattr(cfg, "__dict__", {}).get("_idle_ok", ())  # a study's warned ones
+    for name, why in cfg.rl.idle_settings():
+        if name not in allowed:
+            raise ConfigError(idle_message(cfg.rl, name, why))
+    from ndclf.rl.costs import check_run_costs
+    check_run_costs(cfg)  # replay buffer, env batches, evaluation: above the machine's memory
 
 
 def _rl_error(exc: ValueError) -> ConfigError:
