@@ -69,6 +69,24 @@ def _rows(path: Path, frames: int | None) -> list[dict]:
             if frames is None or int(r["frames"]) <= frames]
 
 
+def _missing(results: Path, system: str, variant: str, seed: int) -> str | None:
+    """Why ``results/<system>/runs/<variant>/seed<seed>.json`` cannot be read, naming what
+    exists instead (None: it is there)."""
+    def listing(folder: Path, pattern: str, strip: str = "") -> str:
+        names = sorted(p.name[len(strip):].removesuffix(".json") for p in folder.glob(pattern))
+        return ", ".join(names) or "(none)"
+    runs = results / system / "runs"
+    if not runs.is_dir():
+        return (f"no study records for system {system!r} (no folder {runs}); recorded systems: "
+                f"{', '.join(sorted(p.parent.name for p in results.glob('*/runs'))) or '(none)'}")
+    if not (runs / variant).is_dir():
+        return f"system {system!r} has no variant {variant!r}; recorded: {listing(runs, '*')}"
+    if not (runs / variant / f"seed{seed}.json").is_file():
+        return (f"variant {system}/{variant} has no record of seed {seed}; recorded seeds: "
+                f"{listing(runs / variant, 'seed*.json', 'seed')}")
+    return None
+
+
 def _num(v) -> float | None:
     try:
         return float(v)
@@ -140,15 +158,23 @@ def _train(record: dict, out: Path, frames: int | None, code: Path | None) -> li
     return _rows(next((out / "runs").rglob("evals.csv")), None)
 
 
-def _worktree(commit: str, base: Path) -> tuple[str, Path]:
-    """``(full sha, folder)`` of a detached worktree of ``commit`` below ``base``."""
+def _worktree(commit: str, base: Path) -> tuple[str, Path, bool]:
+    """``(full sha, folder, made)`` of a detached worktree of ``commit`` below ``base``
+    (``made``: created now, so :func:`_drop_worktree` removes it after the run)."""
     sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{commit}^{{commit}}"],
                          capture_output=True, text=True, check=True).stdout.strip()
     folder = base / "code" / sha[:12]
-    if not (folder / "ndclf").is_dir():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder), sha],
-                       capture_output=True, text=True, check=True)
-    return sha, folder
+    if (folder / "ndclf").is_dir():
+        return sha, folder, False
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder), sha],
+                   capture_output=True, text=True, check=True)
+    return sha, folder, True
+
+
+def _drop_worktree(folder: Path) -> None:
+    """Remove a worktree this tool made (its run folders stay below ``--out``)."""
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)],
+                   capture_output=True, text=True)
 
 
 def _cover(text: str) -> dict:
@@ -200,6 +226,28 @@ def main(argv=None) -> int:
     parser.add_argument("--note", default="", help="a sentence for the record: why, what is known")
     args = parser.parse_args(argv)
 
+    if args.frames is not None and args.frames < 1:
+        parser.error(f"--frames must be an integer >= 1 (frames to train and compare), got "
+                     f"{args.frames}")
+    folder = Path("results") / args.system / "runs" / args.variant
+    missing = _missing(Path("results"), args.system, args.variant, args.seed)
+    if missing:
+        print(f"rerun_row: {missing}", file=sys.stderr)
+        return 2
+    record = json.loads((folder / f"seed{args.seed}.json").read_text())
+    out = Path(args.out) / args.system / args.variant / f"seed{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    config = out / "config.yaml"
+    config.write_text(yaml.safe_dump(record["config"], sort_keys=False))
+    sets = ["--set", f"rl.log_dir={out / 'runs'}", "--set", "rl.progress=false"]
+    if args.frames is not None:
+        sets += ["--set", f"rl.frames={args.frames}"]
+    done = subprocess.run([sys.executable, "-m", "ndclf", "train", str(config), "--overwrite",
+                           *sets], capture_output=True, text=True)
+    if done.returncode:
+        print(done.stderr[-2000:], file=sys.stderr)
+        return done.returncode
+    new = _rows(next((out / "runs").rglob("evals.csv")), None)
     folder = ROOT / "results" / args.system / "runs" / args.variant
     record = json.loads((folder / f"seed{args.seed}.json").read_text())
     old = _rows(folder / f"seed{args.seed}.csv", args.frames)
@@ -210,8 +258,12 @@ def main(argv=None) -> int:
         if args.at:
             curves = {}
             for commit in args.at:
-                sha, code = _worktree(commit, Path(args.out))
-                curves[sha] = _train(record, out / sha[:12], args.frames, code)
+                sha, code, made = _worktree(commit, Path(args.out))
+                try:
+                    curves[sha] = _train(record, out / sha[:12], args.frames, code)
+                finally:
+                    if made:
+                        _drop_worktree(code)
         else:
             curves = {"working tree": _train(record, out, args.frames, None)}
     except (RuntimeError, subprocess.CalledProcessError) as exc:
