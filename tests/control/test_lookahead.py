@@ -85,3 +85,18 @@ def test_lookahead_samples_hold_the_equilibrium_and_the_gate_reading():
     ok = gate_reading({"variant": "reach_sampled", "success_rate": 1.0})
     bad = gate_reading({"variant": "reach", "success_rate": 0.005})
     assert "passes" in ok and "fails" in bad
+
+
+def test_the_lookahead_guide_of_rl_explore_is_the_lookahead_controller():
+    import pytest
+
+    from ndclf.rl.guide import make_guide
+    definition = get_definition("drone")
+    task = definition.make_task(DroneEnvSettings(dt=0.1, max_steps=50))
+    samples = control_samples(definition.system.control_lo, definition.system.control_hi, 3)
+    W = _Quadratic()
+    x = task.sample_initial_states(4, torch.Generator().manual_seed(1), dtype=torch.float64)
+    guide = make_guide(W, definition.system, "lookahead", 0.2, task=task, samples=samples)
+    assert torch.equal(guide(x), task_lookahead(W, task, samples)(x))
+    with pytest.raises(ValueError, match="lookahead"):
+        make_guide(W, definition.system, "lookahead", 0.2)
