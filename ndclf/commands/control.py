@@ -145,11 +145,10 @@ class StateMap:
 
 def lookahead_samples(cfg, system, u_ref):
     """The lookahead controller's control samples on the full system: ``reach.control_samples``
-    values per axis (vertices included) and each axis's equilibrium control ``u_ref``."""
-    from ndclf.grid_solver.sampled import add_axis_values, control_samples
-
-    base = control_samples(system.control_lo, system.control_hi, cfg.reach.control_samples)
-    return add_axis_values(base, u_ref)
+    values per axis (vertices included) and each axis's equilibrium control ``u_ref``
+    (:func:`ndclf.control.lookahead.equilibrium_samples`)."""
+    from ndclf.control.lookahead import equilibrium_samples
+    return equilibrium_samples(system, cfg.reach.control_samples, u_ref)
 
 
 def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
@@ -221,9 +220,11 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     dt = float(dt if dt is not None else definition.env_dt or math.nan)
     smap = StateMap(definition)
     u_ref = equilibrium_control(system)
-    task = definition.make_task(settings) if definition.task is not None else None
+    task = (definition.make_task(settings)
+            if controller_kind == "lookahead" and definition.task is not None else None)
     controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
-                                 task=task, samples=lookahead_samples(cfg, system, u_ref))
+                                 task=task, samples=(lookahead_samples(cfg, system, u_ref)
+                                                     if controller_kind == "lookahead" else None))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),

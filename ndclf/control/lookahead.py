@@ -80,12 +80,23 @@ def lookahead_control(W: Callable[[Tensor], Tensor], step: Callable[[Tensor, Ten
     if key is None:
         pick = score.argmin(1)
     else:
-        tied = (score <= best + tie_tol) | (score == best)  # == keeps ±inf ties
+        tied = score <= best + tie_tol  # ±inf + tol is ±inf: a row of failures is all tied
         pick = torch.where(tied, key, torch.full_like(key, math.inf)).argmin(1)
-        # a row whose best is +inf (every sample fails) has no finite key among ties: first one
-        pick = torch.where(torch.isinf(key.gather(1, pick[:, None]))[:, 0]
-                           & torch.isinf(best[:, 0]), score.argmin(1), pick)
     return controls.to(x)[pick]
+
+
+def equilibrium_samples(system, per_axis: int, u_ref=None) -> Tensor:
+    """The lookahead's control samples on ``system``: ``per_axis`` values per control axis, the
+    box's vertices included (:func:`ndclf.grid_solver.sampled.control_samples`), and on each axis
+    the value of the equilibrium control ``u_ref`` (default
+    :func:`ndclf.control.decrease.equilibrium_control`: the drone's hover thrust), so the
+    controller can hold the goal. ``(K, m)`` float64."""
+    from ndclf.control.decrease import equilibrium_control
+    from ndclf.grid_solver.sampled import add_axis_values, control_samples
+
+    if u_ref is None:
+        u_ref = equilibrium_control(system)
+    return add_axis_values(control_samples(system.control_lo, system.control_hi, per_axis), u_ref)
 
 
 def task_lookahead(W, task, controls: Tensor) -> Callable[[Tensor], Tensor]:

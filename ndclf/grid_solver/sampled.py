@@ -188,14 +188,12 @@ def solve_sampled_time(step: Callable[[Tensor, Tensor], Tensor], grid: Grid, *,
     H = float(horizon)
     T = torch.full((N,), H, dtype=dtype)
     T[on_target] = 0.0
-    cap = torch.full((K, N), H, dtype=dtype)
-    zero = torch.zeros((K, N), dtype=dtype)
     max_sweeps = int(max_sweeps) if max_sweeps is not None else 4 * math.ceil(H / dt) + 10
     sweeps, change, converged = 0, math.inf, False
     while sweeps < max_sweeps:
         interp = (torch.index_select(T, 0, index.reshape(-1)).reshape(K, corners, N)
                   * weight).sum(1)                                # (K, N)
-        cand = torch.where(hit, zero, torch.where(out, cap, interp))
+        cand = torch.where(hit, 0.0, torch.where(out, H, interp))
         Tn = (cand.min(0).values + dt).clamp_(max=H)
         Tn = torch.where(fixed, T, Tn)
         change = float((Tn - T).abs().max())

@@ -121,16 +121,13 @@ def build_guide(cfg: RunConfig, potential=None):
         gamma = min(gammas) if gammas else float(getattr(cfg.solver, "gamma", 0.2))
     task = samples = None
     if explore.guide == "lookahead":
-        from ndclf.control import equilibrium_control
-        from ndclf.grid_solver.sampled import add_axis_values, control_samples
+        from ndclf.control.lookahead import equilibrium_samples
         if definition.task is None:
             raise ValueError(f"rl.explore.guide='lookahead' needs a system with its own task "
                              f"(step map); {cfg.system!r} runs an external env; allowed: "
                              f"greedy, qp")
         task = definition.make_task(cfg.env_settings)
-        samples = add_axis_values(control_samples(system.control_lo, system.control_hi,
-                                                  cfg.reach.control_samples),
-                                  equilibrium_control(system))
+        samples = equilibrium_samples(system, cfg.reach.control_samples)
     return (make_guide(potential, system, explore.guide, gamma, task=task, samples=samples),
             definition.action_of_control())
 
