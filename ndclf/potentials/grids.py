@@ -15,13 +15,15 @@ from pathlib import Path
 from ndclf.potentials.registry import GridJob, PotentialKind, ShapingSourceError, register
 
 
-def _grid_file(stem: str):
+def grid_file(stem: str):
+    """``files`` of a kind read from one full-state grid ``<grid_dir>/<stem>.pt``."""
     def files(cfg) -> dict[str, Path]:
         return {f"grid_dir/{stem}.pt": Path(cfg.grid_dir) / f"{stem}.pt"}
     return files
 
 
-def _grid_loader(stem: str):
+def grid_loader(stem: str):
+    """``load`` of a kind read from one full-state grid ``<grid_dir>/<stem>.pt``."""
     def load(cfg, combine):
         from ndclf.grid_solver.value_grid import ValueGrid
         return ValueGrid.load(Path(cfg.grid_dir) / f"{stem}.pt")
@@ -55,8 +57,8 @@ def _full_jobs(cfg) -> list[GridJob]:
 
 
 CLVF = register(PotentialKind(
-    "clvf", combine=None, files=_grid_file("full"), sections=("solver", "full_grid"),
-    grids=_full_jobs, load=_grid_loader("full"),
+    "clvf", combine=None, files=grid_file("full"), sections=("solver", "full_grid"),
+    grids=_full_jobs, load=grid_loader("full"),
     fix=lambda c: "add a `full_grid:` section and run `ndclf solve CONFIG`",
     controls=("clvf",), decay_rate=lambda cfg, W: float(W.gamma)))
 
@@ -94,28 +96,33 @@ def load_subsystem_grids(cfg, prefix: str, combine: str):
                     system.state_dim, combine=combine, names=[s.name for s in cfg.subsystems])
 
 
-def _reach_files(cfg) -> dict[str, Path]:
-    return subsystem_grid_files(cfg, "reach_")
+def subsystem_grid_kind(name: str, prefix: str, solver: str, asked, fix) -> PotentialKind:
+    """A kind that combines one grid per ``subsystems:`` entry, ``<grid_dir>/<prefix><sub>.pt``
+    (by default by the max): its files, its ``ndclf solve`` jobs (``solver``, written when
+    ``asked(cfg)``), its check and loader. ``fix(cfg)``: what to run when a grid is missing."""
+    def files(cfg) -> dict[str, Path]:
+        return subsystem_grid_files(cfg, prefix)
+
+    def jobs(cfg) -> list[GridJob]:
+        if not asked(cfg):
+            return []
+        return [GridJob(f"{prefix}{s.name}", solver, s.name) for s in cfg.subsystems]
+
+    def check(cfg) -> None:
+        check_subsystem_grids(cfg, name, prefix, fix(cfg))
+
+    def load(cfg, combine):
+        return load_subsystem_grids(cfg, prefix, combine or kind.combine)
+
+    kind = PotentialKind(name, combine="max", files=files, sections=("reach", "subsystems"),
+                         grids=jobs, load=load, fix=fix, check=check, controls=(name,),
+                         decay_rate=reach_decay_rate)
+    return kind
 
 
-def _reach_jobs(cfg) -> list[GridJob]:
-    if not cfg.reach.subsystems:
-        return []
-    return [GridJob(f"reach_{s.name}", "reach", s.name) for s in cfg.subsystems]
-
-
-def _check_reach(cfg) -> None:
-    check_subsystem_grids(cfg, "reach", "reach_", reach_fix(cfg, "subsystems"))
-
-
-def _load_reach(cfg, combine):
-    return load_subsystem_grids(cfg, "reach_", combine or REACH.combine)
-
-
-REACH = register(PotentialKind(
-    "reach", combine="max", files=_reach_files, sections=("reach", "subsystems"),
-    grids=_reach_jobs, load=_load_reach, fix=lambda c: reach_fix(c, "subsystems"),
-    check=_check_reach, controls=("reach",), decay_rate=reach_decay_rate))
+REACH = register(subsystem_grid_kind("reach", "reach_", "reach",
+                                     asked=lambda c: c.reach.subsystems,
+                                     fix=lambda c: reach_fix(c, "subsystems")))
 
 
 # ---------------------------------------------------------------------------- reach_full
@@ -126,8 +133,8 @@ def _reach_full_jobs(cfg) -> list[GridJob]:
 
 
 REACH_FULL = register(PotentialKind(
-    "reach_full", combine=None, files=_grid_file("reach_full"), sections=("reach", "full_grid"),
-    grids=_reach_full_jobs, load=_grid_loader("reach_full"),
+    "reach_full", combine=None, files=grid_file("reach_full"), sections=("reach", "full_grid"),
+    grids=_reach_full_jobs, load=grid_loader("reach_full"),
     fix=lambda c: ("" if getattr(c, "full_grid", None) is not None else
                    "add a `full_grid:` section and ") + reach_fix(c, "full"),
     controls=("reach_full",), decay_rate=reach_decay_rate))
