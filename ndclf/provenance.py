@@ -15,7 +15,11 @@ JSON, ``control.json`` rows, the benchmarks' ``--json`` files, the equivalence r
 * ``versions``: ``python``, ``torch``, ``torchrl``, ``tensordict``, ``gymnasium``, ``numpy``
   (None for one that is not installed);
 * ``cpu``: ``model`` (``model name`` of ``/proc/cpuinfo``, else :func:`platform.processor`),
-  ``machine`` (``x86_64`` …), ``logical_cores``;
+  ``machine`` (``x86_64`` …), ``logical_cores``, and where ``/proc/cpuinfo`` says them
+  ``family``, ``model_number``, ``stepping`` and ``flags_sha256`` (SHA-256 of the sorted ISA
+  flags: which SIMD paths the libraries can take). A model name alone can hide two CPUs: every
+  AMD EPYC of a cloud machine reads ``AMD EPYC``, across generations whose vector units round
+  differently;
 * ``threads``: torch's intra-op thread count and ``OMP_NUM_THREADS`` as set (None if unset);
 * ``torch_determinism``: ``deterministic_algorithms``, ``cudnn_deterministic``,
   ``cudnn_benchmark``.
@@ -42,6 +46,8 @@ from typing import Optional
 CODE_PATHS = ("ndclf", "pyproject.toml", "requirements.txt")
 #: libraries whose versions are recorded
 LIBRARIES = ("torch", "torchrl", "tensordict", "gymnasium", "numpy")
+#: the fields of :func:`cpu_identity`, compared by :func:`same_machine` where both hold them
+IDENTITY_KEYS = ("family", "model_number", "stepping", "flags_sha256")
 #: what :func:`commits_of` says for a record without provenance
 UNRECORDED = "unrecorded"
 
@@ -107,24 +113,54 @@ def library_versions() -> dict:
     return out
 
 
+def _cpuinfo_first() -> dict:
+    """The first processor's fields of ``/proc/cpuinfo`` (``{}`` where there is none)."""
+    out: dict = {}
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return out
+    for line in text.splitlines():
+        if not line.strip():
+            if out:
+                break  # the end of the first processor's block
+            continue
+        key, _, value = line.partition(":")
+        out.setdefault(key.strip(), value.strip())
+    return out
+
+
 def cpu_model() -> Optional[str]:
     """The CPU's model name: ``model name`` of ``/proc/cpuinfo`` (Linux), else
     :func:`platform.processor` (None where neither says)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name" and value.strip():
-                return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or None
+    return _cpuinfo_first().get("model name") or platform.processor() or None
+
+
+def cpu_identity() -> dict:
+    """What tells two CPUs of one model name apart (module docstring): ``family``,
+    ``model_number``, ``stepping`` (ints, as ``/proc/cpuinfo`` gives them) and ``flags_sha256``
+    (hash of the sorted ``flags``, x86, or ``Features``, ARM); keys ``/proc/cpuinfo`` does not
+    give are left out (``{}`` off Linux)."""
+    info = _cpuinfo_first()
+    out: dict = {}
+    for key, name in (("cpu family", "family"), ("model", "model_number"),
+                      ("stepping", "stepping")):
+        try:
+            out[name] = int(info[key])
+        except (KeyError, ValueError):
+            pass
+    flags = info.get("flags") or info.get("Features")
+    if flags:
+        out["flags_sha256"] = hashlib.sha256(
+            " ".join(sorted(flags.split())).encode()).hexdigest()
+    return out
 
 
 @functools.lru_cache(maxsize=None)
 def _static() -> dict:
     return {"code": code_state(), "versions": library_versions(),
             "cpu": {"model": cpu_model(), "machine": platform.machine() or None,
-                    "logical_cores": os.cpu_count()}}
+                    "logical_cores": os.cpu_count(), **cpu_identity()}}
 
 
 def _torch_state() -> dict:
@@ -181,10 +217,15 @@ def commits_of(record: Optional[dict]) -> list[str]:
 
 def same_machine(a: Optional[dict], b: Optional[dict]) -> bool:
     """Whether two provenances come from the same kind of machine and libraries (CPU model,
-    architecture, library versions and torch's thread count): what bit-for-bit equality of
-    two runs can be expected on. False where either is missing."""
+    architecture, library versions and torch's thread count, and the CPU's family, model
+    number, stepping and ISA flags where both record them): what bit-for-bit equality of two
+    runs can be expected on. False where either is missing."""
     if not isinstance(a, dict) or not isinstance(b, dict):
         return False
     keys = (("cpu", "model"), ("cpu", "machine"), ("threads", "torch"))
-    return all((a.get(s) or {}).get(k) == (b.get(s) or {}).get(k) for s, k in keys) and \
-        a.get("versions") == b.get("versions")
+    if not all((a.get(s) or {}).get(k) == (b.get(s) or {}).get(k) for s, k in keys) or \
+            a.get("versions") != b.get("versions"):
+        return False
+    ca, cb = a.get("cpu") or {}, b.get("cpu") or {}
+    # records written before the CPU's identity was recorded hold only its model name
+    return all(ca[k] == cb[k] for k in IDENTITY_KEYS if k in ca and k in cb)

@@ -99,3 +99,52 @@ def test_a_run_resumed_from_a_record_without_provenance_says_so(tmp_path):
 ])
 def test_commits_of(record, expected):
     assert prov.commits_of(record) == expected
+
+
+_CPUINFO = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: {family}
+model\t\t: 2
+model name\t: AMD EPYC
+stepping\t: 1
+flags\t\t: fpu sse2 {flags}
+
+processor\t: 1
+cpu family\t: 99
+model name\t: Other
+"""
+
+
+def _cpu_of(monkeypatch, tmp_path, family, flags):
+    path = tmp_path / f"cpuinfo-{family}-{flags}"
+    path.write_text(_CPUINFO.format(family=family, flags=flags))
+    real = prov.Path
+
+    def fake(p, *a):
+        return real(path) if str(p) == "/proc/cpuinfo" else real(p, *a)
+    monkeypatch.setattr(prov, "Path", fake)
+    return {"model": prov.cpu_model(), **prov.cpu_identity()}
+
+
+def test_cpu_identity_tells_two_cpus_of_one_model_name_apart(monkeypatch, tmp_path):
+    zen4 = _cpu_of(monkeypatch, tmp_path, 25, "avx2 avx512f")
+    zen5 = _cpu_of(monkeypatch, tmp_path, 26, "avx512f avx2")  # flags in another order
+    zen5_noavx = _cpu_of(monkeypatch, tmp_path, 26, "avx2")
+    # the first processor's block only; ints as /proc/cpuinfo gives them
+    assert zen4["model"] == zen5["model"] == "AMD EPYC"
+    assert (zen4["family"], zen4["model_number"], zen4["stepping"]) == (25, 2, 1)
+    assert zen5["family"] == 26
+    # the flags hash ignores their order and sees a missing one
+    assert zen4["flags_sha256"] == _cpu_of(monkeypatch, tmp_path, 25, "avx512f avx2")[
+        "flags_sha256"]
+    assert zen5["flags_sha256"] != zen5_noavx["flags_sha256"]
+    base = prov.provenance()
+    a = {**base, "cpu": {**base["cpu"], **zen4}}
+    b = {**base, "cpu": {**base["cpu"], **zen5}}
+    c = {**base, "cpu": {**base["cpu"], **zen5_noavx}}
+    assert prov.same_machine(a, a)
+    assert not prov.same_machine(a, b)  # one model name, two families
+    assert not prov.same_machine(b, c)  # one family, other ISA flags
+    # a record from before the identity was recorded compares by its model name only
+    legacy = {**base, "cpu": {k: base["cpu"][k] for k in ("model", "machine", "logical_cores")}}
+    assert prov.same_machine(legacy, a) and prov.same_machine(b, legacy)
