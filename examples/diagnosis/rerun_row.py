@@ -192,6 +192,15 @@ def _cover(text: str) -> dict:
     return out
 
 
+def _same_machine(record: dict):
+    """Whether the committed row's provenance names this kind of machine
+    (:func:`ndclf.provenance.same_machine`); None for a row recorded without provenance."""
+    sys.path.insert(0, str(ROOT))
+    from ndclf.provenance import provenance, same_machine
+    recorded = record.get("provenance") or (record.get("result") or {}).get("provenance")
+    return None if not isinstance(recorded, dict) else same_machine(recorded, provenance())
+
+
 def _criterion(record: dict) -> tuple[str, float]:
     c = ((record.get("config") or {}).get("study") or {}).get("criterion") or {}
     return str(c.get("metric", "success_rate")), float(c.get("threshold", 0.9))
@@ -234,20 +243,6 @@ def main(argv=None) -> int:
     if missing:
         print(f"rerun_row: {missing}", file=sys.stderr)
         return 2
-    record = json.loads((folder / f"seed{args.seed}.json").read_text())
-    out = Path(args.out) / args.system / args.variant / f"seed{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    config = out / "config.yaml"
-    config.write_text(yaml.safe_dump(record["config"], sort_keys=False))
-    sets = ["--set", f"rl.log_dir={out / 'runs'}", "--set", "rl.progress=false"]
-    if args.frames is not None:
-        sets += ["--set", f"rl.frames={args.frames}"]
-    done = subprocess.run([sys.executable, "-m", "ndclf", "train", str(config), "--overwrite",
-                           *sets], capture_output=True, text=True)
-    if done.returncode:
-        print(done.stderr[-2000:], file=sys.stderr)
-        return done.returncode
-    new = _rows(next((out / "runs").rglob("evals.csv")), None)
     folder = ROOT / "results" / args.system / "runs" / args.variant
     record = json.loads((folder / f"seed{args.seed}.json").read_text())
     old = _rows(folder / f"seed{args.seed}.csv", args.frames)
@@ -278,7 +273,12 @@ def main(argv=None) -> int:
             "evaluations_compared": len(old), "identical": same, "within_tolerance": within,
             "first_eval_max_rel_diff": max(c["first_eval_max_rel_diff"] for c in
                                            checks.values()),
-            "criterion_frames": {k[:12]: v["criterion_frames"] for k, v in checks.items()}}
+            "criterion_frames": {k[:12]: v["criterion_frames"] for k, v in checks.items()},
+            "same_machine_as_row": _same_machine(record)}
+    if not args.at and line["same_machine_as_row"] is False and not same:
+        print("rerun_row: the committed row was recorded on another kind of machine (its "
+              "provenance's CPU, libraries or threads differ): 'identical: false' says nothing "
+              "about the code there; see within_tolerance", file=sys.stderr)
     print(json.dumps(line))
     if args.json:
         sys.path.insert(0, str(ROOT))

@@ -121,3 +121,15 @@ def test_equivalence_of_two_commits_writes_its_record(tmp_path, monkeypatch, cap
     curves["b"] = rerun._rows(ROW / "seed1.csv", 2000)  # the other commit gives another curve
     assert rerun.main(argv) == 1
     assert json.loads(path.read_text())["identical"] is False
+
+
+def test_the_row_machine_check_reads_the_records_provenance():
+    """``same_machine_as_row``: True for a row recorded on this kind of machine, False for one
+    whose CPU family differs (bit-for-bit equality then says nothing), None without provenance."""
+    from ndclf.provenance import provenance
+    here = provenance()
+    assert rerun._same_machine({"provenance": here}) is True
+    assert rerun._same_machine({"result": {"provenance": here}}) is True
+    other = {**here, "cpu": {**here["cpu"], "family": -1}}
+    assert rerun._same_machine({"provenance": other}) is False
+    assert rerun._same_machine({"config": {}}) is None
