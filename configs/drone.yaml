@@ -88,6 +88,8 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     - {variant: ppo-dclf-g0.85, against: ppo-none-g0.95, label: "paper pair"}
     - {variant: ppo-reach-g0.95-fresh, against: ppo-none-g0.95-fresh,
        label: "headline, fresh seeds 100-109"}
+    - {variant: ppo-reach_sampled-g0.95-fresh, against: ppo-none-g0.95-fresh,
+       label: "issue 37 headline (T_Δ), fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.97, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
        claim: "3.6e3 s of data"}
@@ -146,3 +148,10 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
        first_seed: 100, seeds: 10}
     - {name: ppo-reach-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: reach, rl.gamma: 0.95,
        rl.beta: 5.0}, first_seed: 100, seeds: 10}   # compared in study.comparisons (headline)
+    # Issue 37 PPO headline on fresh seeds 100-109, declared (2026-12-24) before the PPO screen's
+    # seed 2 landed: the one PPO setting of T_Δ screened, maxᵢ T_Δ,ᵢ at the tuned baseline's 0.95
+    # and β 5 (seeds 0, 1: 36864, 30720 steps to success 0.9; the baseline 40960, 30720). The sum
+    # was not screened for PPO (compute). Its baseline is ppo-none-g0.95-fresh as recorded (lane
+    # pinned to 7e0a4bc), bit-identical at this code: results/drone/equivalence/ppo_baseline_fresh.json.
+    - {name: ppo-reach_sampled-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: reach_sampled,
+       rl.gamma: 0.95, rl.beta: 5.0}, first_seed: 100, seeds: 10}
