@@ -127,6 +127,13 @@ study:                            # `ndclf study configs/dubins.yaml` (issue 9 p
     - {name: sac-none-g0.99-guide, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.99,
        rl.explore.guide: greedy, rl.explore.potential: reach, rl.explore.handover_steps: 150,
        rl.explore.handover_until: 10000}, baseline: sac-none-g0.99}
+    # Issue 37: the decomposed sampled-data time maxᵢ T_Δ,ᵢ (lookahead success 0.995 at the env's
+    # 100 Hz, results/dubins/control.json) shaping SAC with its own lookahead as the guide, on the
+    # schedule above: the cheapest place to see whether the guide adds to a potential whose
+    # controller works (declared 2026-12-24; 3 tuning seeds).
+    - {name: sac-reach_sampled-g0.99-guide, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
+       rl.gamma: 0.99, rl.explore.guide: lookahead, rl.explore.handover_steps: 150,
+       rl.explore.handover_until: 10000}, baseline: sac-none-g0.99}
     # Issue 22 diagnosis of the reach plateau (examples/diagnosis/reach_plateau.py on seed 0 at
     # 9e3 frames): the greedy controller of maxᵢTᵢ rides the max's switching surface (52% of its
     # steps within 0.05 s of T₁ = T₂; success 1.00), the learned policy rarely (10%; success 0.75,
