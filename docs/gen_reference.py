@@ -333,7 +333,8 @@ def _section(key: str, cls, sections: dict, seen: set, overrides: dict) -> None:
     if key in seen:
         return
     seen.add(key)
-    hints = typing.get_type_hints(cls)
+    from ndclf.validation import type_hints  # resolves ExperimentConfig's section annotations
+    hints = type_hints(cls)
     docs, checks = _attribute_docs(cls), _checks(cls)
     rows, nested = [], []
     for f in dataclasses.fields(cls):

@@ -30,7 +30,7 @@ import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import yaml
 
@@ -39,6 +39,13 @@ from ndclf.files import atomic_write, atomic_write_text
 from ndclf.validation import (ConfigError, check_finite_fields, check_flag,  # noqa: F401
                               check_integer,
                               check_number, field_message, from_dict, to_dict, yaml11_number)
+
+if TYPE_CHECKING:  # the sections' classes, for annotations (imported at run time by
+    # ExperimentConfig.annotation_names, so that importing this module does not import torch)
+    from ndclf.grid_solver.settings import SolverSettings
+    from ndclf.neural.settings import FitSettings
+    from ndclf.rl.settings import RLSettings
+    from ndclf.study_settings import StudySettings
 
 
 def _merge(into: dict, value: dict) -> dict:
@@ -241,12 +248,24 @@ class ExperimentConfig:
     subsystems: list[SubsystemGridConfig] = field(default_factory=list)
     output_dir: Optional[str] = None
     checkpoint_dir: Optional[str] = None
-    solver: Any = None
-    fit: Any = None
-    rl: Any = None
+    # the layers' sections: set by the loader (their defaults when the key is absent); None
+    # only in a config built by hand without them
+    solver: Optional[SolverSettings] = None
+    fit: Optional[FitSettings] = None
+    rl: Optional[RLSettings] = None
     full_grid: Optional[SubsystemGridConfig] = None
-    study: Any = None  # ndclf.study.StudySettings (the `study:` section), None when absent
+    study: Optional[StudySettings] = None  # the `study:` section, None when absent
     reach: ReachGridsConfig = field(default_factory=ReachGridsConfig)  # reach grids to solve
+
+    @staticmethod
+    def annotation_names() -> dict:
+        """The classes the section annotations name, imported only for type checking at module
+        level (``ndclf.grid_solver`` and ``ndclf.neural`` import torch): the namespace
+        :func:`ndclf.validation.type_hints` resolves this class's annotations in."""
+        SolverSettings, FitSettings, RLSettings = _section_types()
+        from ndclf.study_settings import StudySettings
+        return {"SolverSettings": SolverSettings, "FitSettings": FitSettings,
+                "RLSettings": RLSettings, "StudySettings": StudySettings}
 
     @property
     def output_path(self) -> Path:

@@ -143,13 +143,18 @@ def _coerce(value: Any, tp, where: str) -> Any:
 
 @functools.lru_cache(maxsize=None)
 def _cached_hints(cls) -> dict:
-    return typing.get_type_hints(cls)
+    names = getattr(cls, "annotation_names", None)
+    return typing.get_type_hints(cls, localns=names() if names is not None else None)
 
 
 def type_hints(cls) -> dict:
     """``typing.get_type_hints(cls)``, computed once per class (the string annotations of a
     settings dataclass are evaluated on every parse otherwise: most of a config load's time). A
-    copy: callers may not change the cached one."""
+    copy: callers may not change the cached one.
+
+    A class whose annotations name classes its module imports only under ``TYPE_CHECKING``
+    gives them with a static method ``annotation_names()`` (``{name: class}``), the namespace
+    they are resolved in (``ndclf.config.ExperimentConfig``)."""
     return dict(_cached_hints(cls))
 
 

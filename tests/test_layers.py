@@ -275,7 +275,14 @@ def test_graph_is_read(graph):
     # the CLF check takes any solved grid; it does not import ValueGrid, even for annotations
     assert "ndclf.grid_solver.value_grid" not in graph["ndclf.grid_solver.clf_check"]
     kinds = {e.kind for edges in graph.values() for e in edges.values()}
-    assert kinds == {"module", "local"}, kinds  # no TYPE_CHECKING import of ndclf is left
+    assert kinds == {"module", "local", "type_checking"}, kinds
+    # the only TYPE_CHECKING imports of ndclf: the config's section classes, for its annotations
+    # (ExperimentConfig.annotation_names imports them at run time; they run down the floors)
+    typed = {(a, b) for a, edges in graph.items() for b, e in edges.items()
+             if e.kind == "type_checking"}
+    assert typed == {("ndclf.config", m) for m in (
+        "ndclf.grid_solver.settings", "ndclf.neural.settings", "ndclf.rl.settings",
+        "ndclf.study_settings")}, typed
 
 
 def test_every_package_has_a_floor(graph):
@@ -379,3 +386,12 @@ def test_floor_of_takes_the_longest_path():
     assert floor_of("ndclf.potentials.registry") == 5 < floor_of("ndclf.rl.settings") == 6
     with pytest.raises(KeyError):
         floor_of("ndclf.nowhere.module")
+
+
+def test_the_training_loop_has_one_owner(graph):
+    """``ndclf.rl.train`` owns the training loop: no module of ``rl`` imports it, so the pieces
+    it calls (``rl/loop.py``'s leaves, the agents, records, checkpoint …) never call back into
+    it and a run's config does not go back and forth between train.py and loop.py."""
+    importers = sorted(a for a, edges in graph.items()
+                       if a.startswith("ndclf.rl") and "ndclf.rl.train" in edges)
+    assert not importers, importers

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from typing import Optional
 
+from ndclf.rl.run_config import RunConfig
 from ndclf.validation import ConfigError
 
 #: bytes of one value (the envs and buffers are float32)
 ITEM = 4
 
 
-def _dims(cfg) -> Optional[tuple[int, int]]:
+def _dims(cfg: RunConfig) -> Optional[tuple[int, int]]:
     """(state dimension n, control dimension m) of the config's system; None for a system the
     registry does not know (a test's own env factory): no estimate then."""
     from ndclf.systems import get_system
@@ -31,7 +32,7 @@ def _dims(cfg) -> Optional[tuple[int, int]]:
     return int(system.state_dim), int(system.control_dim)
 
 
-def run_costs(cfg) -> dict:
+def run_costs(cfg: RunConfig) -> dict:
     """``{part: (bytes, setting, how)}`` of one run (module docstring; empty for a system the
     registry does not know): ``replay`` (SAC only;
     ``buffer_size`` × (2 observations of ≤ 2n + 2 values, the action, reward and flags)),
@@ -69,7 +70,7 @@ def cost_line(costs: dict) -> str:
     return "memory estimate: " + ", ".join(parts) + f"; total ~{bytes_text(total)}"
 
 
-def check_run_costs(cfg, available: Optional[int] = None) -> dict:
+def check_run_costs(cfg: RunConfig, available: Optional[int] = None) -> dict:
     """:func:`run_costs`, refused when the total exceeds the memory available on
     ``rl.device`` (``available`` bytes; default :func:`ndclf.resources.available_memory`).
     Returns the costs.

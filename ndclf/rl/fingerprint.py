@@ -43,6 +43,8 @@ import json
 from pathlib import Path
 from typing import Optional
 
+from ndclf.rl.run_config import RunConfig
+
 #: the value recorded for a file W should come from that is not on disk
 MISSING = "missing"
 
@@ -195,14 +197,14 @@ def _w_hash(key: str, path: Path) -> str:
     return grid_content_sha256(path) if key.startswith("grid_dir/") else file_sha256(path)
 
 
-def w_files(cfg, kind: str) -> dict[str, Path]:
+def w_files(cfg: RunConfig, kind: str) -> dict[str, Path]:
     """``{key: path}`` of the files W of ``kind`` is read from: what its registry entry says
     (:attr:`ndclf.potentials.PotentialKind.files`)."""
     from ndclf.potentials import w_files as kind_files
     return kind_files(cfg, kind)
 
 
-def _w_paths(cfg) -> dict[str, Path]:
+def _w_paths(cfg: RunConfig) -> dict[str, Path]:
     """``{key: path}`` of every file W is read from: the shaping potential's and, with a guide,
     the guide's."""
     kinds = [cfg.rl.shaping]
@@ -216,7 +218,7 @@ def _w_paths(cfg) -> dict[str, Path]:
     return dict(sorted(files.items()))
 
 
-def w_fingerprint(cfg) -> dict[str, str]:
+def w_fingerprint(cfg: RunConfig) -> dict[str, str]:
     """``{key: sha256}`` of every file W is read from (shaping and guide potentials): grid files
     by their content (:func:`grid_content_sha256`), the others by their bytes."""
     return {key: _w_hash(key, path) for key, path in _w_paths(cfg).items()}
@@ -310,7 +312,7 @@ def own_modules(path: Path, roots: list[Path]) -> dict[str, str]:
     return dict(sorted(out.items()))
 
 
-def system_fingerprint(cfg) -> dict:
+def system_fingerprint(cfg: RunConfig) -> dict:
     """``{"name", "source"}``: ``"built-in"`` for the package's systems (and a bare name a
     caller's env factory stands for), else the SHA-256 of the model file (``"file"``: its
     name) and ``"modules"``: :func:`own_modules` of it, the modules it imports from its own
@@ -335,7 +337,7 @@ def system_fingerprint(cfg) -> dict:
             "modules": own_modules(path, roots)}
 
 
-def env_fingerprint(cfg) -> Optional[dict]:
+def env_fingerprint(cfg: RunConfig) -> Optional[dict]:
     """The resolved env settings (``cfg.env_settings``, parsed from ``rl.env`` at load) as plain
     data (None for a system without an RL env, or a bare config object without them)."""
     try:
@@ -347,7 +349,7 @@ def env_fingerprint(cfg) -> Optional[dict]:
     return json.loads(json.dumps(dataclasses.asdict(settings), default=str))
 
 
-def run_fingerprint(cfg) -> dict:
+def run_fingerprint(cfg: RunConfig) -> dict:
     """``{"system", "env", "W"}`` of a run config (module docstring), plus ``W_bytes`` when W
     reads grid files, computed once per config object (the W a run starts with is the W it ran
     with); a copy, as plain data."""

@@ -22,52 +22,20 @@ import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Optional, Protocol
+from typing import Callable, Iterator, Optional
 
 from ndclf.rl.potentials import (ShapingSourceError, check_shaping_source, load_potential,
                                  potential_mismatch, shaping_source)
 from ndclf.rl.run_folder import (RunFolderError, check_run_folder, clear_run_folder, holds_run,
                                  run_config, run_lock)
+from ndclf.rl.run_config import RunConfig
 from ndclf.validation import ConfigError, field_message, to_dict
-
-from ndclf.rl.settings import RLSettings
 
 EnvFactory = Callable[[int, int], "object"]  # (num_envs, seed) -> EnvBase
 
 __all__ = ["PreparedRun", "prepare", "check_run", "run_dir_for", "default_env_factory",
            "check_rl_settings", "load_checked_potential", "record_config", "EnvFactory",
            "RunConfig"]
-
-
-class RunConfig(Protocol):
-    """What a training run reads of an experiment config (``ndclf.config.ExperimentConfig``,
-    a floor above: this layer names the fields it uses instead of importing it).
-
-    Attributes:
-        experiment: the experiment's name (``<rl.log_dir>/<experiment>/…``).
-        system: the system spec (a built-in name, an import path or a file).
-        rl: the ``rl:`` section (:class:`~ndclf.rl.settings.RLSettings`).
-        env_settings: the system's env settings, parsed from ``rl.env`` at load.
-        checkpoint_path: folder of the fitted networks; grid_dir: folder of the solved grids
-            (where W is read from, per ``rl.shaping``).
-        solver: the ``solver:`` section (``gamma`` read by the guide's default QP rate).
-        reach: the ``reach:`` section (``control_samples`` read by the lookahead guide).
-    """
-
-    experiment: str
-    system: str
-    rl: RLSettings
-    solver: Any
-    reach: Any
-
-    @property
-    def env_settings(self) -> Any: ...
-
-    @property
-    def checkpoint_path(self) -> Path: ...
-
-    @property
-    def grid_dir(self) -> Path: ...
 
 
 def run_dir_for(cfg: RunConfig) -> Path:

@@ -34,6 +34,8 @@ from typing import Any, Iterator, Optional
 
 import yaml
 
+from ndclf.rl.run_config import RunConfig
+
 #: fields that may differ on resume (path in the resolved config, or a section's one-element
 #: prefix -> rule); the ``study:`` section only plans runs (a study's overrides land in ``rl``)
 RESUMABLE = {("rl", "frames"): "larger", ("rl", "progress"): "any", ("rl", "tb_images"): "any",
@@ -261,7 +263,7 @@ def _flatten(data: Any, prefix: tuple = ()) -> dict:
     return {prefix: data}
 
 
-def run_config(cfg, to_dict) -> dict:
+def run_config(cfg: RunConfig, to_dict) -> dict:
     """What a run folder's ``config.yaml`` holds: the resolved config (``to_dict(cfg)``) and
     ``fingerprint`` (:func:`ndclf.rl.fingerprint.run_fingerprint`: W's file hashes, the system's
     source, the resolved env settings), the same dict its resume is compared with."""

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from ndclf.rl.loop import build_train_env
+from ndclf.rl.run_config import RunConfig
 
 Tensor = torch.Tensor
 #: safety cap on batched env steps of one measurement (every env shipped truncates far earlier)
@@ -48,7 +49,7 @@ def random_action(spec, generator: torch.Generator) -> Tensor:
     return (low + (high - low) * u).to(device=spec.device, dtype=spec.dtype)
 
 
-def collect_steps(cfg, episodes: int = 20, seed: int = 0, *,
+def collect_steps(cfg: RunConfig, episodes: int = 20, seed: int = 0, *,
                   env_factory: Optional[Callable] = None,
                   potential: Optional[Callable[[Tensor], Tensor]] = None) -> dict:
     """Per-step env rewards and shaping terms at β = 1 of ``episodes`` random-action episodes.
@@ -126,7 +127,7 @@ def collect_steps(cfg, episodes: int = 20, seed: int = 0, *,
             "copies": copies}
 
 
-def shaping_scale(cfg, episodes: int = 20, seed: int = 0, *,
+def shaping_scale(cfg: RunConfig, episodes: int = 20, seed: int = 0, *,
                   env_factory: Optional[Callable] = None,
                   potential: Optional[Callable[[Tensor], Tensor]] = None) -> dict:
     """The magnitudes per step of the env reward and of the shaping term at β = 1, and β*.

@@ -35,6 +35,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 import torch
 
+from ndclf.rl.run_config import RunConfig
+
 Tensor = torch.Tensor
 
 #: histograms are written with the scalars, at most once every this many frames
@@ -248,7 +250,7 @@ class BatchHistograms:
 
 
 # ---------------------------------------------------------------------------- a run's board
-def _config_text(cfg, run_dir: Path) -> str:
+def _config_text(cfg: RunConfig, run_dir: Path) -> str:
     """The resolved config as YAML: the run folder's ``config.yaml`` if the command wrote one,
     else the config's fields."""
     path = run_dir / "config.yaml"
@@ -273,7 +275,7 @@ def _config_text(cfg, run_dir: Path) -> str:
     return yaml.safe_dump(data, sort_keys=False)
 
 
-def _fitted_dclf(cfg, state_dim: int):
+def _fitted_dclf(cfg: RunConfig, state_dim: int):
     """The fitted DCLF of ``<checkpoint_path>`` (for an unshaped run's picture), or None."""
     path = getattr(cfg, "checkpoint_path", None)
     if path is None or not (Path(path) / "dclf.json").is_file():
@@ -297,7 +299,7 @@ class RunBoard:
         images: draw ``eval/trajectories`` (``rl.tb_images``).
     """
 
-    def __init__(self, writer, cfg, potential=None, images: bool = True):
+    def __init__(self, writer, cfg: RunConfig, potential=None, images: bool = True):
         self.writer, self.cfg, self.potential = writer, cfg, potential
         self.images = bool(images)
         self._view: Optional[SliceView] = None
@@ -373,7 +375,7 @@ class RunBoard:
 _BOARDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def attach(writer, cfg, potential=None, step: int = 0) -> RunBoard:
+def attach(writer, cfg: RunConfig, potential=None, step: int = 0) -> RunBoard:
     """Start a run's :class:`RunBoard` on ``writer`` (images per ``cfg.rl.tb_images``) and write
     its config text at ``step``; :func:`log_evaluation` finds it by the writer."""
     board = RunBoard(writer, cfg, potential, images=getattr(cfg.rl, "tb_images", True))
