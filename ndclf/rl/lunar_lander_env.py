@@ -92,7 +92,9 @@ class LunarLanderState(Transform):
         next_tensordict.set("state", state)
         reward = next_tensordict.get("reward", None)
         terminated = next_tensordict.get("terminated", None)
-        if reward is None or terminated is None:  # a reset: no step, no termination
+        # a reset (no step), or a step where no copy terminated: both flags false, which is
+        # what termination_kind gives then (each flag is `term & ...`), without its dozen ops
+        if reward is None or terminated is None or not bool(terminated.any()):
             success = torch.zeros(*state.shape[:-1], 1, dtype=torch.bool, device=state.device)
             failure = success.clone()
         else:

@@ -56,20 +56,32 @@ class TanhGaussianActor(nn.Module):
         loc, log_std = out.chunk(2, dim=-1)
         return loc, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
 
-    def forward_plain(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+    def forward_plain(self, obs: Tensor, layers: Optional[list] = None) -> tuple[Tensor, Tensor]:
         """:meth:`forward` without the module calls: the same ``F.linear`` / ``F.relu`` ops on
         the same weights (so the same numbers bit for bit), for the one-observation-per-step
-        rollout, where ``nn.Module`` dispatch costs more than the matmuls."""
+        rollout, where ``nn.Module`` dispatch costs more than the matmuls. ``layers``: what
+        :meth:`plain_layers` returned (None: read from the network now)."""
         h = obs
-        layers = self.net
-        last = len(layers) - 1
-        for i, layer in enumerate(layers):
-            if isinstance(layer, nn.Linear):
-                h = nn.functional.linear(h, layer.weight, layer.bias)
-            elif i < last:
+        for weight, bias, relu in (self.plain_layers() if layers is None else layers):
+            h = nn.functional.linear(h, weight, bias)
+            if relu:
                 h = nn.functional.relu(h)
         loc, log_std = h.chunk(2, dim=-1)
         return loc, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+
+    def plain_layers(self) -> list[tuple[Tensor, Tensor, bool]]:
+        """``[(weight, bias, relu after it)]`` of the network's linear layers, in order: the
+        parameters themselves (an optimizer step updates them in place), read once for a
+        rollout batch instead of through ``nn.Module`` attributes at every step."""
+        layers = list(self.net)
+        last = len(layers) - 1
+        out = []
+        for i, layer in enumerate(layers):
+            if isinstance(layer, nn.Linear):
+                out.append([layer.weight, layer.bias, False])
+            elif i < last and out:  # an activation between two linear layers: a ReLU
+                out[-1][2] = True
+        return [tuple(x) for x in out]
 
     @staticmethod
     def sample_from(loc: Tensor, scale: Tensor, noise: Optional[Tensor] = None
@@ -92,13 +104,31 @@ class TanhGaussianActor(nn.Module):
         ``empty(loc.shape).normal_()``, the same float32 operations in the same order; the
         action clamped to ±(1 − float32 resolution) like its safe tanh), without building the
         distribution: what PPO's rollout stores and its loss later scores."""
-        loc, scale = self.forward_plain(obs)
+        action, parts = self.explore_parts(obs)
+        return action, self.explore_log_prob(*parts)
+
+    def explore_parts(self, obs: Tensor, layers: Optional[list] = None
+                      ) -> tuple[Tensor, tuple[Tensor, ...]]:
+        """The draw of :meth:`explore` and the pieces of its log-density: ``(action, (u, loc,
+        scale, log scale, softplus(−2u)))``, u the pre-tanh sample. The pieces hold every
+        transcendental op of the log-density (whose vectorized kernels may round otherwise on
+        a longer tensor), so that :meth:`explore_log_prob` of them stacked over a rollout gives
+        the per-step values bit for bit. ``layers``: :meth:`plain_layers`, read once."""
+        loc, scale = self.forward_plain(obs, layers)
         eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
         u = loc + eps * scale
         action = u.tanh().clamp(-_TANH_LIMIT, _TANH_LIMIT)
-        normal = -((u - loc) ** 2) / (2 * scale ** 2) - scale.log() - _LOG_SQRT_2PI
-        log_prob = normal.sum(-1) - (2.0 * (_LOG2 - u - nn.functional.softplus(-2.0 * u))).sum(-1)
-        return action, log_prob
+        return action, (u, loc, scale, scale.log(), nn.functional.softplus(-2.0 * u))
+
+    @staticmethod
+    def explore_log_prob(u: Tensor, loc: Tensor, scale: Tensor, log_scale: Tensor,
+                         softplus_term: Tensor) -> Tensor:
+        """log π(action) ``(*B,)`` from the pieces of :meth:`explore_parts` (any batch shape
+        ``(*B, m)``): the Gaussian density of u less the tanh correction, the float32 ops of
+        TorchRL's ``TanhNormal`` in its order; only exactly rounded arithmetic (sub, square,
+        div, sums of m terms), so the same numbers on one step or a whole batch."""
+        normal = -((u - loc) ** 2) / (2 * scale ** 2) - log_scale - _LOG_SQRT_2PI
+        return normal.sum(-1) - (2.0 * (_LOG2 - u - softplus_term)).sum(-1)
 
     def act(self, obs: Tensor, deterministic: bool = False) -> Tensor:
         """An action ``(*B, m)``: tanh(μ) if deterministic, else a sample."""

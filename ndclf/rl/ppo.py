@@ -8,9 +8,11 @@ maths. Policy and value have their own learning rates (the paper's Lunar Lander 
 
 :class:`PPO` is the :class:`~ndclf.rl.agent.Agent` of ``rl.algo: ppo``. Its rollout
 (:meth:`PPO.collect`) steps the env itself: per step one actor call and the draw of
-:meth:`~ndclf.rl.networks.TanhGaussianActor.explore` (action and log-probability, the numbers
-TorchRL's ``Collector`` with the ``ProbabilisticActor`` stores, bit for bit, without a
-``TanhNormal`` per step), then ``env.step_and_maybe_reset``.
+:meth:`~ndclf.rl.networks.TanhGaussianActor.explore_parts`, then ``env.step_and_maybe_reset``;
+the log-probabilities are computed for the whole batch at the end
+(:meth:`~ndclf.rl.networks.TanhGaussianActor.explore_log_prob`). Actions and log-probabilities
+are the numbers TorchRL's ``Collector`` with the ``ProbabilisticActor`` stores, bit for bit,
+without a ``TanhNormal`` per step.
 """
 
 from __future__ import annotations
@@ -154,24 +156,30 @@ class PPO:
     def collect(self, env, frames: int, total: int):
         """Batches ``(*env.batch_size, T)`` (``T = frames_per_batch / num_envs``) of the current
         policy's transitions, from ``frames`` up to ``total``; the env is reset first. Each step
-        stores ``"action"`` and its log-probability (the loss's ``sample_log_prob`` key) in the
-        step's TensorDict, then ``env.step_and_maybe_reset``: the data TorchRL's ``Collector``
-        gathers with the ``ProbabilisticActor`` (bit for bit; tests check it), less the
+        stores ``"action"`` in the step's TensorDict, then ``env.step_and_maybe_reset``; each
+        batch gets the actions' log-probabilities (the loss's ``sample_log_prob`` key) once
+        stacked: the data TorchRL's ``Collector`` gathers with the ``ProbabilisticActor`` (bit for bit; tests check it), less the
         distribution's ``"loc"`` / ``"scale"``, which the loss recomputes."""
         steps = self.frames_per_batch // self.rl.num_envs
         actor = self.agent.actor
         td = env.reset()
         dim = len(env.batch_size)
         while frames < total:
-            out = []
+            out, parts = [], []
+            layers = actor.plain_layers()  # the weights of this batch, read once
             for _ in range(steps):
-                action, log_prob = actor.explore(td.get("observation"))
+                action, pieces = actor.explore_parts(td.get("observation"), layers)
                 td.set("action", action)
-                td.set(self.log_prob_key, log_prob)
                 step, td = env.step_and_maybe_reset(td)
                 out.append(step)
+                parts.append(pieces)
             frames += self.frames_per_batch
-            yield torch.stack(out, dim)
+            batch = torch.stack(out, dim)
+            # the log-probabilities of the whole batch at once: explore's values bit for bit
+            # (explore_log_prob is exactly rounded arithmetic on the per-step pieces)
+            batch.set(self.log_prob_key, actor.explore_log_prob(
+                *(torch.stack(p, dim) for p in zip(*parts))))
+            yield batch
 
     def update(self, batch: TensorDictBase, frames: int) -> tuple[list, int]:
         """One PPO update on a collected batch (``frames``: the count after it)."""

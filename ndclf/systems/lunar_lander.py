@@ -270,10 +270,19 @@ def paper_parameters(params: LunarLanderParams = IDENTIFIED_PARAMS, mass: float 
 
 
 # -------------------------------------------------------------------------- observation/action maps
+#: the torch scale tensors of :func:`_scale_like`, one per (values, dtype, device): built once,
+#: not at every env step (the Lunar Lander transform converts each observation); read only
+_SCALES: dict = {}
+
+
 def _scale_like(x, values):
     if isinstance(x, torch.Tensor):
-        return torch.tensor(values, dtype=x.dtype if x.is_floating_point() else torch.float64,
-                            device=x.device)
+        dtype = x.dtype if x.is_floating_point() else torch.float64
+        key = (values, dtype, x.device)
+        scale = _SCALES.get(key)
+        if scale is None:
+            scale = _SCALES[key] = torch.tensor(values, dtype=dtype, device=x.device)
+        return scale
     return np.asarray(values, dtype=np.float64)
 
 
