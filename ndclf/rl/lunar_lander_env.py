@@ -152,7 +152,8 @@ def make_lunar_lander_env(num_envs: int = 1, settings: Optional[LunarLanderEnvSe
             ``(N,)``, stepped in the same process, SAME_STEP auto-reset: see :func:`_vector_env`).
         settings: validated :class:`~ndclf.systems.lunar_lander.LunarLanderEnvSettings` (None:
             the defaults).
-        device: device of the returned tensors (the simulation runs in Box2D on the CPU).
+        device: device of the returned tensors (the simulation runs in Box2D on the CPU); the
+            CPU gives a device-less env (its tensors on the CPU).
         seed: passed to ``env.set_seed`` (None: Gymnasium's own seeding).
         compile: ignored (the physics is Box2D's).
     """
@@ -160,6 +161,10 @@ def make_lunar_lander_env(num_envs: int = 1, settings: Optional[LunarLanderEnvSe
         raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     s = settings if settings is not None else LunarLanderEnvSettings()
     kwargs = dict(continuous=True, enable_wind=s.enable_wind, max_episode_steps=s.max_steps)
+    # on the CPU the env is device-less (TensorDicts without a device, their tensors on the
+    # CPU, as Gymnasium's numpy arrays convert): TorchRL then skips casting every step's output
+    # to the device, about 20 us of a step (the same numbers)
+    device = None if torch.device(device).type == "cpu" else device
     if num_envs > 1:
         base = GymWrapper(_vector_env(num_envs, kwargs), device=device)
     else:
