@@ -3,7 +3,7 @@ Collector gathers with the ProbabilisticActor / TanhNormal it replaced: the same
 bit, under the same seed.
 
 Mutations tried (each makes a test here fail): ``explore`` without the safe-tanh clamp; its
-log-density with ``scale.log()`` dropped; the rollout starting from ``env.fake_tensordict()`` instead
+log-density with ``scale.log()`` dropped; the batch's log-probabilities stacked on the wrong dim; the rollout starting from ``env.fake_tensordict()`` instead
 of a reset; the batch stacked on dim 0.
 """
 
@@ -45,6 +45,28 @@ def test_explore_draws_what_the_tanh_normal_draws_bit_for_bit():
             assert torch.equal(log_prob, ref["action_log_prob"]), (shape, i)
             clamped += int((action.abs() == TANH_LIMIT).sum())
     assert clamped > 5
+
+
+def test_log_probs_of_a_stacked_batch_equal_each_steps():
+    """explore_log_prob on the pieces of many steps stacked (what PPO.collect does once per batch)
+    gives explore's per-step values bit for bit, tanh saturation included."""
+    torch.manual_seed(1)
+    actor = PPO(_rl(), 3, 2).agent.actor
+    with torch.no_grad():
+        actor.net[-1].weight[0].mul_(40.0)
+        layers = actor.plain_layers()
+        per_step, parts = [], []
+        for i in range(300):
+            obs = torch.randn(4, 3) * 4
+            torch.manual_seed(i)
+            action, log_prob = actor.explore(obs)
+            torch.manual_seed(i)
+            action2, pieces = actor.explore_parts(obs, layers)
+            assert torch.equal(action, action2)
+            per_step.append(log_prob)
+            parts.append(pieces)
+        stacked = actor.explore_log_prob(*(torch.stack(p, 1) for p in zip(*parts)))
+    assert torch.equal(stacked, torch.stack(per_step, 1))
 
 
 def _env(rl):
