@@ -342,6 +342,16 @@ study:
     claim: null
     seeds: 10
     first_seed: 100
+  - name: ppo-reach_sampled-g0.95-fresh
+    overrides:
+      rl.algo: ppo
+      rl.shaping: reach_sampled
+      rl.gamma: 0.95
+      rl.beta: 5.0
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
   seeds: 1
   first_seed: 0
   criterion:
@@ -368,6 +378,9 @@ study:
   - variant: ppo-reach-g0.95-fresh
     against: ppo-none-g0.95-fresh
     label: headline, fresh seeds 100-109
+  - variant: ppo-reach_sampled-g0.95-fresh
+    against: ppo-none-g0.95-fresh
+    label: "issue 37 headline (T_\u0394), fresh seeds 100-109"
   selection: null
 reach:
   subsystems: true

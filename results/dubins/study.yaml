@@ -39,6 +39,13 @@ solver:
   target_offset: 0.0
   scis: false
   check_interval: 10
+  warm_start: auto
+  warm_levels: 1
+  time_step: auto
+  stall_fallback: true
+  stall_window: 150
+  boundary: auto
+  edge_order: auto
 fit:
   hidden:
   - 64
@@ -72,12 +79,23 @@ rl:
   algo: sac
   shaping: dclf
   combine: null
+  combine_temperature: 0.1
   beta: 50.0
   shaping_mode: difference
   clip: null
   terminal_W:
     success: zero
     failure: value
+  beta_schedule:
+    kind: constant
+    until: 0
+  explore:
+    guide: none
+    potential: null
+    noise: 0.3
+    handover_steps: 0
+    handover_until: 0
+    qp_gamma: null
   gamma: 0.9
   seed: 0
   frames: 30000
@@ -89,6 +107,7 @@ rl:
   log_dir: runs
   device: cpu
   progress: true
+  tb_images: true
   env: {}
   sac:
     hidden:
@@ -144,6 +163,8 @@ study:
       rl.gamma: 0.99
     baseline: null
     claim: 3e4 steps
+    seeds: null
+    first_seed: null
   - name: sac-none-g0.9
     overrides:
       rl.algo: sac
@@ -151,6 +172,8 @@ study:
       rl.gamma: 0.9
     baseline: null
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.9
     overrides:
       rl.algo: sac
@@ -158,6 +181,8 @@ study:
       rl.gamma: 0.9
     baseline: sac-none-g0.9
     claim: < 12e3 steps
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.99-b2
     overrides:
       rl.algo: sac
@@ -166,6 +191,8 @@ study:
       rl.beta: 2.0
     baseline: sac-none-g0.99
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf_grid-g0.9-b2
     overrides:
       rl.algo: sac
@@ -174,6 +201,8 @@ study:
       rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-clvf-g0.9-b2
     overrides:
       rl.algo: sac
@@ -182,6 +211,8 @@ study:
       rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-max-g0.9-b2
     overrides:
       rl.algo: sac
@@ -191,6 +222,8 @@ study:
       rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-reach-g0.9
     overrides:
       rl.algo: sac
@@ -198,6 +231,8 @@ study:
       rl.gamma: 0.9
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-reach_full-g0.9
     overrides:
       rl.algo: sac
@@ -205,6 +240,8 @@ study:
       rl.gamma: 0.9
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-reach_full-g0.99
     overrides:
       rl.algo: sac
@@ -212,6 +249,8 @@ study:
       rl.gamma: 0.99
     baseline: sac-none-g0.99
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-max-g0.9
     overrides:
       rl.algo: sac
@@ -220,6 +259,8 @@ study:
       rl.gamma: 0.9
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.9-b2
     overrides:
       rl.algo: sac
@@ -228,6 +269,8 @@ study:
       rl.beta: 2.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.9-b10
     overrides:
       rl.algo: sac
@@ -236,6 +279,8 @@ study:
       rl.beta: 10.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-dclf-g0.9-b200
     overrides:
       rl.algo: sac
@@ -244,6 +289,8 @@ study:
       rl.beta: 200.0
     baseline: sac-none-g0.9
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-none-g0.9-a0.05
     overrides:
       rl.algo: sac
@@ -252,6 +299,8 @@ study:
       rl.sac.alpha: 0.05
     baseline: null
     claim: null
+    seeds: null
+    first_seed: null
   - name: sac-none-g0.99-a0.05
     overrides:
       rl.algo: sac
@@ -260,7 +309,155 @@ study:
       rl.sac.alpha: 0.05
     baseline: null
     claim: null
-  seeds: 5
+    seeds: null
+    first_seed: null
+  - name: sac-dclf-g0.9-pot
+    overrides:
+      rl.algo: sac
+      rl.shaping: dclf
+      rl.gamma: 0.9
+      rl.shaping_mode: potential
+    baseline: sac-none-g0.9
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-dclf-g0.99
+    overrides:
+      rl.algo: sac
+      rl.shaping: dclf
+      rl.gamma: 0.99
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.9-pot
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.9
+      rl.shaping_mode: potential
+    baseline: sac-none-g0.9
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.99
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.99
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.99-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.99
+      rl.explore.guide: greedy
+      rl.explore.handover_steps: 150
+      rl.explore.handover_until: 10000
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-none-g0.99-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: none
+      rl.gamma: 0.99
+      rl.explore.guide: greedy
+      rl.explore.potential: reach
+      rl.explore.handover_steps: 150
+      rl.explore.handover_until: 10000
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach_sampled-g0.99-guide
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_sampled
+      rl.gamma: 0.99
+      rl.explore.guide: lookahead
+      rl.explore.handover_steps: 150
+      rl.explore.handover_until: 10000
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-smoothmax-g0.9
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.combine: smoothmax
+      rl.combine_temperature: 0.1
+      rl.gamma: 0.9
+    baseline: sac-none-g0.9
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-smoothmax-g0.99
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.combine: smoothmax
+      rl.combine_temperature: 0.1
+      rl.gamma: 0.99
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach-g0.99-decay
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach
+      rl.gamma: 0.99
+      rl.beta_schedule.kind: linear
+      rl.beta_schedule.until: 10000
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-dclf-g0.99-decay
+    overrides:
+      rl.algo: sac
+      rl.shaping: dclf
+      rl.gamma: 0.99
+      rl.beta_schedule.kind: linear
+      rl.beta_schedule.until: 10000
+    baseline: sac-none-g0.99
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach_full-g0.9-fresh
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_full
+      rl.gamma: 0.9
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  - name: sac-none-g0.99-fresh
+    overrides:
+      rl.algo: sac
+      rl.shaping: none
+      rl.gamma: 0.99
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  - name: sac-reach_full-g0.99-fresh
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_full
+      rl.gamma: 0.99
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  seeds: 3
   first_seed: 0
   criterion:
     metric: success_rate
@@ -275,9 +472,33 @@ study:
   workers: 1
   backend: local
   cpus_per_run: 1.0
-  bootstrap_reps: 2000
-  comparisons: []
+  bootstrap_reps: 100000
+  comparisons:
+  - variant: sac-reach_full-g0.9
+    against: sac-none-g0.99
+    label: headline
+  - variant: sac-dclf-g0.9
+    against: sac-none-g0.99
+    label: paper pair
+  - variant: sac-dclf-g0.9-b2
+    against: sac-none-g0.99
+    label: "best \u03B2 vs tuned baseline"
+  - variant: sac-reach_full-g0.9-fresh
+    against: sac-none-g0.99-fresh
+    label: headline, fresh seeds 100-109
+  - variant: sac-reach_full-g0.99-fresh
+    against: sac-none-g0.99-fresh
+    label: second candidate, fresh seeds 100-109
+  selection: null
 reach:
   subsystems: true
   full: true
   horizon: 30.0
+  stay_in_box: false
+  grids: []
+  targets: []
+  sampled: true
+  control_samples: 11
+  hold_steps: 10
+  sampled_grids: []
+  sampled_tol: 0.0001
