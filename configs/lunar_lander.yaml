@@ -42,6 +42,14 @@ reach:                            # minimum time to reach (issue 22 item 2): `nd
        hi: [8.5, 5.5, 1.1, 2.2], solver: {scheme: eno2, dtype: float32}}
     - {name: y_vy_theta_omega, shape: [27, 27, 23, 23], lo: [-1.5, -8.5, -1.1, -2.2],
        hi: [11.5, 4.5, 1.1, 2.2], solver: {scheme: eno2, dtype: float32}}
+  # Issue 37: the sampled-data minimum time T_Δ of the identified model's subsystems at the env's
+  # own 50 Hz (Δ = 0.02 s, one env step; `reach_sampled_<name>.pt`, `ndclf control --W
+  # reach_sampled`), same targets and grids, controls through Gymnasium's engine mapping
+  # (ndclf.systems.lunar_lander.applied_control: only throttles the env applies). Coarsened for
+  # this 2-core CPU: 3 values per control axis (vertices and centre, mapped: u1 in {0, 0.5, 1},
+  # u2 in {-1, 0, 1}) plus the hover throttle, 12 controls.
+  sampled: true
+  control_samples: 3
 rl:
   algo: sac
   shaping: dclf

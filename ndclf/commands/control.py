@@ -24,6 +24,13 @@ a subsystem's target is its projection |xᵢ| ≤ goal_radius); ``ndclf solve CO
 same grids when the config's ``reach:`` section asks for them (``reach: {subsystems: true,
 full: true}``).
 
+The lookahead needs a one-step predictor. A system with its own task (Dubins, drone) uses the
+env's own step map; a system with an external env (Lunar Lander's Box2D) uses the model's step
+map at the env's period (:func:`ndclf.control.lookahead.model_lookahead`: a *model-based*
+lookahead, the real env only scores it). The row's ``predictor`` says which (``"env"`` or
+``"model"``), and so does the printed line. Its control samples go through the system's engine
+mapping (:meth:`~ndclf.systems.definition.SystemDefinition.realisable_samples`).
+
 Writes ``results/<system>/control.json`` (a list, one object per variant and controller) and
 ``results/<system>/control.csv``; ``--json PATH`` writes the list there too. Rows are merged
 into what the files hold (:func:`merge_rows`): a row is replaced only by its recomputation (same
@@ -48,7 +55,7 @@ VARIANTS = control_variants()
 #: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed):
 #: the one seed bound, rl.seed's too
 from ndclf.rl.settings import SEED_LIMIT  # noqa: E402
-FIELDS = ("system", "variant", "controller", "episodes", "success_rate", "mean_time_to_goal",
+FIELDS = ("system", "variant", "controller", "predictor", "episodes", "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
           "experiment", "seed")
@@ -62,8 +69,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--controller", choices=CONTROLLERS, action="append", default=None,
                         help="CLF-QP, greedy bang-bang on ∇W·G, or the one-step lookahead "
                              "argmin_u W(F_Δ(x, u)) over control samples at the env's own period "
-                             "(repeatable; default all three; lookahead needs a system with its "
-                             "own task)")
+                             "(repeatable; default all three; for an external env such as Lunar "
+                             "Lander's the lookahead predicts with the model's step map)")
     parser.add_argument("--W", dest="variants", action="append", default=None, metavar="VARIANT",
                         help=f"W variant: a kind of W, or <kind>-<combine> (repeatable; "
                              f"default all available: {', '.join(VARIANTS)}; the old names "
@@ -143,18 +150,29 @@ class StateMap:
         return td.get("state")
 
 
-def lookahead_samples(cfg, system, u_ref):
+def lookahead_samples(cfg, system, u_ref, definition=None):
     """The lookahead controller's control samples on the full system: ``reach.control_samples``
     values per axis (vertices included) and each axis's equilibrium control ``u_ref``
-    (:func:`ndclf.control.lookahead.equilibrium_samples`)."""
+    (:func:`ndclf.control.lookahead.equilibrium_samples`), mapped through ``definition``'s
+    engine mapping where it has one (:meth:`~ndclf.systems.definition.SystemDefinition.
+    realisable_samples`; None: as they are). ``(K, m)`` float64."""
     from ndclf.control.lookahead import equilibrium_samples
-    return equilibrium_samples(system, cfg.reach.control_samples, u_ref)
+    samples = equilibrium_samples(system, cfg.reach.control_samples, u_ref)
+    return samples if definition is None else definition.realisable_samples(samples)
+
+
+def predictor_of(definition) -> str:
+    """The lookahead's one-step predictor on a system: ``"env"`` (its own task's step map) or
+    ``"model"`` (an external env: the model's step map, :func:`~ndclf.control.lookahead.
+    model_lookahead`)."""
+    return "env" if definition.task is not None else "model"
 
 
 def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
-                    task=None, samples=None):
+                    task=None, samples=None, dt=None):
     """States ``(N, n)`` → controls ``(N, m)`` (``task`` and ``samples``: the lookahead's step
-    map, termination and control samples)."""
+    map, termination and control samples; without a task, ``dt`` (s): the lookahead is the
+    model-based one, :func:`~ndclf.control.lookahead.model_lookahead`, at that period)."""
     from ndclf.control import clf_qp_control, greedy_control
 
     if kind == "greedy":
@@ -162,8 +180,11 @@ def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: flo
     if kind == "lookahead":
         from ndclf.control.lookahead import task_lookahead
         if task is None:
-            raise ValueError(f"--controller lookahead needs the system's own step map; "
-                             f"{system.name!r} has an external env (no task)")
+            from ndclf.control.lookahead import model_lookahead
+            if dt is None:
+                raise ValueError(f"--controller lookahead on {system.name!r} (an external env, "
+                                 f"no task): the model-based lookahead needs the env's period dt")
+            return model_lookahead(W, system, dt, samples)
         return task_lookahead(W, task, samples)
     return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
                                     slack_weight=slack_weight)
@@ -223,8 +244,9 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     task = (definition.make_task(settings)
             if controller_kind == "lookahead" and definition.task is not None else None)
     controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
-                                 task=task, samples=(lookahead_samples(cfg, system, u_ref)
-                                                     if controller_kind == "lookahead" else None))
+                                 task=task, dt=dt,
+                                 samples=(lookahead_samples(cfg, system, u_ref, definition)
+                                          if controller_kind == "lookahead" else None))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
     act = TensorDictModule(
         lambda x: smap.action(controller(x.to(torch.float64)).float()).clamp(-1, 1),
@@ -239,6 +261,7 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
         covered = float((W(x0.float()).double() < level).double().mean())
     env.close()
     return {"system": system_label(cfg), "variant": variant, "controller": controller_kind,
+            "predictor": (predictor_of(definition) if controller_kind == "lookahead" else None),
             "episodes": args.episodes, **metrics, **extra, "certified_level": level,
             "start_certified_fraction": covered, "gamma": gamma,
             "seconds": time.perf_counter() - start, "experiment": cfg.experiment,
@@ -256,6 +279,13 @@ def gate_reading(row: dict) -> str:
     candidate for shaping and a guide for ``rl.explore``; below it, shaping by W was never seen
     to save data in this project's measurements, so run no RL shaped by it."""
     rate = float(row["success_rate"])
+    if row.get("predictor") == "model":
+        return (f"(model-based lookahead: one-step predictor = the identified model's step map, "
+                f"success measured on the real env) " + _gate_words(row, rate))
+    return _gate_words(row, rate)
+
+
+def _gate_words(row: dict, rate: float) -> str:
     if rate >= GATE:
         return (f"gate: {row['variant']} passes (lookahead success {rate:.3f} >= {GATE} at the "
                 f"env's own rate): a candidate potential for rl.shaping, and a guide for "
@@ -437,14 +467,15 @@ def main(args) -> int:
             return 2
     rows = []
     from ndclf.systems import get_definition
-    own_task = get_definition(cfg.system).task is not None
-    kinds = [c for c in (args.controller or CONTROLLERS) if own_task or c != "lookahead"]
-    if len(kinds) < len(args.controller or CONTROLLERS):
-        print(f"lookahead: skipped ({cfg.system} has an external env, no step map of its own)")
+    if get_definition(cfg.system).task is None and "lookahead" in (args.controller or CONTROLLERS):
+        print(f"lookahead: model-based ({cfg.system} has an external env: the one-step predictor "
+              f"is the model's step map, success is the real env's)")
+    kinds = list(args.controller or CONTROLLERS)
     for variant, kind in [(v, c) for v in loaded for c in kinds]:
         row = run_variant(cfg, system, variant, kind, args, loaded=loaded[variant])
         rows.append(row)
-        print(f"{system_label(cfg)} {variant:<10} {kind:<9} success {row['success_rate']:.3f}  "
+        label = f"{kind}({row['predictor']})" if row.get("predictor") == "model" else kind
+        print(f"{system_label(cfg)} {variant:<10} {label:<16} success {row['success_rate']:.3f}  "
               f"time to goal {row['mean_time_to_goal']:.3g} s  final distance "
               f"{row['final_distance']:.3g}  decrease {row['decrease_fraction']:.3f}  "
               f"start certified {row['start_certified_fraction']}")

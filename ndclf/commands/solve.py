@@ -336,23 +336,29 @@ def sampled_jobs(cfg, system) -> list[tuple]:
     return jobs
 
 
-def sampled_controls(system, target, per_axis: int):
+def sampled_controls(system, target, per_axis: int, applied=None):
     """The control samples of a sampled-data solve: ``per_axis`` values per axis, vertices
     included, and on each axis the value of the target's holding control (``target.control``,
-    where the target has one), so the set can hold the target exactly."""
+    where the target has one), so the set can hold the target exactly; then mapped through
+    ``applied`` (the system definition's engine mapping,
+    :attr:`~ndclf.systems.definition.SystemDefinition.applied_control`; None: as they are) with
+    duplicates dropped, so that only controls the env applies are used. ``(K, m)`` float64."""
     from ndclf.grid_solver.sampled import add_axis_values, control_samples
+    from ndclf.systems.definition import realisable
 
     base = control_samples(system.control_lo, system.control_hi, per_axis)
     hold = getattr(target, "control", None)
-    return base if hold is None else add_axis_values(base, hold)
+    return realisable(base if hold is None else add_axis_values(base, hold), applied)
 
 
 def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: float,
-                      per_axis: int, hold_steps: int = 1, tol: float = 1e-4) -> dict:
+                      per_axis: int, hold_steps: int = 1, tol: float = 1e-4,
+                      applied=None) -> dict:
     """Solve and save one sampled-data minimum-time grid
     (:func:`~ndclf.grid_solver.sampled.solve_sampled_time`) with the env's step map
     (:func:`~ndclf.systems.integration.held_step`, ``hold_steps`` steps of ``dt`` per control),
-    staying in the system's state box and on the grid; its report row."""
+    staying in the system's state box and on the grid, over the controls of
+    :func:`sampled_controls` (``applied``: the env's engine mapping); its report row."""
     import torch
 
     from ndclf.grid_solver.sampled import box_membership, solve_sampled_time
@@ -373,17 +379,19 @@ def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: f
             x = held_step(system, x, u, dt)
         return x
 
-    controls = sampled_controls(system, target, per_axis)
+    controls = sampled_controls(system, target, per_axis, applied)
     vg = solve_sampled_time(step, grid, target=target, dt=dt * hold_steps, controls=controls,
                             horizon=horizon, in_box=in_box, tol=tol, name=system.name,
                             progress=True)
-    vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis})
+    vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis,
+                      "control_set": controls.tolist()})
     vg.save(path)
     describe = getattr(target, "describe", None)
     return {"name": path.stem, "system": system.name, "shape": list(grid.shape),
             "kind": "sampled_time", "converged": vg.converged, "residual": vg.residual,
             "iterations": vg.iterations, "horizon": horizon, "dt": dt * hold_steps,
             "hold_steps": hold_steps, "controls": int(controls.shape[0]),
+            "control_set": controls.tolist(),
             "unreached_fraction": vg.extras.get("unreached_fraction"),
             "clf_check_fraction": None, "wall_time": vg.wall_time, "path": str(path),
             "target": describe() if describe is not None else None}
@@ -451,6 +459,8 @@ def kind_jobs(cfg, system, check_tol: float = CHECK_TOL) -> list[tuple]:
             cfg, system, subsystems=any(j.subsystem is not None for j in reach),
             full=any(j.subsystem is None for j in reach))}
     sampled = {}
+    from ndclf.systems import get_definition
+    definition = get_definition(cfg.system)
     if any(j.solver == "sampled" for j in needs.values()):
         sampled = {name: (sys_, spec, target)
                    for name, sys_, spec, target in sampled_jobs(cfg, system)}
@@ -486,7 +496,8 @@ def kind_jobs(cfg, system, check_tol: float = CHECK_TOL) -> list[tuple]:
                                        dt=control_period(cfg), horizon=cfg.reach.horizon,
                                        per_axis=cfg.reach.control_samples,
                                        hold_steps=cfg.reach.hold_steps,
-                                       tol=cfg.reach.sampled_tol)))
+                                       tol=cfg.reach.sampled_tol,
+                                       applied=definition.applied_control)))
         else:
             raise ValueError(f"grid {stem!r}: unknown solver {job.solver!r} (allowed: 'clvf', "
                              f"'reach', 'sampled' or a callable)")

@@ -10,6 +10,12 @@ Termination is the task's: a sample whose landing state meets the task's success
 ends the episode at once), one that leaves the state box scores +∞ (a failure). Ties (common for
 W = maxᵢ Wᵢ, where only the slowest subsystem matters) are broken by the sum of the components
 when W has ``subsystem_values``, so every subsystem keeps descending, then by the first sample.
+
+A system whose env is external (Lunar Lander: Gymnasium's Box2D env) has no step map of ndclf's
+own. :func:`model_lookahead` is then the *model-based* lookahead: the one-step predictor is the
+identified model's F_Δ (the same ``held_step`` at the env's period), the real env is only
+evaluated on. It predicts no success (the model has no ground, so no landing), only leaving the
+model's state box (+∞), and its samples are ordered by effort, so a tie goes to the least fuel.
 """
 
 from __future__ import annotations
@@ -107,3 +113,34 @@ def task_lookahead(W, task, controls: Tensor) -> Callable[[Tensor], Tensor]:
 
     return lambda x: lookahead_control(W, task.integrate, x, controls, success=task.success,
                                        failure=failure)
+
+
+def effort_order(controls: Tensor) -> Tensor:
+    """``controls`` ``(K, m)`` sorted by effort Σⱼ|uⱼ| (stable: equal efforts keep their order),
+    so that a tie of the lookahead goes to the smallest throttle."""
+    order = torch.sort(controls.abs().sum(-1), stable=True).indices
+    return controls[order]
+
+
+def model_lookahead(W, system, dt: float, controls: Tensor) -> Callable[[Tensor], Tensor]:
+    """The model-based lookahead controller of ``W`` (module docstring): states ``(B, n)`` ->
+    controls ``(B, m)``, the sample minimizing W(F_Δ(x, u)) with F_Δ the model's
+    :func:`~ndclf.systems.integration.held_step` of ``dt`` s; a landing state outside
+    ``system``'s state box scores +∞; no success is predicted; ``controls`` ``(K, m)`` (physical
+    units, realisable by the env) are tried in :func:`effort_order`."""
+    from ndclf.grid_solver.sampled import box_membership
+    from ndclf.systems.integration import held_step
+
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt (the env's control period) must be a number of seconds > 0, got "
+                         f"{dt!r}")
+    in_box = box_membership(system)
+    ordered = effort_order(torch.as_tensor(controls, dtype=torch.float64))
+
+    def step(x: Tensor, u: Tensor) -> Tensor:
+        return held_step(system, x, u, float(dt))
+
+    def failure(y: Tensor) -> Tensor:
+        return ~in_box(y)
+
+    return lambda x: lookahead_control(W, step, x, ordered, failure=failure)

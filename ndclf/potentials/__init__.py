@@ -19,6 +19,7 @@ kind               W                                                         fil
 ``reach_full``     the full-system minimum time to reach (s)                 ``reach_full.pt``
 ``reach_sampled``  maxᵢ T_Δ,ᵢ, sampled-data minimum times at the env's Δ (s)  ``reach_sampled_*``
 ``reach_sampled_full`` T_Δ of the full system on ``full_grid`` (s)          ``reach_sampled_full.pt``
+``gym_shaping``    −shaping of Gymnasium's Lunar Lander reward               –
 =================  ========================================================  ===================
 
 How to add a kind
@@ -75,6 +76,7 @@ from ndclf.potentials.registry import (CONTROL_ALIASES, CONTROLLERS, DEFAULT_COM
 from ndclf.potentials import dclf as _dclf  # noqa: E402,F401  dclf, dclf_grid, dclf_certified
 from ndclf.potentials import grids as _grids  # noqa: E402,F401  clvf, reach, reach_full
 from ndclf.potentials import sampled as _sampled  # noqa: E402,F401  reach_sampled(_full)
+from ndclf.potentials import gymnasium_shaping as _gym  # noqa: E402,F401  gym_shaping
 
 __all__ = [
     "CONTROL_ALIASES", "CONTROLLERS", "DEFAULT_COMBINE", "KINDS", "NAMES", "W_SECTIONS",

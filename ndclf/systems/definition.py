@@ -113,6 +113,11 @@ class SystemDefinition:
             None: the config gives ``reach.targets``.
         full_reach_target: ``settings -> (x (B, n) -> (B,))``, the full system's reach target
             (None: the product of the subsystems' targets).
+        applied_control: ``u (..., m) -> u' (..., m)``, the control the env actually applies
+            when asked for u through ``control_to_action`` (an engine mapping with dead zones:
+            Lunar Lander's u₁ ∈ {0} ∪ [0.5, 1]); None: u itself. The sampled-data solve and the
+            lookahead controller map their control samples through it
+            (:meth:`realisable_samples`), so that they only use controls the env can apply.
     """
 
     system: Any
@@ -124,12 +129,14 @@ class SystemDefinition:
     env_dt: Optional[float] = None
     reach_targets: Optional[Callable[[Any], dict]] = None
     full_reach_target: Optional[Callable[[Any], Callable]] = None
+    applied_control: Optional[Callable] = None
 
     def __post_init__(self):
         if not isinstance(self.system, (ControlAffineSystem, FiniteControlSystem)):
             raise TypeError(f"SystemDefinition.system must be a ControlAffineSystem, got "
                             f"{type(self.system).__name__}")
-        for name in ("task", "control_to_action", "reach_targets", "full_reach_target"):
+        for name in ("task", "control_to_action", "reach_targets", "full_reach_target",
+                     "applied_control"):
             if getattr(self, name) is not None and not callable(getattr(self, name)):
                 raise TypeError(f"SystemDefinition.{name} must be callable, got "
                                 f"{type(getattr(self, name)).__name__}")
@@ -195,6 +202,12 @@ class SystemDefinition:
                             f"{type(task).__name__}")
         return task
 
+    def realisable_samples(self, samples: torch.Tensor) -> torch.Tensor:
+        """Control samples ``(K, m)`` mapped through :attr:`applied_control` (the controls the
+        env applies for them), duplicates dropped, first occurrences kept in order: ``(K', m)``,
+        K' <= K, dtype of ``samples``. Without the hook, ``samples`` unchanged."""
+        return realisable(samples, self.applied_control)
+
     def action_of_control(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """``u (B, m) -> a (B, m)``: the env action that applies the control ``u`` (the
         ``control_to_action`` hook, else ``a = (u − c)/h`` in float32 with c, h the centre and
@@ -203,6 +216,21 @@ class SystemDefinition:
             return self.control_to_action
         lo, hi = self.system.control_lo.float(), self.system.control_hi.float()
         return lambda u: control_to_action(u.float(), lo, hi)
+
+
+def realisable(samples: torch.Tensor, applied: Optional[Callable]) -> torch.Tensor:
+    """``samples`` ``(K, m)`` mapped through ``applied`` (``u -> the control the env applies``;
+    None: identity) with duplicate rows dropped, first occurrences kept in order."""
+    if applied is None:
+        return samples
+    mapped = torch.as_tensor(applied(samples), dtype=samples.dtype).reshape(samples.shape)
+    keep, seen = [], set()
+    for k, row in enumerate(mapped.tolist()):
+        key = tuple(round(v, 12) for v in row)
+        if key not in seen:
+            seen.add(key)
+            keep.append(k)
+    return mapped[keep]
 
 
 def goal_definition(system: ControlAffineSystem) -> SystemDefinition:

@@ -244,13 +244,14 @@ def make_system() -> SystemDefinition:
     Gymnasium's Box2D one (``ndclf.rl.lunar_lander_env.make_lunar_lander_env``, named by its
     import path so that this file stays free of torchrl), one step :data:`DT` s, actions mapped
     by Gymnasium's rule (:func:`control_to_action` is its inverse); reach targets
-    :func:`reach_targets`; pictures show the x–y plane (the other states at the goal: at rest,
+    :func:`reach_targets`; its engine mapping :func:`applied_control` (the sampled-data solve
+    and the lookahead use realisable controls only); pictures show the x–y plane (the other states at the goal: at rest,
     level)."""
     return SystemDefinition(lunar_lander(), env_settings=LunarLanderEnvSettings,
                             state_slice=StateSlice(axes=(0, 1)),
                             env_factory="ndclf.rl.lunar_lander_env:make_lunar_lander_env",
                             control_to_action=control_to_action, env_dt=DT,
-                            reach_targets=reach_targets)
+                            reach_targets=reach_targets, applied_control=applied_control)
 
 
 def paper_parameters(params: LunarLanderParams = IDENTIFIED_PARAMS, mass: float = BOX2D_MASS,
@@ -365,6 +366,14 @@ def control_to_action(control):
     a0 = where(u1 == 0.5, full(u1, _ON_MARGIN), a0)
     a1 = where(m2 == 0.5, sign(u2) * (0.5 + _ON_MARGIN), a1)
     return lib.stack([a0, a1], -1) if lib is torch else np.stack([a0, a1], axis=-1)
+
+
+def applied_control(control):
+    """Controls ``(..., 2)`` -> the controls the env applies when asked for them through
+    :func:`control_to_action` (Gymnasium's engine mapping: dead zones rounded to the nearer
+    realisable throttle), ``(..., 2)``; the identity on u₁ ∈ {0} ∪ [0.5, 1],
+    u₂ ∈ [−1, −0.5] ∪ {0} ∪ [0.5, 1]."""
+    return action_to_control(control_to_action(control))
 
 
 # --------------------------------------------------------------------------- reach targets
