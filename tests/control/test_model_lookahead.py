@@ -70,13 +70,22 @@ def test_samples_are_realisable_by_the_engines():
     assert solved.shape[0] < 25  # 0.25 -> 0.5 and -0.25/0.25 -> the nearer realisable value
 
 
-def test_model_lookahead_is_the_argmin_by_brute_force():
+class _FallFaster:
+    """W = vy: lower is better the faster the lander falls, so the argmin would leave the box
+    (vy < −8 m/s) unless leaving counts as a failure."""
+
+    def __call__(self, x):
+        return x[:, 3]
+
+
+@pytest.mark.parametrize("W", [GymShapingW(), _FallFaster()], ids=["gym_shaping", "fall"])
+def test_model_lookahead_is_the_argmin_by_brute_force(W):
     system, samples = _lunar_samples()
-    W = GymShapingW()
     gen = torch.Generator().manual_seed(5)
     lo, hi = system.state_lo.double(), system.state_hi.double()
     x = lo + (hi - lo) * torch.rand(12, 6, generator=gen, dtype=torch.float64)
     x[:4, 3] = -7.95  # falling at the box's edge: some controls leave the box (vy < -8)
+    x[:4, 4] = 0.0
     u = model_lookahead(W, system, DT, samples)(x)
     ordered = effort_order(samples)
     for b in range(x.shape[0]):
@@ -88,6 +97,8 @@ def test_model_lookahead_is_the_argmin_by_brute_force():
             if score < best:  # strict: the first (least effort) sample wins a tie
                 best, pick = score, ordered[k]
         assert torch.allclose(u[b], pick), (b, u[b], pick)
+    if isinstance(W, _FallFaster):  # the box exit decided there: the main engine on (free fall
+        assert bool((u[:4, 0] >= 0.5).all())  # would leave the box at vy < -8 m/s)
 
 
 def test_ties_go_to_the_least_effort():

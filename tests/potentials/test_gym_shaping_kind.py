@@ -93,6 +93,13 @@ def test_gradient_matches_finite_differences():
 
 def test_registered_for_lunar_lander_only(monkeypatch):
     monkeypatch.chdir(ROOT)
+    import subprocess
+    import sys
+    # the package itself registers it (a fresh process that imports only ndclf.potentials)
+    names = subprocess.run([sys.executable, "-c", "import ndclf.potentials as p; "
+                            "print(' '.join(p.kind_names()))"], capture_output=True, text=True,
+                           check=True, cwd=ROOT).stdout.split()
+    assert "gym_shaping" in names
     assert "gym_shaping" in potentials.kind_names()
     assert "gym_shaping" in potentials.control_names()
     assert "gym_shaping" not in potentials.control_variants()  # never run by default elsewhere
