@@ -28,7 +28,9 @@ The lookahead needs a one-step predictor. A system with its own task (Dubins, dr
 env's own step map; a system with an external env (Lunar Lander's Box2D) uses the model's step
 map at the env's period (:func:`ndclf.control.lookahead.model_lookahead`: a *model-based*
 lookahead, the real env only scores it). The row's ``predictor`` says which (``"env"`` or
-``"model"``), and so does the printed line. Its control samples go through the system's engine
+``"model"``), and so does the printed line. The model cannot predict the env's success; for a
+time-to-reach W (a kind with ``reach_target``) its ``reach:`` targets stand in for it (row field
+``predicted_success``: ``"reach targets"``), for any other W none is predicted (``"none"``). Its control samples go through the system's engine
 mapping (:meth:`~ndclf.systems.definition.SystemDefinition.realisable_samples`).
 
 Writes ``results/<system>/control.json`` (a list, one object per variant and controller) and
@@ -55,7 +57,8 @@ VARIANTS = control_variants()
 #: seeds are below 2**62 (the start seed plus the evaluation's offset must stay a valid seed):
 #: the one seed bound, rl.seed's too
 from ndclf.rl.settings import SEED_LIMIT  # noqa: E402
-FIELDS = ("system", "variant", "controller", "predictor", "episodes", "success_rate", "mean_time_to_goal",
+FIELDS = ("system", "variant", "controller", "predictor", "predicted_success", "episodes",
+          "success_rate", "mean_time_to_goal",
           "final_distance", "decrease_fraction", "failure_rate", "timeout_rate", "mean_return",
           "episode_length", "certified_level", "start_certified_fraction", "gamma", "seconds",
           "experiment", "seed")
@@ -168,11 +171,32 @@ def predictor_of(definition) -> str:
     return "env" if definition.task is not None else "model"
 
 
+def reach_success(cfg, system):
+    """The full state's reach target as a success test, ``(N, n) -> bool (N,)``: inside every
+    subsystem's ``reach:`` target (:func:`ndclf.commands.solve.subsystem_reach_targets`), or the
+    system definition's ``full_reach_target`` where it has one. What a time-to-reach W is 0 on:
+    the model-based lookahead's predicted success for such a W."""
+    from ndclf.commands.solve import subsystem_reach_targets
+    from ndclf.grid_solver.reach import product_target
+    from ndclf.systems import get_definition
+
+    definition = get_definition(cfg.system)
+    if definition.full_reach_target is not None:
+        target = definition.full_reach_target(cfg.env_settings)
+    else:
+        targets = subsystem_reach_targets(cfg, system)
+        names = [s.name for s in cfg.subsystems]
+        target = product_target([targets[n] for n in names],
+                                [system.subsystem_spec(n).states for n in names])
+    return lambda y: target(y) <= 0
+
+
 def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: float,
-                    task=None, samples=None, dt=None):
+                    task=None, samples=None, dt=None, success=None):
     """States ``(N, n)`` → controls ``(N, m)`` (``task`` and ``samples``: the lookahead's step
     map, termination and control samples; without a task, ``dt`` (s): the lookahead is the
-    model-based one, :func:`~ndclf.control.lookahead.model_lookahead`, at that period)."""
+    model-based one, :func:`~ndclf.control.lookahead.model_lookahead`, at that period, with
+    ``success`` its predicted success or None)."""
     from ndclf.control import clf_qp_control, greedy_control
 
     if kind == "greedy":
@@ -184,7 +208,7 @@ def make_controller(W, system, kind: str, gamma: float, u_ref, slack_weight: flo
             if dt is None:
                 raise ValueError(f"--controller lookahead on {system.name!r} (an external env, "
                                  f"no task): the model-based lookahead needs the env's period dt")
-            return model_lookahead(W, system, dt, samples)
+            return model_lookahead(W, system, dt, samples, success=success)
         return task_lookahead(W, task, samples)
     return lambda x: clf_qp_control(W, system, x, gamma=gamma, u_ref=u_ref,
                                     slack_weight=slack_weight)
@@ -243,8 +267,12 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     u_ref = equilibrium_control(system)
     task = (definition.make_task(settings)
             if controller_kind == "lookahead" and definition.task is not None else None)
+    from ndclf.potentials import control_variant, kind_of
+    model_based = controller_kind == "lookahead" and definition.task is None
+    predicted = (reach_success(cfg, system) if model_based
+                 and kind_of(control_variant(variant)[0]).reach_target else None)
     controller = make_controller(W, system, controller_kind, gamma, u_ref, args.slack_weight,
-                                 task=task, dt=dt,
+                                 task=task, dt=dt, success=predicted,
                                  samples=(lookahead_samples(cfg, system, u_ref, definition)
                                           if controller_kind == "lookahead" else None))
     env = make_env(cfg.system, args.episodes, settings, seed=seed)
@@ -262,6 +290,8 @@ def run_variant(cfg, system, variant: str, controller_kind: str, args, loaded=No
     env.close()
     return {"system": system_label(cfg), "variant": variant, "controller": controller_kind,
             "predictor": (predictor_of(definition) if controller_kind == "lookahead" else None),
+            "predicted_success": ("reach targets" if predicted is not None else
+                                  "none" if model_based else None),
             "episodes": args.episodes, **metrics, **extra, "certified_level": level,
             "start_certified_fraction": covered, "gamma": gamma,
             "seconds": time.perf_counter() - start, "experiment": cfg.experiment,

@@ -14,8 +14,10 @@ when W has ``subsystem_values``, so every subsystem keeps descending, then by th
 A system whose env is external (Lunar Lander: Gymnasium's Box2D env) has no step map of ndclf's
 own. :func:`model_lookahead` is then the *model-based* lookahead: the one-step predictor is the
 identified model's F_Δ (the same ``held_step`` at the env's period), the real env is only
-evaluated on. It predicts no success (the model has no ground, so no landing), only leaving the
-model's state box (+∞), and its samples are ordered by effort, so a tie goes to the least fuel.
+evaluated on. The model cannot predict the env's success (Lunar Lander's has no ground, so no
+landing): a landing state counts as a success (−∞) only in a set the caller gives (for a time to
+reach, its own targets, where W is 0 by construction), as a failure (+∞) when it leaves the
+model's state box; the samples are ordered by effort, so a tie goes to the least fuel.
 """
 
 from __future__ import annotations
@@ -122,12 +124,15 @@ def effort_order(controls: Tensor) -> Tensor:
     return controls[order]
 
 
-def model_lookahead(W, system, dt: float, controls: Tensor) -> Callable[[Tensor], Tensor]:
+def model_lookahead(W, system, dt: float, controls: Tensor,
+                    success: Optional[Callable[[Tensor], Tensor]] = None
+                    ) -> Callable[[Tensor], Tensor]:
     """The model-based lookahead controller of ``W`` (module docstring): states ``(B, n)`` ->
     controls ``(B, m)``, the sample minimizing W(F_Δ(x, u)) with F_Δ the model's
-    :func:`~ndclf.systems.integration.held_step` of ``dt`` s; a landing state outside
-    ``system``'s state box scores +∞; no success is predicted; ``controls`` ``(K, m)`` (physical
-    units, realisable by the env) are tried in :func:`effort_order`."""
+    :func:`~ndclf.systems.integration.held_step` of ``dt`` s; a landing state in ``success``
+    (``(N, n) -> bool (N,)``; None: never) scores −∞, one outside ``system``'s state box +∞;
+    ``controls`` ``(K, m)`` (physical units, realisable by the env) are tried in
+    :func:`effort_order`."""
     from ndclf.grid_solver.sampled import box_membership
     from ndclf.systems.integration import held_step
 
@@ -143,4 +148,4 @@ def model_lookahead(W, system, dt: float, controls: Tensor) -> Callable[[Tensor]
     def failure(y: Tensor) -> Tensor:
         return ~in_box(y)
 
-    return lambda x: lookahead_control(W, step, x, ordered, failure=failure)
+    return lambda x: lookahead_control(W, step, x, ordered, success=success, failure=failure)

@@ -116,7 +116,7 @@ def subsystem_grid_kind(name: str, prefix: str, solver: str, asked, fix) -> Pote
 
     kind = PotentialKind(name, combine="max", files=files, sections=("reach", "subsystems"),
                          grids=jobs, load=load, fix=fix, check=check, controls=(name,),
-                         decay_rate=reach_decay_rate)
+                         decay_rate=reach_decay_rate, reach_target=True)
     return kind
 
 
@@ -137,4 +137,4 @@ REACH_FULL = register(PotentialKind(
     grids=_reach_full_jobs, load=grid_loader("reach_full"),
     fix=lambda c: ("" if getattr(c, "full_grid", None) is not None else
                    "add a `full_grid:` section and ") + reach_fix(c, "full"),
-    controls=("reach_full",), decay_rate=reach_decay_rate))
+    controls=("reach_full",), decay_rate=reach_decay_rate, reach_target=True))

@@ -91,6 +91,9 @@ class PotentialKind:
             ``rl.combine`` or :attr:`combine` gives) or ``<kind>-<combine>``; ``()``: none.
         decay_rate: ``(cfg, W) -> float``, the decay rate γ (1/s) the CLF-QP asks for with this
             W (None: the kind is not offered to ``ndclf control``).
+        reach_target: W is a time to reach the ``reach:`` section's targets (0 on them): the
+            model-based lookahead of an external env (``ndclf control``) counts a predicted
+            landing in those targets as a success.
     """
 
     name: str
@@ -106,6 +109,7 @@ class PotentialKind:
     check_backend: Optional[str] = None
     controls: tuple[str, ...] = ()
     decay_rate: Optional[Callable] = None
+    reach_target: bool = False
 
 
 #: every registered kind, by name, in registration order (``"none"`` first)

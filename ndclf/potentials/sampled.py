@@ -42,4 +42,4 @@ REACH_SAMPLED_FULL = register(PotentialKind(
     sections=("reach", "full_grid"), grids=_full_jobs, load=grid_loader("reach_sampled_full"),
     fix=lambda c: ("" if getattr(c, "full_grid", None) is not None else
                    "add a `full_grid:` section and ") + _fix(c, "full"),
-    controls=("reach_sampled_full",), decay_rate=reach_decay_rate))
+    controls=("reach_sampled_full",), decay_rate=reach_decay_rate, reach_target=True))

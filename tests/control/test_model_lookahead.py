@@ -135,3 +135,24 @@ def test_control_command_runs_the_model_based_lookahead_on_the_real_env(tmp_path
     assert "lookahead(model)" in out and "model-based lookahead" in out
     header = (tmp_path / "lunar_lander" / "control.csv").read_text().splitlines()[0]
     assert header.startswith("system,variant,controller,predictor")
+
+
+def test_predicted_success_wins_and_reach_kinds_predict_their_targets(monkeypatch):
+    system, samples = _lunar_samples()
+    x = torch.zeros(2, 6, dtype=torch.float64)
+    x[:, 1] = 5.0
+    # W prefers the least vy, but a landing with vy > -0.01 m/s counts as a success (−∞)
+    u = model_lookahead(_FallFaster(), system, DT, samples,
+                        success=lambda y: y[:, 3] > -0.01)(x)
+    assert bool((u[:, 0] == 1.0).all())  # only full main throttle lands there (vy grows)
+    # the time-to-reach kinds, and only they, stand their reach targets in for the env's success
+    from ndclf import potentials
+    assert {k.name for k in potentials.KINDS.values() if k.reach_target} == {
+        "reach", "reach_full", "reach_sampled", "reach_sampled_full"}
+    monkeypatch.chdir(ROOT)
+    cfg = load_config(ROOT / "configs" / "lunar_lander.yaml")
+    inside = control_cmd.reach_success(cfg, system)
+    z = torch.zeros(3, 6, dtype=torch.float64)
+    z[1, 1] = 0.5  # above the y target (|y| <= 0.26 m at rest)
+    z[2, 0] = 1.5  # beside the x target
+    assert inside(z).tolist() == [True, False, False]
