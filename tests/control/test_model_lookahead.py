@@ -144,7 +144,9 @@ def test_predicted_success_wins_and_reach_kinds_predict_their_targets(monkeypatc
     # W prefers the least vy, but a landing with vy > -0.01 m/s counts as a success (−∞)
     u = model_lookahead(_FallFaster(), system, DT, samples,
                         success=lambda y: y[:, 3] > -0.01)(x)
-    assert bool((u[:, 0] == 1.0).all())  # only full main throttle lands there (vy grows)
+    # the hover throttle and above land there; the least effort among them is the hover
+    hover = float(equilibrium_control(system)[0])
+    assert torch.allclose(u, torch.tensor([[hover, 0.0]] * 2, dtype=torch.float64))
     # the time-to-reach kinds, and only they, stand their reach targets in for the env's success
     from ndclf import potentials
     assert {k.name for k in potentials.KINDS.values() if k.reach_target} == {
