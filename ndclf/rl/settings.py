@@ -319,7 +319,10 @@ class RLSettings:
             the goal set, ``<grid_dir>/reach_<subsystem>.pt`` (``ndclf solve CONFIG`` with
             ``reach: {subsystems: true}``, or ``ndclf control CONFIG --solve-reach``; maxᵢTᵢ is
             a lower bound of the full time), i.e. the potential −T; ``"reach_full"``: the
-            full-system time to reach ``<grid_dir>/reach_full.pt`` (``reach: {full: true}``).
+            full-system time to reach ``<grid_dir>/reach_full.pt`` (``reach: {full: true}``);
+            ``"reach_sampled"`` / ``"reach_sampled_full"``: the sampled-data minimum times at the
+            env's period (``reach: {sampled: true}``); ``"gym_shaping"`` (Lunar Lander only):
+            −shaping of Gymnasium's own reward, on the state (legs counted off the ground).
         combine: how subsystem values combine into W: ``"sum"``, ``"max"`` or ``"smoothmax"``
             (τ·log of the mean of exp(Vᵢ/τ), τ = ``combine_temperature``; None: the combination
             recorded at fit time for the DCLF kinds, ``"max"`` for ``"reach"``); lets a study
