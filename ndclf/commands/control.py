@@ -30,8 +30,9 @@ map at the env's period (:func:`ndclf.control.lookahead.model_lookahead`: a *mod
 lookahead, the real env only scores it). The row's ``predictor`` says which (``"env"`` or
 ``"model"``), and so does the printed line. The model cannot predict the env's success; for a
 time-to-reach W (a kind with ``reach_target``) its ``reach:`` targets stand in for it (row field
-``predicted_success``: ``"reach targets"``), for any other W none is predicted (``"none"``). Its control samples go through the system's engine
-mapping (:meth:`~ndclf.systems.definition.SystemDefinition.realisable_samples`).
+``predicted_success``: ``"reach targets"``), for any other W none is predicted (``"none"``).
+Its control samples go through the system's engine mapping
+(:meth:`~ndclf.systems.definition.SystemDefinition.realisable_samples`).
 
 Writes ``results/<system>/control.json`` (a list, one object per variant and controller) and
 ``results/<system>/control.csv``; ``--json PATH`` writes the list there too. Rows are merged
