@@ -112,3 +112,20 @@ def test_registered_for_lunar_lander_only(monkeypatch):
     assert potentials.potential_mismatch(W, get_system("lunar_lander")) is None
     with pytest.raises(ValueError, match="Lunar Lander"):
         potentials.load_kind(load_config(ROOT / "configs" / "dubins.yaml"), "gym_shaping")
+
+
+def test_trains_as_rl_shaping(tmp_path):
+    """``rl.shaping: gym_shaping`` goes through ``ndclf train`` on the real env (PPO, 512 steps)."""
+    pytest.importorskip("gymnasium")
+    import subprocess
+    import sys
+    sets = ["rl.shaping=gym_shaping", "rl.algo=ppo", "rl.frames=512", "rl.ppo.frames_per_batch=256",
+            "rl.ppo.minibatch_size=64", "rl.num_envs=2", "rl.eval_every=512",
+            "rl.eval_episodes=2", "rl.checkpoint_every=0", f"rl.log_dir={tmp_path / 'runs'}",
+            f"output_dir={tmp_path / 'out'}"]
+    argv = [sys.executable, "-m", "ndclf.cli", "train", str(ROOT / "configs" / "lunar_lander.yaml"),
+            "--no-progress"] + [a for s in sets for a in ("--set", s)]
+    out = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "final eval" in out.stdout + out.stderr
+    assert (tmp_path / "runs" / "lunar_lander" / "ppo-gym_shaping-seed0").is_dir()
