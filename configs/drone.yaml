@@ -90,6 +90,10 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
        label: "headline, fresh seeds 100-109"}
     - {variant: ppo-reach_sampled-g0.95-fresh, against: ppo-none-g0.95-fresh,
        label: "issue 37 headline (T_Δ), fresh seeds 100-109"}
+    - {variant: ppo-reach_sampled-g0.95, against: ppo-none-g0.95-same-commit,
+       label: "issue 37 PPO screen, both sides at one commit"}
+    - {variant: sac-reach_sampled-g0.97-fresh, against: sac-none-g0.97-fresh,
+       label: "issue 37 SAC headline (T_Δ), fresh seeds 100-109"}
   variants:
     - {name: sac-none-g0.97, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
        claim: "3.6e3 s of data"}
@@ -155,3 +159,18 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
     # pinned to 7e0a4bc), bit-identical at this code: results/drone/equivalence/ppo_baseline_fresh.json.
     - {name: ppo-reach_sampled-g0.95-fresh, overrides: {rl.algo: ppo, rl.shaping: reach_sampled,
        rl.gamma: 0.95, rl.beta: 5.0}, first_seed: 100, seeds: 10}
+    # The PPO screen's baseline re-run on the screen's code (issue 38): ppo-none-g0.95's seeds 0-2
+    # were recorded on code that parts from a5df4a2 at the second evaluation
+    # (results/drone/equivalence/ppo_baseline_screen.json), so the screen pair is also compared
+    # with this row, both sides at a5df4a2.
+    - {name: ppo-none-g0.95-same-commit, overrides: {rl.algo: ppo, rl.shaping: none,
+       rl.gamma: 0.95}, seeds: 3}
+    # Issue 37 SAC headline, declared 2026-12-24 before the rest of the SAC screen lands. Rule: of
+    # the SAC T_Δ settings with 3 tuning seeds recorded, the lowest IQM steps to success 0.9; so
+    # far sac-reach_sampled-g0.97 (1.10e5, 1.40e5, 1.15e5: 0.86× [0.68, 0.99]); the guided one
+    # never met 0.9 on seed 0. Both sides run on fresh seeds 100-109 on one commit (no SAC
+    # baseline has fresh seeds recorded). Not run yet.
+    - {name: sac-none-g0.97-fresh, overrides: {rl.algo: sac, rl.shaping: none, rl.gamma: 0.97},
+       first_seed: 100, seeds: 10}
+    - {name: sac-reach_sampled-g0.97-fresh, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
+       rl.gamma: 0.97, rl.beta: 5.0}, first_seed: 100, seeds: 10}
