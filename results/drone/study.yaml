@@ -352,7 +352,35 @@ study:
     claim: null
     seeds: 10
     first_seed: 100
-  seeds: 1
+  - name: ppo-none-g0.95-same-commit
+    overrides:
+      rl.algo: ppo
+      rl.shaping: none
+      rl.gamma: 0.95
+    baseline: null
+    claim: null
+    seeds: 3
+    first_seed: null
+  - name: sac-none-g0.97-fresh
+    overrides:
+      rl.algo: sac
+      rl.shaping: none
+      rl.gamma: 0.97
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  - name: sac-reach_sampled-g0.97-fresh
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_sampled
+      rl.gamma: 0.97
+      rl.beta: 5.0
+    baseline: null
+    claim: null
+    seeds: 10
+    first_seed: 100
+  seeds: 5
   first_seed: 0
   criterion:
     metric: success_rate
@@ -381,6 +409,12 @@ study:
   - variant: ppo-reach_sampled-g0.95-fresh
     against: ppo-none-g0.95-fresh
     label: "issue 37 headline (T_\u0394), fresh seeds 100-109"
+  - variant: ppo-reach_sampled-g0.95
+    against: ppo-none-g0.95-same-commit
+    label: issue 37 PPO screen, both sides at one commit
+  - variant: sac-reach_sampled-g0.97-fresh
+    against: sac-none-g0.97-fresh
+    label: "issue 37 SAC headline (T_\u0394), fresh seeds 100-109"
   selection: null
 reach:
   subsystems: true
