@@ -332,6 +332,26 @@ def _anchor_tree(anchor: str, root: Path, tmp: Path) -> Path:
     return tmp / "anchor"
 
 
+def _anchor_config(anchor: str, root: Path, config: str, tmp: Path) -> str:
+    """The config file the anchor's run reads: for an anchor commit and a config inside this
+    repository, that file as the anchor commit has it (a config that gained fields since, e.g.
+    ``reach.sampled``, would be refused by the anchor's validation), written into ``tmp``; else
+    ``config`` itself (an anchor folder, a config outside the repository or not in the commit)."""
+    import subprocess
+    path = Path(config).resolve()
+    if Path(anchor).is_dir() or not path.is_relative_to(root):
+        return config
+    done = subprocess.run(["git", "-C", str(root), "show",
+                           f"{anchor}:{path.relative_to(root).as_posix()}"],
+                          capture_output=True, text=True)
+    if done.returncode:
+        return config
+    out = tmp / "anchor_config" / path.name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(done.stdout)
+    return str(out)
+
+
 def _ppo_run(tree: Path, config: str, frames: int, log_dir: Path) -> dict:
     """One PPO training run of the code in ``tree`` in its own process: ``{"frames",
     "seconds", "evals"}``."""
@@ -362,10 +382,11 @@ def bench_ppo(args) -> dict:
     with tempfile.TemporaryDirectory(prefix="ndclf-bench-ppo-") as tmp:
         tmp = Path(tmp)
         trees = {"anchor": _anchor_tree(args.ppo_anchor, root, tmp), "new": root}
+        configs = {"anchor": _anchor_config(args.ppo_anchor, root, config, tmp), "new": config}
         out = {"anchor": [], "new": []}
         identical = True
         for r in range(args.ppo_rounds):
-            runs = {name: _ppo_run(tree, config, args.ppo_frames, tmp / f"{name}{r}")
+            runs = {name: _ppo_run(tree, configs[name], args.ppo_frames, tmp / f"{name}{r}")
                     for name, tree in trees.items()}
             for name, run in runs.items():
                 out[name].append(run["frames"] / run["seconds"])
