@@ -368,7 +368,7 @@ study:
       rl.gamma: 0.97
     baseline: null
     claim: null
-    seeds: 10
+    seeds: 1
     first_seed: 100
   - name: sac-reach_sampled-g0.97-fresh
     overrides:
@@ -378,7 +378,7 @@ study:
       rl.beta: 5.0
     baseline: null
     claim: null
-    seeds: 10
+    seeds: 1
     first_seed: 100
   seeds: 5
   first_seed: 0
