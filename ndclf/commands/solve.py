@@ -383,8 +383,10 @@ def solve_sampled_one(system, spec, target, path: Path, *, dt: float, horizon: f
     vg = solve_sampled_time(step, grid, target=target, dt=dt * hold_steps, controls=controls,
                             horizon=horizon, in_box=in_box, tol=tol, name=system.name,
                             progress=True)
-    vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis,
-                      "control_set": controls.tolist()})
+    # the control set stays out of the file (the report row holds it): it follows from these
+    # settings, and a new metadata key would change the content hash of every grid re-solved
+    # since records were written (their fingerprints would read "content changed")
+    vg.extras.update({"env_dt": dt, "hold_steps": hold_steps, "per_axis": per_axis})
     vg.save(path)
     describe = getattr(target, "describe", None)
     return {"name": path.stem, "system": system.name, "shape": list(grid.shape),

@@ -213,6 +213,15 @@ def test_solve_writes_the_sampled_time_grids_with_the_envs_step(tmp_path):
     vg = ValueGrid.load(grids / "reach_sampled_x1_theta.pt")
     assert vg.extras["kind"] == "sampled_time" and vg.converged
     assert vg.extras["dt"] == pytest.approx(0.1) and vg.extras["hold_steps"] == 5
+    # the file's metadata is what the grid's content hash covers, so records compare a re-solve
+    # with it: the solve's facts, not the control set (the report row holds that); a new key
+    # here makes every record written before it read "content changed"
+    assert set(vg.extras) == {"kind", "dt", "horizon", "controls", "sweeps", "points",
+                              "unreached_fraction", "target_fraction", "outside_box_fraction",
+                              "env_dt", "hold_steps", "per_axis"}
+    report = json.loads((tmp_path / "out" / "solve_report.json").read_text())
+    row = next(g for g in report["grids"] if g["name"] == "reach_sampled_x1_theta")
+    assert len(row["control_set"]) == row["controls"] == vg.extras["controls"]
     T = float(vg(torch.tensor([[-2.1, 0.0]], dtype=vg.values.dtype))[0])
     dt, r = 0.1, load_config(path).env_settings.goal_radius
     assert (2.1 - r) - 1e-6 <= T <= dt * math.ceil((2.1 - r) / dt) + dt
