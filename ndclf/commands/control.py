@@ -174,21 +174,12 @@ def predictor_of(definition) -> str:
 
 def reach_success(cfg, system):
     """The full state's reach target as a success test, ``(N, n) -> bool (N,)``: inside every
-    subsystem's ``reach:`` target (:func:`ndclf.commands.solve.subsystem_reach_targets`), or the
-    system definition's ``full_reach_target`` where it has one. What a time-to-reach W is 0 on:
-    the model-based lookahead's predicted success for such a W."""
-    from ndclf.commands.solve import subsystem_reach_targets
-    from ndclf.grid_solver.reach import product_target
-    from ndclf.systems import get_definition
+    subsystem's ``reach:`` target, or the system definition's ``full_reach_target`` where it has
+    one (:func:`ndclf.commands.solve.full_reach_target`, the full reach grid's target too). What
+    a time-to-reach W is 0 on: the model-based lookahead's predicted success for such a W."""
+    from ndclf.commands.solve import full_reach_target
 
-    definition = get_definition(cfg.system)
-    if definition.full_reach_target is not None:
-        target = definition.full_reach_target(cfg.env_settings)
-    else:
-        targets = subsystem_reach_targets(cfg, system)
-        names = [s.name for s in cfg.subsystems]
-        target = product_target([targets[n] for n in names],
-                                [system.subsystem_spec(n).states for n in names])
+    target = full_reach_target(cfg, system)
     return lambda y: target(y) <= 0
 
 

@@ -293,15 +293,24 @@ def reach_jobs(cfg, system, *, subsystems: bool, full: bool) -> list[tuple]:
             jobs.append((f"reach_{spec.name}", system.subsystem(spec.name),
                          cfg.reach.grid_for(spec), targets[spec.name]))
     if full and cfg.full_grid is not None:
-        if definition.full_reach_target is not None:
-            target = definition.full_reach_target(cfg.env_settings)
-        else:
-            from ndclf.grid_solver.reach import product_target
-            names = [spec.name for spec in cfg.subsystems]
-            lazy = [targets[n] for n in names]
-            target = product_target(lazy, [system.subsystem_spec(n).states for n in names])
-        jobs.append(("reach_full", system, cfg.full_grid, target))
+        jobs.append(("reach_full", system, cfg.full_grid, full_reach_target(cfg, system, targets)))
     return jobs
+
+
+def full_reach_target(cfg, system, targets: Optional[dict] = None):
+    """The full state's reach target, ``(N, n) -> (N,)`` (≤ 0 on it): the system definition's
+    ``full_reach_target`` where it has one, else the product of the subsystems' targets
+    (``targets``: :func:`subsystem_reach_targets`, computed here when None)."""
+    from ndclf.grid_solver.reach import product_target
+    from ndclf.systems import get_definition
+
+    definition = get_definition(cfg.system)
+    if definition.full_reach_target is not None:
+        return definition.full_reach_target(cfg.env_settings)
+    targets = subsystem_reach_targets(cfg, system) if targets is None else targets
+    names = [spec.name for spec in cfg.subsystems]
+    return product_target([targets[n] for n in names],
+                          [system.subsystem_spec(n).states for n in names])
 
 
 def control_period(cfg) -> float:
