@@ -21,6 +21,8 @@ failed.
 ``--seeds K`` sets ``study.seeds``: the number of seeds of every variant that does not name
 its own ``seeds`` (a variant with ``first_seed: 100, seeds: 10`` runs, and reports, seeds
 100 … 109 whatever ``--seeds`` says; one with only ``first_seed`` runs K seeds from there).
+Records of a variant at seeds outside its list are left out of the report and named in a
+``note:`` line on stderr (``--seeds 3`` over a folder with 5 tuning seeds says which 2).
 Stopping it (Ctrl-C, SIGTERM, SIGHUP) terminates the running runs' worker processes with it
 (exit code 130 / 143 / 129); a worker whose driver is killed outright ends itself.
 
@@ -136,6 +138,10 @@ def main(args) -> int:
           file=sys.stderr)
     for (name, seed), why in sorted(plan.rebuilt.items()):
         print(f"  rebuild {name}/seed{seed}: {why}", file=sys.stderr)
+    from ndclf.study.runner import unplanned_note
+    note = unplanned_note(plan)
+    if note:
+        print(note, file=sys.stderr)
     if plan.legacy:
         print(f"note: {plan.legacy} record(s) have no fingerprint (written before fingerprints "
               f"existed): accepted as legacy, their W files and system source unchecked",

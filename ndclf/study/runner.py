@@ -102,6 +102,9 @@ class StudyPlan:
     #: write the all-systems ``<results>/../summary.json`` (not when ``--results`` names the
     #: folder: nothing is written outside it)
     aggregate: bool = True
+    #: records on disk of a planned variant at seeds the plan does not name (``--seeds`` or the
+    #: variant's own seeds leave them out): variant -> sorted seeds; reported, not read
+    unplanned: dict = field(default_factory=dict)
 
     @property
     def study(self):
@@ -510,9 +513,41 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
         from ndclf.rl.costs import cost_line
         print(f"study {cfg.experiment}: largest run (variant {largest[1]!r}), per worker: "
               f"{cost_line(largest[2])}", file=sys.stderr)
+    plan.unplanned = unplanned_records(results, variants, study)
     # seed-major order: a study stopped part-way has covered every variant on its first seeds
     plan.pending.sort(key=lambda spec: spec.seed)
     return plan
+
+
+def unplanned_records(results: Path, variants, study) -> dict:
+    """Seeds of each variant recorded under ``results/runs/<variant>/seed<k>.json`` that the
+    study's seeds for it (:meth:`seeds_of`) leave out: ``{variant: [seeds, sorted]}``, only the
+    variants that have any. A report covers the planned seeds only, so these are named, not
+    silently dropped."""
+    out = {}
+    for v in variants:
+        folder = Path(results) / "runs" / v.name
+        if not folder.is_dir():
+            continue
+        planned = set(study.seeds_of(v))
+        found = sorted(int(f.stem[4:]) for f in folder.glob("seed*.json")
+                       if f.stem[4:].isdigit() and int(f.stem[4:]) not in planned)
+        if found:
+            out[v.name] = found
+    return out
+
+
+def unplanned_note(plan: "StudyPlan") -> Optional[str]:
+    """One line naming the records this study's report leaves out (:func:`unplanned_records`),
+    or None when there are none."""
+    if not plan.unplanned:
+        return None
+    items = [f"{name} seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
+             for name, seeds in sorted(plan.unplanned.items())]
+    n = sum(len(s) for s in plan.unplanned.values())
+    return (f"note: {n} record(s) in {plan.results_dir} lie outside the seeds this study names "
+            f"and are not in its table: {'; '.join(items)} (--seeds K, study.seeds or the "
+            f"variant's own seeds / first_seed decide which seeds a report covers)")
 
 
 # ---------------------------------------------------------------------------- execution

@@ -82,6 +82,10 @@ def test_report_table_summary_and_comparisons_use_each_variants_seeds(tmp_path, 
     # --seeds 1 limits the study's own seeds, not the fresh variant's
     assert main(["study", str(cfg), "--report-only", "--seeds", "1", "--no-plots",
                  "--no-progress"]) == 0
+    # ... and the records the report leaves out are named, not silently dropped
+    err = capsys.readouterr().err
+    assert ("note: 3 record(s) in " in err and "are not in its table: fresh seed 0; shaped seed 1;"
+            " tune seed 1 (" in err), err
     rows = {r["variant"]: r for r in json.loads((results_dir / "summary.json").read_text())}
     assert rows["fresh"]["seed_ids"] == [100, 101, 102] and rows["fresh"]["seeds"] == 3
     assert rows["tune"]["seed_ids"] == [0] and rows["shaped"]["seed_ids"] == [0]
@@ -98,5 +102,6 @@ def test_report_table_summary_and_comparisons_use_each_variants_seeds(tmp_path, 
     # and the plan: the fresh variant's records are finished, the rest of the study too
     again = plan_study(str(cfg), preflight_runs=False)
     assert not again.pending and len(again.finished) == 3 + 2 + 2
+    assert again.unplanned == {"fresh": [0]}  # at the study's own 2 seeds only the stray
     assert [r["seed_ids"] for r in summarize(again, plots=False)] == [[0, 1], [100, 101, 102],
                                                                        [0, 1]]
