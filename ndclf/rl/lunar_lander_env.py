@@ -29,7 +29,7 @@ from typing import Optional
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite
-from torchrl.envs import GymEnv, GymWrapper, Transform, TransformedEnv
+from torchrl.envs import GymEnv, GymWrapper, Transform, TransformedEnv, VecGymEnvTransform
 
 from ndclf.rl.gym_shaping import add_state_specs
 from ndclf.systems.lunar_lander import ENV_ID, LunarLanderEnvSettings, observation_to_state
@@ -120,6 +120,32 @@ class LunarLanderState(Transform):
         return add_state_specs(observation_spec, 6)
 
 
+class _VecGymFullReset(VecGymEnvTransform):
+    """TorchRL's ``VecGymEnvTransform`` (the auto-reset bookkeeping of a Gymnasium vector env),
+    except that a reset without a ``"_reset"`` mask is a full reset.
+
+    TorchRL's transform reads the previous step's done mask as the copies to reset when the reset
+    names none: after a step that ended only some copies, ``env.set_seed(seed); env.reset()``
+    resets every Gymnasium copy at the seeded starts (the wrapper does a full reset when no mask
+    is given) but hands back the *previous step's* observations of every copy. That is what an
+    evaluation on a reused env does (:func:`ndclf.rl.evaluation.evaluate` ends when each copy has
+    ended once, usually not all on one step): its first action was computed from a stale
+    observation, and ``ndclf control``'s second rollout and certified-start count read stale
+    states. Here a reset without a mask returns what the Gymnasium reset returned and clears the
+    memo; partial resets (the collectors' ``step_and_maybe_reset``, which always passes the mask)
+    are TorchRL's, unchanged.
+    """
+
+    def _reset(self, tensordict, tensordict_reset):
+        if (not self.native_autoreset and self._memo.get("done") is not None
+                and (tensordict is None or "_reset" not in tensordict.keys())):
+            self._memo["done"] = None
+            self._memo["saved_next"] = None
+            tensordict_reset.pop(self.final_name, None)
+            return tensordict_reset
+        return super()._reset(tensordict, tensordict_reset)
+
+
 def _vector_env(num_envs: int, kwargs: dict):
     """Gymnasium's ``SyncVectorEnv`` of ``num_envs`` copies in SAME_STEP auto-reset mode.
 
@@ -170,8 +196,8 @@ def make_lunar_lander_env(num_envs: int = 1, settings: Optional[LunarLanderEnvSe
     else:
         base = GymEnv(ENV_ID, device=device, **kwargs)
     if isinstance(base, TransformedEnv):  # the vector env comes wrapped in VecGymEnvTransform
-        base.append_transform(LunarLanderState(s))
-        env = base
+        env = TransformedEnv(base.base_env, _VecGymFullReset())
+        env.append_transform(LunarLanderState(s))
     else:
         env = TransformedEnv(base, LunarLanderState(s))
     if seed is not None:

@@ -89,3 +89,55 @@ def test_batched_env_terminal_step_and_partial_reset():
     assert after["reward"][first].item() != 0.0  # a real step (an ignored one pays exactly 0)
     # the copy that did not reset goes on from where it was
     assert not torch.equal(after["state"][1 - first], root["state"][1 - first])
+
+
+def _engines_off(o):
+    return torch.zeros(*o.shape[:-1], 2)
+
+
+def test_a_reused_env_restarts_at_the_seeded_starts_after_a_partial_done():
+    """An evaluation ends when each copy has ended once, usually not all on one step. The next
+    ``set_seed(s); reset()`` on the same env (the next evaluation, ``ndclf control``'s second
+    rollout) must hand out the seeded starts, the observations Gymnasium's reset produced. With
+    TorchRL's own ``VecGymEnvTransform`` it handed back the previous step's observations of every
+    copy (the Gymnasium env was reset all the same), which fails here."""
+    n = 3
+    refs = [_reference_episode(SEED + k) for k in range(n)]  # engines off: crashes
+    lengths = [r[3] for r in refs]
+    assert len(set(lengths)) > 1  # the copies end on different steps
+    env = make_env("lunar_lander", n, seed=SEED)
+    first = evaluate(env, _engines_off, seed=SEED)
+    for _ in range(2):  # every later reset of the reused env, too
+        env.set_seed(SEED)
+        td = env.reset()
+        for k in range(n):
+            assert np.allclose(td["observation"][k].numpy(), refs[k][0], atol=1e-6), k
+        assert not td["done"].any()
+    again = evaluate(env, _engines_off, seed=SEED)
+    assert again == first  # same seed, same episodes: the evaluation does not drift
+
+
+def test_the_collectors_partial_resets_are_torchrls():
+    """The full-reset change touches resets without a ``"_reset"`` mask only: the data of
+    ``step_and_maybe_reset`` (what PPO's rollout and the collectors gather) equals that of the env
+    built on TorchRL's own ``VecGymEnvTransform``, bit for bit, over several partial resets."""
+    from torchrl.envs import TransformedEnv, VecGymEnvTransform
+
+    def rollout(env, steps=200):
+        g = torch.Generator().manual_seed(0)
+        td, out = env.reset(), []
+        for _ in range(steps):
+            td.set("action", torch.rand(4, 2, generator=g) * 2 - 1)
+            step, td = env.step_and_maybe_reset(td)
+            out.append(step)
+        return torch.stack(out, 1)
+
+    ours = make_env("lunar_lander", 4, seed=SEED)
+    theirs = make_env("lunar_lander", 4, seed=SEED)
+    transforms = list(theirs.transform)
+    theirs = TransformedEnv(theirs.base_env, VecGymEnvTransform())
+    theirs.append_transform(transforms[1].clone())
+    theirs.set_seed(SEED)
+    a, b = rollout(ours), rollout(theirs)
+    assert int(a["next", "done"].sum()) >= 4  # several copies ended and were reset
+    assert (a == b).all()
