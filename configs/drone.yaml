@@ -174,3 +174,12 @@ study:                            # `ndclf study configs/drone.yaml` (issue 9 pr
        first_seed: 100, seeds: 10}
     - {name: sac-reach_sampled-g0.97-fresh, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
        rl.gamma: 0.97, rl.beta: 5.0}, first_seed: 100, seeds: 10}
+    # Issue 37: T_Δ combined by the sum, declared 2026-12-24 after both headlines were picked: a
+    # screen on the tuning seeds 0-2, not a headline candidate. β 5 as for the max (along an
+    # optimal path the sum falls by up to 3 × 0.1 s a step, the max by 0.1 s). Run at a5df4a2,
+    # so PPO's is compared with the baseline re-run there (the SAC baseline is equivalent:
+    # results/drone/equivalence/sac_baseline_screen.json).
+    - {name: ppo-reach_sampled-sum-g0.95, overrides: {rl.algo: ppo, rl.shaping: reach_sampled,
+       rl.combine: sum, rl.gamma: 0.95, rl.beta: 5.0}, baseline: ppo-none-g0.95-same-commit}
+    - {name: sac-reach_sampled-sum-g0.97, overrides: {rl.algo: sac, rl.shaping: reach_sampled,
+       rl.combine: sum, rl.gamma: 0.97, rl.beta: 5.0}, baseline: sac-none-g0.97}
