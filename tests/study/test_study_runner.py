@@ -442,8 +442,9 @@ def test_plan_total_counts_a_run_that_finished_mid_study_once():
 def test_a_run_held_by_another_process_goes_to_the_end_of_the_queue(tmp_path, capsys, backend):
     """Two studies on one variant: a run whose folder another live process holds is not waited
     for while other runs are free. Here the lock of seed 0 names this (live) test process, and
-    is released only once seed 1 is recorded (or after a minute): with one worker, seed 1 must be
-    recorded first, then seed 0 waited for and run."""
+    is released only once seed 1 is recorded (or after 4 minutes, so that a wrong order fails
+    rather than hangs; a minute was too short for Ray's start and one run on a loaded machine):
+    with one worker, seed 1 must be recorded first, then seed 0 waited for and run."""
     import os
     import threading
     import time
@@ -466,7 +467,7 @@ def test_a_run_held_by_another_process_goes_to_the_end_of_the_queue(tmp_path, ca
     released_after_second = []
 
     def release():
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 240
         while not second_json.is_file() and time.monotonic() < deadline:
             time.sleep(0.2)
         released_after_second.append(second_json.is_file())
@@ -475,7 +476,7 @@ def test_a_run_held_by_another_process_goes_to_the_end_of_the_queue(tmp_path, ca
     thread = threading.Thread(target=release, daemon=True)
     thread.start()
     assert execute(plan, backend=backend, workers=1, progress=False) == []
-    thread.join(timeout=70)
+    thread.join(timeout=250)
     assert released_after_second == [True], "seed 1 waited behind the busy seed 0"
     first_json = res.run_paths(results, VARIANTS[0], 0)[1]
     assert first_json.stat().st_mtime_ns > second_json.stat().st_mtime_ns
