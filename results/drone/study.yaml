@@ -368,7 +368,7 @@ study:
       rl.gamma: 0.97
     baseline: null
     claim: null
-    seeds: 1
+    seeds: 10
     first_seed: 100
   - name: sac-reach_sampled-g0.97-fresh
     overrides:
@@ -378,9 +378,31 @@ study:
       rl.beta: 5.0
     baseline: null
     claim: null
-    seeds: 1
+    seeds: 10
     first_seed: 100
-  seeds: 5
+  - name: ppo-reach_sampled-sum-g0.95
+    overrides:
+      rl.algo: ppo
+      rl.shaping: reach_sampled
+      rl.combine: sum
+      rl.gamma: 0.95
+      rl.beta: 5.0
+    baseline: ppo-none-g0.95-same-commit
+    claim: null
+    seeds: null
+    first_seed: null
+  - name: sac-reach_sampled-sum-g0.97
+    overrides:
+      rl.algo: sac
+      rl.shaping: reach_sampled
+      rl.combine: sum
+      rl.gamma: 0.97
+      rl.beta: 5.0
+    baseline: sac-none-g0.97
+    claim: null
+    seeds: null
+    first_seed: null
+  seeds: 2
   first_seed: 0
   criterion:
     metric: success_rate
