@@ -314,7 +314,9 @@ def _gate_words(row: dict, rate: float) -> str:
                 f"rl.explore")
     return (f"gate: {row['variant']} fails (lookahead success {rate:.3f} < {GATE} at the env's "
             f"own rate): its controller does not solve the task the agent faces; shaping by a W "
-            f"below the gate saved no data in any measurement here, so expect none")
+            f"below the gate saved no data on fresh seeds in any measurement here (one, the "
+            f"drone's continuous reach at 0.82, gave SAC 0.74x on 3 tuning seeds, unconfirmed), "
+            f"so do not expect a saving")
 
 
 def row_key(row: dict) -> tuple:
