@@ -158,8 +158,9 @@ class PPO:
         policy's transitions, from ``frames`` up to ``total``; the env is reset first. Each step
         stores ``"action"`` in the step's TensorDict, then ``env.step_and_maybe_reset``; each
         batch gets the actions' log-probabilities (the loss's ``sample_log_prob`` key) once
-        stacked: the data TorchRL's ``Collector`` gathers with the ``ProbabilisticActor`` (bit for bit; tests check it), less the
-        distribution's ``"loc"`` / ``"scale"``, which the loss recomputes."""
+        stacked: the data TorchRL's ``Collector`` gathers with the ``ProbabilisticActor`` (bit
+        for bit; tests check it), less the distribution's ``"loc"`` / ``"scale"``, which the
+        loss recomputes."""
         steps = self.frames_per_batch // self.rl.num_envs
         actor = self.agent.actor
         td = env.reset()

@@ -63,6 +63,14 @@ def run_paths(results_dir: Path, variant: str, seed: int) -> tuple[Path, Path]:
     return base / f"seed{seed}.csv", base / f"seed{seed}.json"
 
 
+def recorded_seeds(results_dir: Path, variant: str) -> list[int]:
+    """The seeds of ``variant`` with a JSON record in ``results_dir`` (the files
+    :func:`run_paths` names), sorted; [] when it has none."""
+    folder = run_paths(results_dir, variant, 0)[1].parent
+    stems = (f.stem[len("seed"):] for f in folder.glob("seed*.json"))
+    return sorted(int(k) for k in stems if k.isdigit())
+
+
 def write_run(results_dir: Path, record: dict) -> None:
     """Write one finished run (``{"variant", "seed", "system", "config", "result"}``): the JSON
     first, then the CSV, each atomically (the JSON is what marks the run finished)."""

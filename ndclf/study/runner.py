@@ -520,18 +520,14 @@ def plan_study(config_path: str, cli_overrides: Sequence[str] = (),
 
 
 def unplanned_records(results: Path, variants, study) -> dict:
-    """Seeds of each variant recorded under ``results/runs/<variant>/seed<k>.json`` that the
-    study's seeds for it (:meth:`seeds_of`) leave out: ``{variant: [seeds, sorted]}``, only the
-    variants that have any. A report covers the planned seeds only, so these are named, not
-    silently dropped."""
+    """Seeds of each variant recorded in ``results`` (:func:`~ndclf.study.results.recorded_seeds`)
+    that the study's seeds for it (:meth:`seeds_of`) leave out: ``{variant: [seeds, sorted]}``,
+    only the variants that have any. A report covers the planned seeds only, so these are named,
+    not silently dropped."""
     out = {}
     for v in variants:
-        folder = Path(results) / "runs" / v.name
-        if not folder.is_dir():
-            continue
         planned = set(study.seeds_of(v))
-        found = sorted(int(f.stem[4:]) for f in folder.glob("seed*.json")
-                       if f.stem[4:].isdigit() and int(f.stem[4:]) not in planned)
+        found = [k for k in res.recorded_seeds(results, v.name) if k not in planned]
         if found:
             out[v.name] = found
     return out

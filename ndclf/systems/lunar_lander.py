@@ -245,8 +245,8 @@ def make_system() -> SystemDefinition:
     import path so that this file stays free of torchrl), one step :data:`DT` s, actions mapped
     by Gymnasium's rule (:func:`control_to_action` is its inverse); reach targets
     :func:`reach_targets`; its engine mapping :func:`applied_control` (the sampled-data solve
-    and the lookahead use realisable controls only); pictures show the x–y plane (the other states at the goal: at rest,
-    level)."""
+    and the lookahead use realisable controls only); pictures show the x–y plane (the other
+    states at the goal: at rest, level)."""
     return SystemDefinition(lunar_lander(), env_settings=LunarLanderEnvSettings,
                             state_slice=StateSlice(axes=(0, 1)),
                             env_factory="ndclf.rl.lunar_lander_env:make_lunar_lander_env",
